@@ -1,0 +1,2 @@
+//! bundlebake: light-map baking with global ray-bundles on Vulkan.
+pub mod scene;
