@@ -10,10 +10,10 @@
 //! A compile error fails the build with shaderc's `file:line: error` text.
 
 use std::cell::RefCell;
-use std::rc::Rc;
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 const STAGES: &[(&str, shaderc::ShaderKind)] = &[
     ("vert", shaderc::ShaderKind::Vertex),
@@ -148,6 +148,12 @@ fn collect_stage_files(dir: &Path, out: &mut Vec<PathBuf>) {
 fn const_name(rel: &Path) -> String {
     rel.to_string_lossy()
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_uppercase() } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_uppercase()
+            } else {
+                '_'
+            }
+        })
         .collect()
 }

@@ -1,2 +1,9 @@
 //! bundlebake: light-map baking with global ray-bundles on Vulkan.
+//!
+//! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing) and [`scene`]
+//! (glTF, materials, light-map layout) → [`bake`] (the passes) → [`io`] (EXR, PNG, manifest)
+//! → the command line in `main.rs`.
+pub mod bake;
+pub mod io;
 pub mod scene;
+pub mod vk;

@@ -1,6 +1,36 @@
-// Descriptor bindings and limits shared by every bake pass and by the Rust side
-// (build.rs turns each `#define NAME value` into `shaders::shared::NAME`).
+// Descriptor bindings and limits shared by every bake pass and by the Rust side.
+// build.rs turns each `#define NAME value` line into `vk::shaders::shared::NAME`, so these
+// numbers are written once. All bindings live in descriptor set 0.
 #ifndef BINDINGS_GLSL
 #define BINDINGS_GLSL
+
+// Per bundle pixel of the current tile: index of the newest list node, or LIST_END.
 #define BINDING_HEADS 0
+// Linked-list nodes: uvec4(depth bits, texel, material << 1 | faces_camera, next).
+#define BINDING_NODES 1
+// One fragment counter per tile; values above the node capacity mean overflow.
+#define BINDING_COUNTERS 2
+// Per material: vec4(albedo, double_sided), vec4(emitted radiance, 0).
+#define BINDING_MATERIALS 3
+// Per texel: vec4(EMA of gathered radiance sums, EMA of fragment counts); lookups read it.
+#define BINDING_ESTIMATE 4
+// Per texel, this direction: uint[4] low words of fixed-point R, G, B sums and the count.
+#define BINDING_DIRECTION_LO 5
+// Per texel, this direction: uint[4] high words of the R, G, B sums (4th unused).
+#define BINDING_DIRECTION_HI 6
+// Per texel: vec4(sum of gathered radiance, sum of counts) over the accumulated directions.
+#define BINDING_ACCUM_SUM 7
+// Per texel: Kahan compensation of BINDING_ACCUM_SUM.
+#define BINDING_ACCUM_COMPENSATION 8
+// uint[0]: non-zero when some tile of this direction overflowed its node buffer.
+#define BINDING_STATUS 9
+#define BINDING_COUNT 10
+
+#define LIST_END 0xffffffffu
+// Counter slots, i.e. the most tiles one direction can be split into.
+#define MAX_TILES 256
+// Lists up to this long are sorted in registers; longer ones take the quadratic walk.
+#define SORTED_LIST_CAPACITY 32
+#define WORKGROUP_SIZE 64
+
 #endif

@@ -1,2 +1,169 @@
+//! The scene as the baker sees it: world-space triangles with light-map UVs, Lambertian
+//! materials, light-map layout and the environment.
+//!
+//! Everything here is plain data, independent of Vulkan: the loader ([`load`]) flattens a
+//! glTF node hierarchy into [`Instance`]s already in world space, so that bake passes draw
+//! them with one vertex format and no per-node matrices, and every later stage (coverage,
+//! output naming, the manifest) works from the same description.
+
 pub mod builder;
+mod gltf_load;
 pub mod library;
+pub mod lightmap;
+
+use std::path::PathBuf;
+
+use glam::{Vec2, Vec3};
+
+pub use gltf_load::{load, LoadOptions};
+
+/// A Lambertian material with emission.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Diffuse reflectance per channel, in [0, 1].
+    pub albedo: Vec3,
+    /// Emitted radiance (glTF `emissiveFactor` × `KHR_materials_emissive_strength`).
+    pub emission: Vec3,
+    /// A double-sided emissive surface emits from its back face too.
+    pub double_sided: bool,
+}
+
+/// One triangle primitive of one node, transformed to world space.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub node: String,
+    pub mesh: String,
+    pub positions: Vec<Vec3>,
+    pub normals: Vec<Vec3>,
+    /// TEXCOORD_1: where each vertex lands in its light map (glTF v = 0 is the top row).
+    pub lightmap_uvs: Vec<Vec2>,
+    /// Triangle list; wound counter-clockwise seen from the front (mirroring transforms are
+    /// already undone by the loader).
+    pub indices: Vec<u32>,
+    pub material: usize,
+    /// Index into [`Scene::lightmaps`].
+    pub lightmap: usize,
+}
+
+/// One output light map: a node's own, or an atlas shared by several nodes.
+#[derive(Clone, Debug)]
+pub struct LightmapDesc {
+    /// File stem of the output (sanitized, unique).
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    /// Nodes that bake into this map.
+    pub nodes: Vec<String>,
+    /// Their meshes, in the same order.
+    pub meshes: Vec<String>,
+}
+
+impl LightmapDesc {
+    pub fn texel_count(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// Axis-aligned bounds.
+#[derive(Clone, Copy, Debug)]
+pub struct Aabb {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Aabb {
+    pub fn empty() -> Self {
+        Self {
+            min: Vec3::splat(f32::INFINITY),
+            max: Vec3::splat(f32::NEG_INFINITY),
+        }
+    }
+
+    pub fn extend(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+
+    pub fn center(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Radius of the bounding sphere around [`Aabb::center`].
+    pub fn radius(&self) -> f32 {
+        (self.max - self.min).length() * 0.5
+    }
+}
+
+/// A loaded scene, ready to bake.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub source: PathBuf,
+    pub materials: Vec<Material>,
+    pub instances: Vec<Instance>,
+    pub lightmaps: Vec<LightmapDesc>,
+    /// Constant radiance arriving from every direction where nothing is in the way.
+    pub environment: Vec3,
+    pub bounds: Aabb,
+}
+
+impl Scene {
+    pub fn triangle_count(&self) -> usize {
+        self.instances.iter().map(|i| i.indices.len() / 3).sum()
+    }
+
+    pub fn texel_count(&self) -> usize {
+        self.lightmaps.iter().map(LightmapDesc::texel_count).sum()
+    }
+
+    /// Largest albedo of any channel of any material that is actually used.
+    pub fn max_albedo(&self) -> f32 {
+        self.instances
+            .iter()
+            .map(|i| self.materials[i.material].albedo.max_element())
+            .fold(0.0, f32::max)
+    }
+
+    /// Largest radiance any surface emits or the environment sends.
+    pub fn max_emitted_radiance(&self) -> f32 {
+        self.instances
+            .iter()
+            .map(|i| self.materials[i.material].emission.max_element())
+            .fold(self.environment.max_element(), f32::max)
+    }
+
+    pub fn has_emitters(&self) -> bool {
+        self.instances
+            .iter()
+            .any(|i| self.materials[i.material].emission.max_element() > 0.0)
+    }
+}
+
+/// Makes a name safe as a file stem: letters, digits, `-`, `_` and `.` stay, the rest
+/// becomes `_`; leading dots are dropped so no hidden files appear.
+pub fn sanitize_name(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    s.trim_start_matches('.').to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sanitize_keeps_safe_characters_and_drops_the_rest() {
+        assert_eq!(sanitize_name("Floor.001"), "Floor.001");
+        assert_eq!(sanitize_name("a/b\\c d:e"), "a_b_c_d_e");
+        assert_eq!(sanitize_name("../x"), "_x");
+        assert_eq!(sanitize_name(""), "");
+    }
+}

@@ -1,0 +1,149 @@
+#version 460
+// Radiance exchange (Hermes et al. 2010; the seed paper's section 2.2), one invocation per
+// bundle pixel of the current tile.
+//
+// The pixel's fragments, sorted by depth, are the successive surface points along one line
+// of the bundle. Each fragment gathers from its neighbour on the side its front face looks
+// at: the neighbour's outgoing radiance (emission + albedo * current irradiance estimate /
+// pi) when the neighbour's front faces back, its emission alone when it is double-sided,
+// nothing when its back faces us; or the environment when nothing lies in front. One
+// traversal serves both line orientations, +w and -w.
+//
+// Each gathered radiance goes into the receiving texel's per-direction sum as 64-bit fixed
+// point, so the total does not depend on the order in which invocations add (the lists are
+// sorted with a total order, too), and the same seed gives bit-identical light maps.
+#include "bake.glsl"
+
+layout(local_size_x = WORKGROUP_SIZE) in;
+
+struct Fragment {
+    float depth;
+    uint texel;
+    uint flags; // material << 1 | faces_camera
+};
+
+Fragment unpack(uvec4 node) {
+    return Fragment(uintBitsToFloat(node.x), node.y, node.z);
+}
+
+// Total order: depth, then texel and flags, so coplanar fragments sort the same every time.
+bool before(Fragment a, Fragment b) {
+    if (a.depth != b.depth) return a.depth < b.depth;
+    if (a.texel != b.texel) return a.texel < b.texel;
+    return a.flags < b.flags;
+}
+
+bool faces_camera(Fragment f) {
+    return (f.flags & 1u) != 0u;
+}
+
+vec3 irradiance_estimate(uint texel) {
+    vec4 e = estimate[texel];
+    return e.w > 0.0 ? e.xyz / e.w : vec3(0.0);
+}
+
+// Radiance that `source` sends along the line towards `receiver`, which looks at it.
+vec3 radiance_towards(Fragment receiver, Fragment source) {
+    uint material = source.flags >> 1;
+    vec4 albedo = materials[2u * material];
+    vec3 emission = materials[2u * material + 1u].xyz;
+    if (faces_camera(source) != faces_camera(receiver)) {
+        return emission + albedo.rgb * irradiance_estimate(source.texel);
+    }
+    return albedo.w != 0.0 ? emission : vec3(0.0);
+}
+
+// Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
+void deposit(uint texel, vec3 radiance) {
+    float scale = exp2(float(pc.pass_info.z));
+    for (uint c = 0u; c < 3u; ++c) {
+        // The host picks the scale so that the largest possible sum stays below 2^63.
+        float x = min(max(radiance[c], 0.0) * scale, 9.2e18);
+        float high = floor(x * (1.0 / 4294967296.0));
+        float low = x - high * 4294967296.0; // exact: both are multiples of x's ulp
+        uint low_bits = uint(min(low + 0.5, 4294967295.0));
+        uint high_bits = uint(high);
+        uint old = atomicAdd(direction_lo[4u * texel + c], low_bits);
+        if (old + low_bits < old) {
+            high_bits += 1u; // carry out of the low word
+        }
+        if (high_bits != 0u) {
+            atomicAdd(direction_hi[4u * texel + c], high_bits);
+        }
+    }
+    atomicAdd(direction_lo[4u * texel + 3u], 1u);
+}
+
+void gather(Fragment receiver, bool has_source, Fragment source) {
+    vec3 radiance = has_source ? radiance_towards(receiver, source) : pc.environment.rgb;
+    deposit(receiver.texel, radiance);
+}
+
+void main() {
+    uint pixel = gl_GlobalInvocationID.x;
+    if (pixel >= pc.tile.x * pc.tile.y) {
+        return;
+    }
+    if (counters[pc.tile.z] > pc.tile.w) {
+        // Some fragments of this tile were dropped: results would be wrong, so write
+        // nothing and tell the host, which retries the direction with more room.
+        if (pixel == 0u) {
+            atomicOr(status[0], 1u);
+        }
+        return;
+    }
+
+    Fragment sorted[SORTED_LIST_CAPACITY];
+    uint n = 0u;
+    uint node = heads[pixel];
+    while (node != LIST_END && n < SORTED_LIST_CAPACITY) {
+        uvec4 raw = nodes[node];
+        Fragment f = unpack(raw);
+        uint j = n;
+        while (j > 0u && before(f, sorted[j - 1u])) {
+            sorted[j] = sorted[j - 1u];
+            j--;
+        }
+        sorted[j] = f;
+        n++;
+        node = raw.w;
+    }
+
+    if (node == LIST_END) {
+        for (uint i = 0u; i < n; ++i) {
+            Fragment f = sorted[i];
+            if (faces_camera(f)) {
+                gather(f, i > 0u, sorted[max(i, 1u) - 1u]);
+            } else {
+                gather(f, i + 1u < n, sorted[min(i + 1u, n - 1u)]);
+            }
+        }
+        if (n > 1u) {
+            atomicAdd(status[1], n - 1u);
+        }
+        return;
+    }
+
+    // Deep list: for each fragment, find its neighbour by scanning the whole list.
+    uint count = 0u;
+    for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
+        Fragment f = unpack(nodes[a]);
+        bool toward_camera = faces_camera(f);
+        bool found = false;
+        Fragment best = f;
+        for (uint b = heads[pixel]; b != LIST_END; b = nodes[b].w) {
+            if (b == a) continue;
+            Fragment g = unpack(nodes[b]);
+            bool candidate = toward_camera ? before(g, f) : before(f, g);
+            if (!candidate) continue;
+            bool closer = toward_camera ? before(best, g) : before(g, best);
+            if (!found || closer) {
+                best = g;
+                found = true;
+            }
+        }
+        gather(f, found, best);
+        count++;
+    }
+    atomicAdd(status[1], count - 1u);
+}

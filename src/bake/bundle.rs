@@ -1,0 +1,181 @@
+//! The bundle pass: orthographic projection of the whole scene along one direction,
+//! rasterized into per-pixel linked lists (paper section 2.1).
+//!
+//! The window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
+//! widened a little so jitter never pushes geometry out), `R × R` pixels. It can be cut into
+//! `T × T` tiles that are rasterized one after another into the same list buffers: each tile
+//! is a framebuffer of the tile's size and a viewport of the whole window shifted by the
+//! tile's origin, so shaders see tile-local pixel coordinates and nothing else changes.
+
+use std::sync::Arc;
+
+use anyhow::Result;
+use ash::vk;
+use glam::Vec3;
+
+use super::directions::Direction;
+use super::push::Push;
+use crate::vk::shaders;
+use crate::vk::{BindingLayout, Context, RasterPipeline, RasterPipelineDesc, VertexLayout};
+
+/// Vertex format of the bundle pass: world position and light-map UV, interleaved.
+pub const VERTEX_FLOATS: usize = 5;
+
+/// Where the bundle window sits in the world for one direction.
+#[derive(Clone, Copy, Debug)]
+pub struct Window {
+    pub center: Vec3,
+    /// Half the side of the square window (and half its depth range), world units.
+    pub radius: f32,
+    pub u: Vec3,
+    pub v: Vec3,
+    pub forward: Vec3,
+    /// Sub-pixel shift of the grid, in clip units.
+    pub jitter_clip: [f32; 2],
+}
+
+impl Window {
+    /// The window for `direction` over a scene of bounding sphere (`center`, `radius`),
+    /// rasterized at `resolution` pixels.
+    pub fn new(direction: &Direction, center: Vec3, radius: f32, resolution: u32) -> Self {
+        let forward = direction.forward.normalize();
+        // u × v = -forward: the window axes appear as (right, up) to a viewer looking along
+        // `forward`, so a triangle wound counter-clockwise towards the viewer covers the
+        // framebuffer clockwise, which the raster pipeline declares as front facing.
+        let u0 = forward.any_orthonormal_vector();
+        let v0 = u0.cross(forward);
+        let (s, c) = direction.roll.sin_cos();
+        let u = (u0 * c + v0 * s).normalize();
+        let v = u.cross(forward).normalize();
+        // Jitter moves the grid by up to half a pixel, i.e. the window by 1/R of its radius.
+        let radius = radius.max(f32::MIN_POSITIVE) * (1.0 + 4.0 / resolution as f32) * 1.001;
+        let pixel_clip = 2.0 / resolution as f32;
+        Self {
+            center,
+            radius,
+            u,
+            v,
+            forward,
+            jitter_clip: [
+                direction.jitter[0] * pixel_clip,
+                direction.jitter[1] * pixel_clip,
+            ],
+        }
+    }
+
+    /// Side of one bundle pixel in world units.
+    pub fn pixel_size(&self, resolution: u32) -> f32 {
+        2.0 * self.radius / resolution as f32
+    }
+
+    /// Writes the projection into the push constants.
+    pub fn apply(&self, push: &mut Push) {
+        push.center_scale = [
+            self.center.x,
+            self.center.y,
+            self.center.z,
+            1.0 / self.radius,
+        ];
+        push.axis_u = [self.u.x, self.u.y, self.u.z, self.jitter_clip[0]];
+        push.axis_v = [self.v.x, self.v.y, self.v.z, self.jitter_clip[1]];
+        push.axis_forward = [
+            self.forward.x,
+            self.forward.y,
+            self.forward.z,
+            1.0 / (2.0 * self.radius),
+        ];
+    }
+}
+
+/// How a `resolution²` window is cut into `tiles_per_side²` tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiling {
+    pub resolution: u32,
+    pub tiles_per_side: u32,
+}
+
+impl Tiling {
+    /// Side of a full tile in pixels (edge tiles may be smaller).
+    pub fn tile_side(&self) -> u32 {
+        self.resolution.div_ceil(self.tiles_per_side)
+    }
+
+    pub fn tile_count(&self) -> u32 {
+        self.tiles_per_side * self.tiles_per_side
+    }
+
+    /// Origin and size of tile `index`, in pixels (empty when the tiles overhang the window).
+    pub fn tile(&self, index: u32) -> ([u32; 2], [u32; 2]) {
+        let side = self.tile_side();
+        let (tx, ty) = (index % self.tiles_per_side, index / self.tiles_per_side);
+        let origin = [tx * side, ty * side];
+        let size = [
+            side.min(self.resolution.saturating_sub(origin[0])),
+            side.min(self.resolution.saturating_sub(origin[1])),
+        ];
+        (origin, size)
+    }
+}
+
+/// The plain (untessellated) bundle pipeline.
+pub fn raster_pipeline(
+    ctx: &Arc<Context>,
+    layout: &BindingLayout,
+    extent: [u32; 2],
+) -> Result<RasterPipeline> {
+    RasterPipeline::new(
+        ctx,
+        layout,
+        &RasterPipelineDesc {
+            name: "bundle raster",
+            vertex: shaders::BUNDLE_VERT,
+            tess_control: None,
+            tess_evaluation: None,
+            fragment: shaders::BUNDLE_FRAG,
+            vertex_layout: VertexLayout {
+                stride: (VERTEX_FLOATS * 4) as u32,
+                attributes: vec![
+                    (0, vk::Format::R32G32B32_SFLOAT, 0),
+                    (1, vk::Format::R32G32_SFLOAT, 12),
+                ],
+            },
+            extent,
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn window_axes_are_orthonormal_and_left_handed_towards_the_viewer() {
+        for i in 0..200 {
+            let d = super::super::directions::direction(5, i);
+            let w = Window::new(&d, Vec3::ZERO, 1.0, 256);
+            assert!((w.u.length() - 1.0).abs() < 1e-5 && (w.v.length() - 1.0).abs() < 1e-5);
+            assert!(w.u.dot(w.v).abs() < 1e-5 && w.u.dot(w.forward).abs() < 1e-5);
+            assert!((w.u.cross(w.v) + w.forward).length() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn tiles_cover_the_window_exactly_once() {
+        for (res, t) in [(256, 1), (256, 3), (1000, 7), (17, 4), (5, 4)] {
+            let tiling = Tiling {
+                resolution: res,
+                tiles_per_side: t,
+            };
+            let mut hits = vec![0u8; (res * res) as usize];
+            for i in 0..tiling.tile_count() {
+                let (o, s) = tiling.tile(i);
+                for y in o[1]..o[1] + s[1] {
+                    for x in o[0]..o[0] + s[0] {
+                        hits[(y * res + x) as usize] += 1;
+                    }
+                }
+            }
+            assert!(hits.iter().all(|&h| h == 1), "res {res}, tiles {t}");
+        }
+    }
+}

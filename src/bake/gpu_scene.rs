@@ -1,0 +1,107 @@
+//! The scene's geometry, materials and light-map texel ranges, uploaded once per bake.
+
+use std::sync::Arc;
+
+use anyhow::{bail, Result};
+use ash::vk;
+
+use super::bundle::VERTEX_FLOATS;
+use crate::scene::Scene;
+use crate::vk::{Buffer, Context};
+
+/// One draw of the bundle pass: an instance's index range and where its texels live.
+#[derive(Clone, Copy, Debug)]
+pub struct Draw {
+    pub first_index: u32,
+    pub index_count: u32,
+    pub lightmap_first_texel: u32,
+    pub lightmap_width: u32,
+    pub lightmap_height: u32,
+    pub material: u32,
+}
+
+pub struct GpuScene {
+    pub vertices: Buffer,
+    pub indices: Buffer,
+    pub materials: Buffer,
+    pub draws: Vec<Draw>,
+    pub texel_count: u32,
+}
+
+impl GpuScene {
+    pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> Result<Self> {
+        let mut lightmap_offsets = Vec::with_capacity(scene.lightmaps.len());
+        let mut texel_count: u64 = 0;
+        for lm in &scene.lightmaps {
+            lightmap_offsets.push(texel_count as u32);
+            texel_count += lm.texel_count() as u64;
+        }
+        // Per-texel buffers hold 16 bytes a texel and must fit one storage-buffer range.
+        let max_texels = ctx.info.max_storage_buffer_range / 16;
+        if texel_count > max_texels {
+            bail!(
+                "the light maps hold {texel_count} texels in all, more than the {max_texels} this device can address in one buffer (maxStorageBufferRange {} bytes); lower --lightmap-res or lightmap_res",
+                ctx.info.max_storage_buffer_range
+            );
+        }
+
+        let mut vertices: Vec<f32> = Vec::new();
+        let mut indices: Vec<u32> = Vec::new();
+        let mut draws = Vec::new();
+        for instance in &scene.instances {
+            let base = (vertices.len() / VERTEX_FLOATS) as u32;
+            for (p, uv) in instance.positions.iter().zip(&instance.lightmap_uvs) {
+                vertices.extend_from_slice(&[p.x, p.y, p.z, uv.x, uv.y]);
+            }
+            let first_index = indices.len() as u32;
+            indices.extend(instance.indices.iter().map(|&i| base + i));
+            let lm = &scene.lightmaps[instance.lightmap];
+            draws.push(Draw {
+                first_index,
+                index_count: instance.indices.len() as u32,
+                lightmap_first_texel: lightmap_offsets[instance.lightmap],
+                lightmap_width: lm.width,
+                lightmap_height: lm.height,
+                material: instance.material as u32,
+            });
+        }
+        let materials: Vec<[f32; 4]> = scene
+            .materials
+            .iter()
+            .flat_map(|m| {
+                [
+                    [
+                        m.albedo.x,
+                        m.albedo.y,
+                        m.albedo.z,
+                        if m.double_sided { 1.0 } else { 0.0 },
+                    ],
+                    [m.emission.x, m.emission.y, m.emission.z, 0.0],
+                ]
+            })
+            .collect();
+
+        Ok(Self {
+            vertices: Buffer::with_data(
+                ctx,
+                "scene vertices",
+                vk::BufferUsageFlags::VERTEX_BUFFER,
+                &vertices,
+            )?,
+            indices: Buffer::with_data(
+                ctx,
+                "scene indices",
+                vk::BufferUsageFlags::INDEX_BUFFER,
+                &indices,
+            )?,
+            materials: Buffer::with_data(
+                ctx,
+                "materials",
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                &materials,
+            )?,
+            draws,
+            texel_count: texel_count as u32,
+        })
+    }
+}

@@ -1,0 +1,32 @@
+//! The push-constant block shared by all bake passes (mirrors `glsl/include/bake.glsl`).
+
+use bytemuck::{Pod, Zeroable};
+
+/// 128 bytes, laid out exactly like `Push` in `glsl/include/bake.glsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct Push {
+    pub center_scale: [f32; 4],
+    pub axis_u: [f32; 4],
+    pub axis_v: [f32; 4],
+    pub axis_forward: [f32; 4],
+    /// Light-map first texel, width, height, material.
+    pub draw: [u32; 4],
+    /// Tile width, height, counter slot, node capacity.
+    pub tile: [u32; 4],
+    /// Texel count, flags, fixed-point bits, unused.
+    pub pass_info: [u32; 4],
+    /// Environment radiance (rgb), estimate decay (w).
+    pub environment: [f32; 4],
+}
+
+/// `pass_info[1]`: add this direction to the output accumulators.
+pub const PASS_ACCUMULATE: u32 = 1;
+
+const _: () = assert!(std::mem::size_of::<Push>() == crate::vk::PUSH_CONSTANT_BYTES as usize);
+
+impl Push {
+    pub fn bytes(&self) -> &[u8] {
+        bytemuck::bytes_of(self)
+    }
+}

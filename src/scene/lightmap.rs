@@ -1,0 +1,157 @@
+//! Light-map texel coverage in UV space, and overlap checks between charts.
+//!
+//! A texel is *covered* when any triangle's TEXCOORD_1 footprint touches its square
+//! (conservative rasterization), so texels along chart edges that only part of a triangle
+//! reaches still count: those are exactly the texels bundle fragments can land in. Overlap
+//! between nodes sharing an atlas is judged on texel centres (strictly inside, by a small
+//! margin), so charts that merely touch are not reported.
+
+use anyhow::{bail, Result};
+use glam::Vec2;
+
+use super::Scene;
+
+/// Coverage mask per light map, row y = 0 first; `true` where geometry touches the texel.
+pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
+    let mut masks: Vec<Vec<bool>> = scene
+        .lightmaps
+        .iter()
+        .map(|lm| vec![false; lm.texel_count()])
+        .collect();
+    // Which node's chart holds each texel centre (for overlap between nodes).
+    let mut owners: Vec<Vec<u32>> = scene
+        .lightmaps
+        .iter()
+        .map(|lm| vec![u32::MAX; lm.texel_count()])
+        .collect();
+    let mut node_ids: Vec<&str> = Vec::new();
+
+    for instance in &scene.instances {
+        let lm = &scene.lightmaps[instance.lightmap];
+        let (w, h) = (lm.width, lm.height);
+        let scale = Vec2::new(w as f32, h as f32);
+        let node_id = match node_ids.iter().position(|n| *n == instance.node) {
+            Some(i) => i as u32,
+            None => {
+                node_ids.push(&instance.node);
+                (node_ids.len() - 1) as u32
+            }
+        };
+        let mask = &mut masks[instance.lightmap];
+        let owner = &mut owners[instance.lightmap];
+        for tri in instance.indices.chunks_exact(3) {
+            let t = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
+            let lo = t[0].min(t[1]).min(t[2]).floor().max(Vec2::ZERO);
+            let hi = t[0].max(t[1]).max(t[2]).ceil().min(scale);
+            let (x0, y0, x1, y1) = (lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32);
+            for y in y0..y1.max(y0 + 1).min(h) {
+                for x in x0..x1.max(x0 + 1).min(w) {
+                    let cell = Vec2::new(x as f32, y as f32);
+                    if !triangle_overlaps_box(t, cell, cell + Vec2::ONE) {
+                        continue;
+                    }
+                    let i = (y * w + x) as usize;
+                    mask[i] = true;
+                    if point_strictly_inside(t, cell + Vec2::splat(0.5)) {
+                        let previous = owner[i];
+                        if previous != u32::MAX && previous != node_id {
+                            bail!(
+                                "light map '{}': the TEXCOORD_1 charts of nodes '{}' and '{}' overlap (texel {x}, {y}); nodes sharing an atlas need disjoint charts",
+                                lm.name, node_ids[previous as usize], instance.node
+                            );
+                        }
+                        owner[i] = node_id;
+                    }
+                }
+            }
+        }
+    }
+    Ok(masks)
+}
+
+/// Separating-axis test of a triangle against an axis-aligned box.
+fn triangle_overlaps_box(t: [Vec2; 3], bmin: Vec2, bmax: Vec2) -> bool {
+    let tmin = t[0].min(t[1]).min(t[2]);
+    let tmax = t[0].max(t[1]).max(t[2]);
+    if tmax.x < bmin.x || tmin.x > bmax.x || tmax.y < bmin.y || tmin.y > bmax.y {
+        return false;
+    }
+    let center = (bmin + bmax) * 0.5;
+    let half = (bmax - bmin) * 0.5;
+    for i in 0..3 {
+        let e = t[(i + 1) % 3] - t[i];
+        let n = Vec2::new(-e.y, e.x);
+        let proj = t.map(|p| n.dot(p));
+        let (pmin, pmax) = (
+            proj[0].min(proj[1]).min(proj[2]),
+            proj[0].max(proj[1]).max(proj[2]),
+        );
+        let c = n.dot(center);
+        let r = n.x.abs() * half.x + n.y.abs() * half.y;
+        if pmax < c - r || pmin > c + r {
+            return false;
+        }
+    }
+    true
+}
+
+/// `p` lies inside the triangle by more than a thousandth of a texel from every edge.
+fn point_strictly_inside(t: [Vec2; 3], p: Vec2) -> bool {
+    let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
+    if area.abs() < 1e-12 {
+        return false;
+    }
+    let sign = area.signum();
+    (0..3).all(|i| {
+        let a = t[i];
+        let e = t[(i + 1) % 3] - a;
+        let len = e.length();
+        len > 0.0 && sign * e.perp_dot(p - a) / len > 1e-3
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri(a: [f32; 2], b: [f32; 2], c: [f32; 2]) -> [Vec2; 3] {
+        [Vec2::from(a), Vec2::from(b), Vec2::from(c)]
+    }
+
+    #[test]
+    fn box_test_is_conservative_and_separates() {
+        let t = tri([0.0, 0.0], [4.0, 0.0], [0.0, 4.0]);
+        assert!(triangle_overlaps_box(
+            t,
+            Vec2::new(1.0, 1.0),
+            Vec2::new(2.0, 2.0)
+        ));
+        // Touched only at a corner by the hypotenuse x + y = 4 at (2, 2).
+        assert!(triangle_overlaps_box(
+            t,
+            Vec2::new(2.0, 2.0),
+            Vec2::new(3.0, 3.0)
+        ));
+        // Beyond the hypotenuse.
+        assert!(!triangle_overlaps_box(
+            t,
+            Vec2::new(2.5, 2.5),
+            Vec2::new(3.5, 3.5)
+        ));
+        assert!(!triangle_overlaps_box(
+            t,
+            Vec2::new(5.0, 0.0),
+            Vec2::new(6.0, 1.0)
+        ));
+    }
+
+    #[test]
+    fn centres_on_shared_edges_belong_to_neither_triangle() {
+        let a = tri([0.0, 0.0], [2.0, 0.0], [0.0, 2.0]);
+        let b = tri([2.0, 0.0], [2.0, 2.0], [0.0, 2.0]);
+        let on_edge = Vec2::new(1.0, 1.0);
+        assert!(!point_strictly_inside(a, on_edge) && !point_strictly_inside(b, on_edge));
+        assert!(point_strictly_inside(a, Vec2::new(0.5, 0.5)));
+        assert!(point_strictly_inside(b, Vec2::new(1.5, 1.5)));
+    }
+}

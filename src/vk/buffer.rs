@@ -1,0 +1,177 @@
+//! Buffers with their memory: created from a [`BufferDesc`], freed in `Drop`.
+
+use std::sync::Arc;
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+use super::Context;
+
+/// What a buffer is for; plain data, built with the named constructors.
+#[derive(Clone, Copy, Debug)]
+pub struct BufferDesc {
+    pub size: u64,
+    pub usage: vk::BufferUsageFlags,
+    pub location: MemoryLocation,
+}
+
+impl BufferDesc {
+    /// Storage buffer the GPU reads and writes; also a fill/copy target and source.
+    pub fn storage(size: u64) -> Self {
+        Self {
+            size,
+            usage: vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::TRANSFER_DST
+                | vk::BufferUsageFlags::TRANSFER_SRC,
+            location: MemoryLocation::GpuOnly,
+        }
+    }
+
+    /// Written once by the host, read by the GPU (vertex, index, material data).
+    pub fn upload(size: u64, usage: vk::BufferUsageFlags) -> Self {
+        Self {
+            size,
+            usage,
+            location: MemoryLocation::CpuToGpu,
+        }
+    }
+
+    /// Storage buffer the host reads back after each submission (counters, results).
+    pub fn readback(size: u64) -> Self {
+        Self {
+            size,
+            usage: vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::TRANSFER_DST
+                | vk::BufferUsageFlags::TRANSFER_SRC,
+            location: MemoryLocation::GpuToCpu,
+        }
+    }
+}
+
+/// A `VkBuffer` and its allocation.
+pub struct Buffer {
+    ctx: Arc<Context>,
+    pub(crate) handle: vk::Buffer,
+    allocation: Option<Allocation>,
+    pub size: u64,
+    pub name: String,
+}
+
+impl Buffer {
+    pub fn new(ctx: &Arc<Context>, name: &str, desc: BufferDesc) -> Result<Self> {
+        let max_range = ctx.info.max_storage_buffer_range;
+        if desc.usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER) && desc.size > max_range {
+            bail!(
+                "buffer '{name}' needs {} bytes, more than this device's maxStorageBufferRange of {max_range} bytes",
+                desc.size
+            );
+        }
+        let size = desc.size.max(16);
+        let info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(desc.usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: valid create info on a live device; the handle is owned by the result.
+        let handle = unsafe { ctx.device.create_buffer(&info, None) }
+            .with_context(|| format!("creating buffer '{name}' of {size} bytes"))?;
+        let requirements = unsafe { ctx.device.get_buffer_memory_requirements(handle) };
+        let allocation = ctx
+            .allocator
+            .lock()
+            .map_err(|_| anyhow!("allocator lock poisoned"))?
+            .allocate(&AllocationCreateDesc {
+                name,
+                requirements,
+                location: desc.location,
+                linear: true,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            });
+        let allocation = match allocation {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: the buffer was never bound or used.
+                unsafe { ctx.device.destroy_buffer(handle, None) };
+                return Err(anyhow!("allocating {size} bytes for buffer '{name}': {e}"));
+            }
+        };
+        // SAFETY: memory and offset come from an allocation made for these requirements.
+        if let Err(e) = unsafe {
+            ctx.device
+                .bind_buffer_memory(handle, allocation.memory(), allocation.offset())
+        } {
+            unsafe { ctx.device.destroy_buffer(handle, None) };
+            let _ = ctx.allocator.lock().map(|mut a| a.free(allocation));
+            return Err(anyhow!("binding memory of buffer '{name}': {e}"));
+        }
+        ctx.set_name(handle, name);
+        ctx.object_created();
+        ctx.memory_allocated(requirements.size as usize);
+        Ok(Self {
+            ctx: Arc::clone(ctx),
+            handle,
+            allocation: Some(allocation),
+            size: desc.size,
+            name: name.to_string(),
+        })
+    }
+
+    /// Creates a host-visible buffer holding `data`.
+    pub fn with_data<T: bytemuck::Pod>(
+        ctx: &Arc<Context>,
+        name: &str,
+        usage: vk::BufferUsageFlags,
+        data: &[T],
+    ) -> Result<Self> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        let mut buffer = Self::new(ctx, name, BufferDesc::upload(bytes.len() as u64, usage))?;
+        buffer.write(0, bytes)?;
+        Ok(buffer)
+    }
+
+    /// Writes bytes at `offset` through the persistent mapping (host-visible buffers only).
+    pub fn write(&mut self, offset: usize, bytes: &[u8]) -> Result<()> {
+        let name = self.name.clone();
+        let mapped = self
+            .allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .ok_or_else(|| anyhow!("buffer '{name}' is not host-visible"))?;
+        mapped
+            .get_mut(offset..offset + bytes.len())
+            .ok_or_else(|| anyhow!("write past the end of buffer '{name}'"))?
+            .copy_from_slice(bytes);
+        Ok(())
+    }
+
+    /// Reads the whole buffer as `T`s (host-visible buffers only; call after the GPU is done).
+    pub fn read<T: bytemuck::Pod>(&self) -> Result<Vec<T>> {
+        let mapped = self
+            .allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .ok_or_else(|| anyhow!("buffer '{}' is not host-visible", self.name))?;
+        let bytes = &mapped[..self.size as usize];
+        Ok(bytemuck::pod_collect_to_vec(bytes))
+    }
+
+    pub fn handle(&self) -> vk::Buffer {
+        self.handle
+    }
+}
+
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        // SAFETY: owners drop buffers only after the submissions using them completed
+        // (every bake submission is waited on before the next step).
+        unsafe { self.ctx.device.destroy_buffer(self.handle, None) };
+        if let Some(allocation) = self.allocation.take() {
+            self.ctx.memory_freed(allocation.size() as usize);
+            if let Ok(mut allocator) = self.ctx.allocator.lock() {
+                let _ = allocator.free(allocation);
+            }
+        }
+        self.ctx.object_destroyed();
+    }
+}

@@ -1,0 +1,434 @@
+//! Command recording, submission and the few barriers the bake needs.
+
+use std::sync::Arc;
+
+use anyhow::{Context as _, Result};
+use ash::vk;
+
+use super::{BindingLayout, Buffer, ComputePipeline, Context, RasterPipeline};
+
+/// One command pool, one primary command buffer and a fence: record, submit, wait.
+pub struct Commands {
+    ctx: Arc<Context>,
+    pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+}
+
+/// A memory dependency between two groups of pipeline stages.
+#[derive(Clone, Copy)]
+struct Hazard {
+    src_stage: vk::PipelineStageFlags,
+    src_access: vk::AccessFlags,
+    dst_stage: vk::PipelineStageFlags,
+    dst_access: vk::AccessFlags,
+}
+
+const SHADER_RW: vk::AccessFlags = vk::AccessFlags::from_raw(
+    vk::AccessFlags::SHADER_READ.as_raw() | vk::AccessFlags::SHADER_WRITE.as_raw(),
+);
+
+impl Commands {
+    pub fn new(ctx: &Arc<Context>, name: &str) -> Result<Self> {
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(ctx.queue_family)
+            .flags(vk::CommandPoolCreateFlags::TRANSIENT);
+        // SAFETY: valid create infos; all handles are owned by the returned value.
+        unsafe {
+            let pool = ctx
+                .device
+                .create_command_pool(&pool_info, None)
+                .context("creating command pool")?;
+            let alloc = vk::CommandBufferAllocateInfo::default()
+                .command_pool(pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1);
+            let cmd = match ctx.device.allocate_command_buffers(&alloc) {
+                Ok(c) => c[0],
+                Err(e) => {
+                    ctx.device.destroy_command_pool(pool, None);
+                    return Err(e).context("allocating command buffer");
+                }
+            };
+            let fence = match ctx
+                .device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+            {
+                Ok(f) => f,
+                Err(e) => {
+                    ctx.device.destroy_command_pool(pool, None);
+                    return Err(e).context("creating fence");
+                }
+            };
+            ctx.set_name(pool, name);
+            ctx.set_name(cmd, name);
+            ctx.object_created();
+            Ok(Self {
+                ctx: Arc::clone(ctx),
+                pool,
+                cmd,
+                fence,
+            })
+        }
+    }
+
+    /// Starts recording. Opens with a full memory barrier so this submission sees every
+    /// write of the previous one (see the module header).
+    pub fn begin(&mut self) -> Result<()> {
+        // SAFETY: the previous submission was waited on in `submit_and_wait`.
+        unsafe {
+            self.ctx
+                .device
+                .reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())?;
+            self.ctx.device.begin_command_buffer(
+                self.cmd,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+        }
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::ALL_COMMANDS,
+            src_access: vk::AccessFlags::MEMORY_WRITE,
+            dst_stage: vk::PipelineStageFlags::ALL_COMMANDS,
+            dst_access: vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE,
+        });
+        Ok(())
+    }
+
+    /// Ends recording, submits, and blocks until the GPU is done. Makes results host-visible.
+    pub fn submit_and_wait(&mut self) -> Result<()> {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::ALL_COMMANDS,
+            src_access: vk::AccessFlags::MEMORY_WRITE,
+            dst_stage: vk::PipelineStageFlags::HOST,
+            dst_access: vk::AccessFlags::HOST_READ,
+        });
+        let cmds = [self.cmd];
+        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
+        // SAFETY: the command buffer is fully recorded; the fence is unsignalled.
+        unsafe {
+            self.ctx.device.end_command_buffer(self.cmd)?;
+            self.ctx
+                .device
+                .queue_submit(self.ctx.queue, &submit, self.fence)
+                .context("vkQueueSubmit failed")?;
+            self.ctx
+                .device
+                .wait_for_fences(&[self.fence], true, u64::MAX)
+                .context("waiting for the GPU (device lost?)")?;
+            self.ctx.device.reset_fences(&[self.fence])?;
+        }
+        Ok(())
+    }
+
+    fn barrier(&self, h: Hazard) {
+        let barrier = [vk::MemoryBarrier::default()
+            .src_access_mask(h.src_access)
+            .dst_access_mask(h.dst_access)];
+        // SAFETY: recording state; a global memory barrier has no handles to validate.
+        unsafe {
+            self.ctx.device.cmd_pipeline_barrier(
+                self.cmd,
+                h.src_stage,
+                h.dst_stage,
+                vk::DependencyFlags::empty(),
+                &barrier,
+                &[],
+                &[],
+            )
+        }
+    }
+
+    /// Fills/copies done, shaders (fragment or compute) may now read and write the buffers.
+    pub fn transfer_to_shaders(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::TRANSFER,
+            src_access: vk::AccessFlags::TRANSFER_WRITE,
+            dst_stage: vk::PipelineStageFlags::FRAGMENT_SHADER
+                | vk::PipelineStageFlags::COMPUTE_SHADER,
+            dst_access: SHADER_RW,
+        });
+    }
+
+    /// The bundle raster wrote linked lists; the exchange compute pass reads them.
+    pub fn raster_to_compute(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::FRAGMENT_SHADER,
+            src_access: vk::AccessFlags::SHADER_WRITE,
+            dst_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            dst_access: SHADER_RW,
+        });
+    }
+
+    /// A compute pass wrote what a later compute pass reads.
+    pub fn compute_to_compute(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            src_access: vk::AccessFlags::SHADER_WRITE,
+            dst_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            dst_access: SHADER_RW,
+        });
+    }
+
+    /// Compute reads of the lists end before the next tile clears and rebuilds them.
+    pub fn compute_to_next_raster(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            src_access: SHADER_RW,
+            dst_stage: vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::FRAGMENT_SHADER,
+            dst_access: vk::AccessFlags::TRANSFER_WRITE | SHADER_RW,
+        });
+    }
+
+    /// Fills `buffer` with a repeated 32-bit word.
+    pub fn fill(&self, buffer: &Buffer, value: u32) {
+        // SAFETY: recording state; whole-size fill of a buffer created with TRANSFER_DST.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_fill_buffer(self.cmd, buffer.handle, 0, vk::WHOLE_SIZE, value)
+        }
+    }
+
+    /// Fills the first `bytes` of `buffer` (a multiple of 4).
+    pub fn fill_range(&self, buffer: &Buffer, bytes: u64, value: u32) {
+        // SAFETY: as `fill`; the range lies within the buffer.
+        unsafe {
+            self.ctx.device.cmd_fill_buffer(
+                self.cmd,
+                buffer.handle,
+                0,
+                bytes.min(buffer.size).max(4),
+                value,
+            )
+        }
+    }
+
+    pub fn copy(&self, src: &Buffer, dst: &Buffer, bytes: u64) {
+        let region = [vk::BufferCopy::default().size(bytes)];
+        // SAFETY: recording state; both buffers are at least `bytes` long.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_copy_buffer(self.cmd, src.handle, dst.handle, &region)
+        }
+    }
+
+    fn push(&self, layout: &BindingLayout, push: &[u8]) {
+        // SAFETY: the layout's push range covers all stages and `push.len()` bytes.
+        unsafe {
+            self.ctx.device.cmd_push_constants(
+                self.cmd,
+                layout.pipeline_layout,
+                vk::ShaderStageFlags::ALL,
+                0,
+                push,
+            )
+        }
+    }
+
+    /// Binds `pipeline` with the shared descriptor set and dispatches `groups` workgroups.
+    pub fn dispatch(
+        &self,
+        pipeline: &ComputePipeline,
+        layout: &BindingLayout,
+        push: &[u8],
+        groups: [u32; 3],
+    ) {
+        // SAFETY: recording state outside a render pass; set and pipeline share `layout`.
+        unsafe {
+            self.ctx.device.cmd_bind_pipeline(
+                self.cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                pipeline.handle,
+            );
+            self.ctx.device.cmd_bind_descriptor_sets(
+                self.cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                layout.pipeline_layout,
+                0,
+                &[layout.set],
+                &[],
+            );
+        }
+        self.push(layout, push);
+        // SAFETY: as above.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_dispatch(self.cmd, groups[0], groups[1], groups[2])
+        }
+    }
+
+    /// Begins the attachment-less render pass of `pipeline` over `extent` pixels, with a
+    /// viewport of `viewport_size` pixels whose origin sits at `-offset` (so one tile of a
+    /// larger virtual viewport lands on the framebuffer).
+    pub fn begin_raster(
+        &self,
+        pipeline: &RasterPipeline,
+        layout: &BindingLayout,
+        extent: [u32; 2],
+        offset: [u32; 2],
+        viewport_size: [u32; 2],
+    ) {
+        let area = vk::Rect2D::default().extent(vk::Extent2D {
+            width: extent[0],
+            height: extent[1],
+        });
+        let begin = vk::RenderPassBeginInfo::default()
+            .render_pass(pipeline.render_pass)
+            .framebuffer(pipeline.framebuffer)
+            .render_area(area);
+        let viewport = [vk::Viewport {
+            x: -(offset[0] as f32),
+            y: -(offset[1] as f32),
+            width: viewport_size[0] as f32,
+            height: viewport_size[1] as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        }];
+        // SAFETY: recording state; render pass, framebuffer and pipeline are compatible.
+        unsafe {
+            let d = &self.ctx.device;
+            d.cmd_begin_render_pass(self.cmd, &begin, vk::SubpassContents::INLINE);
+            d.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::GRAPHICS, pipeline.handle);
+            d.cmd_bind_descriptor_sets(
+                self.cmd,
+                vk::PipelineBindPoint::GRAPHICS,
+                layout.pipeline_layout,
+                0,
+                &[layout.set],
+                &[],
+            );
+            d.cmd_set_viewport(self.cmd, 0, &viewport);
+            d.cmd_set_scissor(self.cmd, 0, &[area]);
+        }
+    }
+
+    pub fn bind_geometry(&self, vertices: &Buffer, indices: &Buffer) {
+        // SAFETY: recording inside a render pass; buffers have vertex/index usage.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_bind_vertex_buffers(self.cmd, 0, &[vertices.handle], &[0]);
+            self.ctx.device.cmd_bind_index_buffer(
+                self.cmd,
+                indices.handle,
+                0,
+                vk::IndexType::UINT32,
+            );
+        }
+    }
+
+    /// Draws `index_count` indices from `first_index` with the given push constants.
+    pub fn draw_indexed(
+        &self,
+        layout: &BindingLayout,
+        push: &[u8],
+        first_index: u32,
+        index_count: u32,
+    ) {
+        self.push(layout, push);
+        // SAFETY: recording inside a render pass with geometry bound.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_draw_indexed(self.cmd, index_count, 1, first_index, 0, 0)
+        }
+    }
+
+    pub fn end_raster(&self) {
+        // SAFETY: a render pass was begun by `begin_raster`.
+        unsafe { self.ctx.device.cmd_end_render_pass(self.cmd) }
+    }
+
+    pub fn reset_timestamps(&self, pool: &TimestampPool) {
+        // SAFETY: recording outside a render pass; the range lies within the pool.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_reset_query_pool(self.cmd, pool.pool, 0, pool.count)
+        }
+    }
+
+    /// Writes timestamp `index` once all previously recorded work has finished.
+    pub fn timestamp(&self, pool: &TimestampPool, index: u32) {
+        if index < pool.count {
+            // SAFETY: the query was reset in this command buffer before use.
+            unsafe {
+                self.ctx.device.cmd_write_timestamp(
+                    self.cmd,
+                    vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                    pool.pool,
+                    index,
+                )
+            }
+        }
+    }
+}
+
+impl Drop for Commands {
+    fn drop(&mut self) {
+        // SAFETY: every submission was waited on; the pool frees its command buffer.
+        unsafe {
+            self.ctx.device.destroy_fence(self.fence, None);
+            self.ctx.device.destroy_command_pool(self.pool, None);
+        }
+        self.ctx.object_destroyed();
+    }
+}
+
+/// A pool of timestamp queries, read back in nanoseconds.
+pub struct TimestampPool {
+    ctx: Arc<Context>,
+    pool: vk::QueryPool,
+    count: u32,
+    period_ns: f64,
+}
+
+impl TimestampPool {
+    /// `None` when the device's queue has no timestamps.
+    pub fn new(ctx: &Arc<Context>, count: u32) -> Result<Option<Self>> {
+        let Some(period_ns) = ctx.info.timestamp_period_ns else {
+            return Ok(None);
+        };
+        let info = vk::QueryPoolCreateInfo::default()
+            .query_type(vk::QueryType::TIMESTAMP)
+            .query_count(count);
+        // SAFETY: valid create info; the handle is owned by the result.
+        let pool = unsafe { ctx.device.create_query_pool(&info, None) }
+            .context("creating timestamp query pool")?;
+        ctx.object_created();
+        Ok(Some(Self {
+            ctx: Arc::clone(ctx),
+            pool,
+            count,
+            period_ns,
+        }))
+    }
+
+    /// Reads the first `n` timestamps (after the submission that wrote them was waited on),
+    /// in nanoseconds.
+    pub fn read_ns(&self, n: u32) -> Result<Vec<f64>> {
+        let n = n.min(self.count);
+        let mut ticks = vec![0u64; n as usize];
+        // SAFETY: the queries 0..n were written by a completed submission.
+        unsafe {
+            self.ctx.device.get_query_pool_results(
+                self.pool,
+                0,
+                &mut ticks,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )?;
+        }
+        Ok(ticks.iter().map(|&t| t as f64 * self.period_ns).collect())
+    }
+}
+
+impl Drop for TimestampPool {
+    fn drop(&mut self) {
+        // SAFETY: no submission using the pool is pending.
+        unsafe { self.ctx.device.destroy_query_pool(self.pool, None) };
+        self.ctx.object_destroyed();
+    }
+}
