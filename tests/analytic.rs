@@ -32,3 +32,51 @@ fn furnace_half_albedo_converges_to_two() {
         "mean {mean}, expected 2 within 1%"
     );
 }
+
+/// Albedo 0.9: E/π = 10. The paper's running-mean lookups would still be ~45% low after
+/// 1024 directions; the EMA lookups with burn-in must be within 2%.
+#[test]
+fn furnace_high_albedo_converges_within_1024_directions() {
+    let scene = common::scene(&library::furnace(0.9, 1.0, 16), "furnace09");
+    let out = common::bake_checked(&scene, &common::small(1024, 64));
+    let (mean, worst, n) = common::deviation(&out, 10.0);
+    eprintln!(
+        "furnace 0.9: mean {mean:.4}, worst {worst:.4}, {n} texels, burn-in {}",
+        out.stats.burn_in
+    );
+    assert!(
+        (mean - 10.0).abs() / 10.0 < 0.02,
+        "mean {mean}, expected 10 within 2%"
+    );
+    assert!(worst < 0.03, "worst texel off by {worst}");
+}
+
+/// A black square above a black floor under a white sky: E/π = 1 - F(point → square).
+#[test]
+fn occluder_shadow_matches_the_form_factor() {
+    let scene = common::scene(&library::occluder(128), "occluder");
+    let out = common::bake_checked(&scene, &common::small(2048, 256));
+    let lm = &out.lightmaps[0];
+    let floor = &scene.lightmaps[0];
+    let (mut checked, mut worst, mut signed) = (0, 0.0f64, 0.0f64);
+    for y in 0..floor.height {
+        for x in 0..floor.width {
+            let Some(p) = common::texel_world_position(&scene, 0, x, y) else {
+                continue;
+            };
+            // Floor texels within 0.15 m of the point under the square's centre.
+            if p.y.abs() > 1e-4 || p.x.hypot(p.z) > 0.15 {
+                continue;
+            }
+            let expected = 1.0 - library::occluder_form_factor(p.x as f64, p.z as f64);
+            let got = lm.texel(x, y)[0] as f64;
+            let rel = (got - expected).abs() / expected;
+            worst = worst.max(rel);
+            signed += (got - expected) / expected;
+            checked += 1;
+        }
+    }
+    eprintln!("occluder: {checked} texels under the centre, mean signed error {:.4}, worst relative error {worst:.4} (1-F = {:.4} at the centre)", signed / checked as f64, 1.0 - library::occluder_form_factor(0.0, 0.0));
+    assert!(checked >= 9, "only {checked} texels checked");
+    assert!(worst < 0.03, "worst relative error {worst} > 3%");
+}

@@ -4,8 +4,60 @@
 //! with exactly the directions of a shorter one. Each direction also carries a random roll
 //! of the bundle window about its axis and a sub-pixel shift, so successive bundles do not
 //! sample the scene on the same grid.
+//!
+//! Two samplers:
+//! - [`Sampler::Stratified`] (default): the Halton sequence in bases 2 and 3 mapped to the
+//!   hemisphere of line orientations by the equal-area map (z = u, φ = 2πv), toroidally
+//!   shifted and then rotated as a whole by a random rotation drawn from the seed. Every
+//!   prefix of the sequence is evenly spread, so a bake can stop at any count; the random
+//!   shift and rotation keep the estimate unbiased over seeds.
+//! - [`Sampler::Random`]: independent uniform orientations, for comparison.
+//!
+//! A line orientation and its opposite are the same bundle, so sampling the hemisphere
+//! covers every line once.
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
+
+/// How bundle orientations are drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sampler {
+    #[default]
+    Stratified,
+    Random,
+}
+
+/// Radical inverse of `i` in `base` (van der Corput).
+fn radical_inverse(mut i: u64, base: u64) -> f64 {
+    let inv = 1.0 / base as f64;
+    let (mut result, mut scale) = (0.0, inv);
+    while i > 0 {
+        result += (i % base) as f64 * scale;
+        i /= base;
+        scale *= inv;
+    }
+    result
+}
+
+/// Uniform random rotation from three uniforms (Shoemake 1992).
+fn random_rotation(rng: &mut SplitMix64) -> Quat {
+    let (u1, u2, u3) = (rng.next_f64(), rng.next_f64(), rng.next_f64());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let (t2, t3) = (std::f64::consts::TAU * u2, std::f64::consts::TAU * u3);
+    Quat::from_xyzw(
+        (a * t2.sin()) as f32,
+        (a * t2.cos()) as f32,
+        (b * t3.sin()) as f32,
+        (b * t3.cos()) as f32,
+    )
+    .normalize()
+}
+
+fn hemisphere(u: f64, v: f64) -> Vec3 {
+    let z = u;
+    let phi = std::f64::consts::TAU * v;
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    Vec3::new((s * phi.cos()) as f32, (s * phi.sin()) as f32, z as f32).normalize()
+}
 
 /// One bundle: the projection direction and how its pixel grid is placed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,15 +93,27 @@ impl SplitMix64 {
     }
 }
 
-/// Direction `index` of the sequence for `seed`.
+/// Direction `index` of the stratified sequence for `seed`.
 pub fn direction(seed: u64, index: u64) -> Direction {
+    direction_with(Sampler::Stratified, seed, index)
+}
+
+/// Direction `index` of `sampler`'s sequence for `seed`.
+pub fn direction_with(sampler: Sampler, seed: u64, index: u64) -> Direction {
     let mut rng = SplitMix64::new(seed ^ index.wrapping_mul(0xd1b5_4a32_d192_ed03));
     rng.next_u64();
-    // Uniform on the sphere: z uniform in [-1, 1], azimuth uniform.
-    let z = 1.0 - 2.0 * rng.next_f64();
-    let phi = std::f64::consts::TAU * rng.next_f64();
-    let s = (1.0 - z * z).max(0.0).sqrt();
-    let forward = Vec3::new((s * phi.cos()) as f32, (s * phi.sin()) as f32, z as f32).normalize();
+    let forward = match sampler {
+        Sampler::Random => hemisphere(rng.next_f64(), rng.next_f64()),
+        Sampler::Stratified => {
+            // Shift and rotation depend on the seed only, so they are shared by the whole set.
+            let mut set_rng = SplitMix64::new(seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ 0x5eed);
+            let shift = (set_rng.next_f64(), set_rng.next_f64());
+            let rotation = random_rotation(&mut set_rng);
+            let u = (radical_inverse(index, 2) + shift.0).fract();
+            let v = (radical_inverse(index, 3) + shift.1).fract();
+            (rotation * hemisphere(u, v)).normalize()
+        }
+    };
     let roll = (std::f64::consts::TAU * rng.next_f64()) as f32;
     let jitter = [(rng.next_f64() - 0.5) as f32, (rng.next_f64() - 0.5) as f32];
     Direction {
@@ -69,36 +133,83 @@ mod tests {
             assert_eq!(direction(7, i), direction(7, i));
         }
         assert_ne!(direction(7, 3), direction(8, 3));
+        assert_ne!(direction_with(Sampler::Random, 7, 3), direction(7, 3));
     }
 
-    /// Chi-square test of uniformity on the sphere over 6 x 8 equal-area cells
-    /// (z bands x azimuth sectors). 47 degrees of freedom: the 0.1% critical value is 82.7.
-    #[test]
-    fn directions_are_uniform_on_the_sphere() {
+    /// Chi-square statistic of line orientations (folded to z >= 0) over 6 x 8 equal-area
+    /// cells of the hemisphere (z bands x azimuth sectors).
+    fn chi_square(sampler: Sampler, seed: u64, n: u64) -> f64 {
         const Z_BANDS: usize = 6;
         const SECTORS: usize = 8;
-        let n = 48_000;
         let mut cells = [0u32; Z_BANDS * SECTORS];
         for i in 0..n {
-            let d = direction(1, i).forward;
+            let mut d = direction_with(sampler, seed, i).forward;
             assert!((d.length() - 1.0).abs() < 1e-5);
-            let band = (((d.z + 1.0) * 0.5 * Z_BANDS as f32) as usize).min(Z_BANDS - 1);
+            if d.z < 0.0 {
+                d = -d;
+            }
+            let band = ((d.z * Z_BANDS as f32) as usize).min(Z_BANDS - 1);
             let phi = d.y.atan2(d.x).rem_euclid(std::f32::consts::TAU);
             let sector = ((phi / std::f32::consts::TAU * SECTORS as f32) as usize).min(SECTORS - 1);
             cells[band * SECTORS + sector] += 1;
         }
         let expected = n as f64 / cells.len() as f64;
-        let chi2: f64 = cells
+        cells
             .iter()
             .map(|&c| (c as f64 - expected).powi(2) / expected)
-            .sum();
-        assert!(
-            chi2 < 82.7,
-            "chi-square {chi2:.1} over {} cells",
-            cells.len()
-        );
+            .sum()
     }
 
+    /// 47 degrees of freedom: the 0.1% critical value is 82.7. The stratified set must pass
+    /// for every prefix length tried.
+    #[test]
+    fn both_samplers_are_uniform_over_line_orientations() {
+        for seed in [1, 2, 3] {
+            let random = chi_square(Sampler::Random, seed, 48_000);
+            assert!(random < 82.7, "random sampler: chi-square {random:.1}");
+            for n in [480, 4_800, 48_000] {
+                let stratified = chi_square(Sampler::Stratified, seed, n);
+                assert!(
+                    stratified < 82.7,
+                    "stratified, {n} directions: chi-square {stratified:.1}"
+                );
+            }
+        }
+    }
+
+    /// Cosine-weighted blocked fraction of the hemisphere above the occluder scene's centre
+    /// point (a unit square at height 0.5): the stratified set must estimate it at least 4x
+    /// more accurately (RMS over 16 seeds, 1024 directions) than random sampling.
+    #[test]
+    fn stratified_directions_estimate_a_form_factor_better_than_random() {
+        let estimate = |sampler: Sampler, seed: u64, n: u64| {
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            for i in 0..n {
+                let mut d = direction_with(sampler, seed, i).forward;
+                if d.y < 0.0 {
+                    d = -d;
+                }
+                let t = 0.5 / d.y;
+                let blocked = (d.x * t).abs() <= 0.5 && (d.z * t).abs() <= 0.5;
+                num += d.y as f64 * if blocked { 1.0 } else { 0.0 };
+                den += d.y as f64;
+            }
+            num / den
+        };
+        let exact = 0.554_148; // 4 x the corner formula f(1, 1)
+        let rms = |sampler| {
+            let sq: f64 = (0..16)
+                .map(|s| (estimate(sampler, s, 1024) - exact).powi(2))
+                .sum();
+            (sq / 16.0).sqrt()
+        };
+        let (random, stratified) = (rms(Sampler::Random), rms(Sampler::Stratified));
+        eprintln!("form factor rms error at 1024 directions: stratified {stratified:.5}, random {random:.5}");
+        assert!(
+            stratified * 4.0 < random,
+            "rms error: stratified {stratified:.5}, random {random:.5}"
+        );
+    }
     #[test]
     fn jitter_and_roll_stay_in_range() {
         for i in 0..1000 {

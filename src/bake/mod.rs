@@ -47,6 +47,8 @@ pub struct BakeSettings {
     /// radius r; texels much smaller than a pixel get few fragments per direction.
     pub bundle_res: u32,
     pub seed: u64,
+    /// How bundle orientations are drawn (stratified by default).
+    pub sampler: directions::Sampler,
     /// W: lookups average over about the last W directions. 1 propagates fastest but is
     /// noisy; larger is smoother but each bounce needs ≈ W directions to arrive.
     pub lookup_window: f32,
@@ -65,6 +67,7 @@ impl Default for BakeSettings {
             directions: 1024,
             bundle_res: 1024,
             seed: 1,
+            sampler: directions::Sampler::Stratified,
             lookup_window: 8.0,
             burn_in: None,
             initial_node_capacity: None,
@@ -506,7 +509,7 @@ fn run_directions(
     };
 
     for index in 0..settings.directions {
-        let direction = directions::direction(settings.seed, index as u64);
+        let direction = directions::direction_with(settings.sampler, settings.seed, index as u64);
         let window = Window::new(&direction, center, radius, settings.bundle_res);
         let accumulate = index >= plan.burn_in;
         loop {

@@ -78,3 +78,30 @@ pub fn deviation(out: &BakeOutput, expected: f32) -> (f64, f64, usize) {
     }
     (sum / n as f64, worst, n / 3)
 }
+
+/// World position of the centre of texel (x, y) of light map `lightmap`, if a triangle's
+/// light-map UVs contain it.
+pub fn texel_world_position(scene: &Scene, lightmap: usize, x: u32, y: u32) -> Option<glam::Vec3> {
+    let lm = &scene.lightmaps[lightmap];
+    let p = glam::Vec2::new(
+        (x as f32 + 0.5) / lm.width as f32,
+        (y as f32 + 0.5) / lm.height as f32,
+    );
+    for inst in scene.instances.iter().filter(|i| i.lightmap == lightmap) {
+        for tri in inst.indices.chunks_exact(3) {
+            let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| inst.lightmap_uvs[i as usize]);
+            let area = (b - a).perp_dot(c - a);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            let wb = (p - a).perp_dot(c - a) / area;
+            let wc = (b - a).perp_dot(p - a) / area;
+            let wa = 1.0 - wb - wc;
+            if wa >= 0.0 && wb >= 0.0 && wc >= 0.0 {
+                let [pa, pb, pc] = [tri[0], tri[1], tri[2]].map(|i| inst.positions[i as usize]);
+                return Some(pa * wa + pb * wb + pc * wc);
+            }
+        }
+    }
+    None
+}

@@ -1,0 +1,138 @@
+//! Linked-list capacity: overflow is detected and handled (grown or tiled), never dropped;
+//! deep lists take the quadratic path; results do not depend on either.
+
+mod common;
+
+use bundlebake::bake::BakeSettings;
+use bundlebake::scene::builder::{chart_quads, orient_quad, MaterialDesc, NodeDesc, SceneBuilder};
+use bundlebake::scene::library;
+use glam::Vec3;
+
+fn same_maps(a: &bundlebake::bake::BakeOutput, b: &bundlebake::bake::BakeOutput) {
+    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
+        assert_eq!(x.rgba, y.rgba, "light maps differ");
+    }
+}
+
+#[test]
+fn overflowing_node_buffer_gives_identical_light_maps() {
+    let scene = common::scene(&library::furnace(0.5, 1.0, 16), "overflow");
+    let base = common::small(96, 128);
+    let ample = common::bake_checked(&scene, &base);
+    assert_eq!(ample.stats.overflow_retries, 0);
+
+    // Far too small to start with: the buffer must grow.
+    let grown = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            initial_node_capacity: Some(64),
+            ..base.clone()
+        },
+    );
+    assert!(grown.stats.overflow_retries > 0, "no overflow was provoked");
+    assert_eq!(grown.stats.tiles_per_side, 1);
+    same_maps(&ample, &grown);
+
+    // A ceiling below one direction's fragment count: the direction must be tiled.
+    let tiled = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            initial_node_capacity: Some(64),
+            max_node_capacity: Some(4096),
+            ..base.clone()
+        },
+    );
+    eprintln!(
+        "ample: {} fragments; tiled: {} tiles per side, {} retries",
+        ample.stats.fragments, tiled.stats.tiles_per_side, tiled.stats.overflow_retries
+    );
+    assert!(tiled.stats.tiles_per_side > 1, "no tiling happened");
+    assert_eq!(
+        tiled.stats.fragments, ample.stats.fragments,
+        "fragments were lost"
+    );
+    same_maps(&ample, &tiled);
+}
+
+#[test]
+fn same_seed_gives_bit_identical_light_maps() {
+    let scene = common::scene(&library::cornell_box(), "determinism");
+    let settings = BakeSettings {
+        directions: 48,
+        bundle_res: 128,
+        ..Default::default()
+    };
+    let a = common::bake_checked(&scene, &settings);
+    let b = common::bake_checked(&scene, &settings);
+    same_maps(&a, &b);
+    let c = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            seed: 2,
+            ..settings
+        },
+    );
+    assert_ne!(
+        a.lightmaps[0].rgba, c.lightmaps[0].rgba,
+        "the seed has no effect"
+    );
+}
+
+/// 40 stacked black planes under a white sky: every pixel's list is longer than the sorted
+/// capacity (32), so the quadratic walk runs. Only the top plane sees the sky (E/π = 1); every
+/// other plane looks at the back of the one above (E/π = 0), apart from the sky it sees
+/// sideways through the 1 cm gaps: from texels within 0.5 m of the centre, at most elevations
+/// below 0.01/0.5 rad, i.e. E/π < 0.02² = 4e-4.
+#[test]
+fn deep_lists_find_the_right_neighbours() {
+    const LAYERS: usize = 40;
+    let mut s = SceneBuilder::new();
+    s.environment([1.0, 1.0, 1.0]);
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let quads: Vec<Vec<[Vec3; 4]>> = (0..LAYERS)
+        .map(|k| {
+            let y = k as f32 * 0.01;
+            vec![orient_quad(
+                [
+                    Vec3::new(-1.0, y, -1.0),
+                    Vec3::new(1.0, y, -1.0),
+                    Vec3::new(1.0, y, 1.0),
+                    Vec3::new(-1.0, y, 1.0),
+                ],
+                Vec3::Y,
+            )]
+        })
+        .collect();
+    for (k, group) in quads.iter().enumerate() {
+        let charts = chart_quads(std::slice::from_ref(group), 16, 2).unwrap();
+        let mesh = s.mesh(charts[0].to_mesh(&format!("layer{k}"), black));
+        s.node(
+            NodeDesc::new(&format!("layer{k}"), Some(mesh)).with_lightmap(&format!("layer{k}"), 16),
+        );
+    }
+    let scene = common::scene(&s, "deep");
+    let out = common::bake_checked(&scene, &common::small(16, 64));
+    for (k, lm) in out.lightmaps.iter().enumerate() {
+        let name = &scene.lightmaps[k].name;
+        let layer: usize = name.trim_start_matches("layer").parse().unwrap();
+        let expected = if layer == LAYERS - 1 { 1.0 } else { 0.0 };
+        let mut checked = 0;
+        for y in 0..lm.height {
+            for x in 0..lm.width {
+                let Some(p) = common::texel_world_position(&scene, k, x, y) else {
+                    continue;
+                };
+                if p.x.abs() > 0.5 || p.z.abs() > 0.5 {
+                    continue;
+                }
+                let got = lm.texel(x, y)[0];
+                assert!(
+                    (got - expected).abs() < 4e-4,
+                    "layer {layer}, texel ({x}, {y}): E/pi {got}, expected {expected}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 4, "layer {layer}: only {checked} texels checked");
+    }
+}
