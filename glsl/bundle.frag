@@ -13,7 +13,8 @@ void main() {
     if (slot >= pc.tile.w) {
         return;
     }
-    uvec2 pixel = uvec2(gl_FragCoord.xy);
+    uvec2 tile_origin = uvec2(pc.pass_info.w & 0xffffu, pc.pass_info.w >> 16);
+    uvec2 pixel = uvec2(gl_FragCoord.xy) - tile_origin;
     uint pixel_index = pixel.y * pc.tile.x + pixel.x;
 
     uint width = pc.draw.y;

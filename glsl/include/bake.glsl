@@ -11,7 +11,7 @@ layout(push_constant) uniform Push {
     vec4 axis_forward;   // projection direction (xyz), 1 / (2 * depth radius) (w)
     uvec4 draw;          // light-map first texel, width, height, material
     uvec4 tile;          // tile width, height (pixels), counter slot, node capacity
-    uvec4 pass_info;     // texel count, flags (PASS_ACCUMULATE), fixed-point bits, unused
+    uvec4 pass_info;     // texel count, flags (PASS_ACCUMULATE), fixed-point bits, tile origin (x | y << 16)
     vec4 environment;    // constant environment radiance (rgb), estimate EMA decay (w)
 } pc;
 

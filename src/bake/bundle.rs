@@ -3,9 +3,9 @@
 //!
 //! The window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
 //! widened a little so jitter never pushes geometry out), `R × R` pixels. It can be cut into
-//! `T × T` tiles that are rasterized one after another into the same list buffers: each tile
-//! is a framebuffer of the tile's size and a viewport of the whole window shifted by the
-//! tile's origin, so shaders see tile-local pixel coordinates and nothing else changes.
+//! `T × T` tiles that are rasterized one after another into the same list buffers: every tile
+//! uses the same viewport over the whole window and a scissor rectangle, so a tiled direction
+//! produces exactly the fragments of an untiled one.
 
 use std::sync::Arc;
 

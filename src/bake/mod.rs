@@ -469,8 +469,7 @@ fn run_directions(
     texel_buffers.bind(&layout);
     lists.bind(&layout);
 
-    let side = lists.tiling.tile_side();
-    let mut raster = bundle::raster_pipeline(ctx, &layout, [side, side])?;
+    let raster = bundle::raster_pipeline(ctx, &layout, [settings.bundle_res; 2])?;
     let passes = ExchangePasses::new(ctx, &layout)?;
     let mut commands = Commands::new(ctx, "bake")?;
     let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES + 2)?;
@@ -514,8 +513,6 @@ fn run_directions(
         let accumulate = index >= plan.burn_in;
         loop {
             let tiling = lists.tiling;
-            let side = tiling.tile_side();
-            raster.resize([side, side])?;
             let mut push = base_push;
             window.apply(&mut push);
             if accumulate {
@@ -540,13 +537,14 @@ fn run_directions(
                 }
                 tiles_used = tile + 1;
                 push.tile = [size[0], size[1], tile, lists.capacity as u32];
+                push.pass_info[3] = origin[0] | (origin[1] << 16);
                 commands.fill_range(
                     &lists.heads,
                     size[0] as u64 * size[1] as u64 * 4,
                     shared::LIST_END,
                 );
                 commands.transfer_to_shaders();
-                commands.begin_raster(&raster, &layout, size, origin, [tiling.resolution; 2]);
+                commands.begin_raster(&raster, &layout, origin, size);
                 commands.bind_geometry(&gpu_scene.vertices, &gpu_scene.indices);
                 for draw in &gpu_scene.draws {
                     push.draw = [

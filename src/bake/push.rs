@@ -14,7 +14,7 @@ pub struct Push {
     pub draw: [u32; 4],
     /// Tile width, height, counter slot, node capacity.
     pub tile: [u32; 4],
-    /// Texel count, flags, fixed-point bits, unused.
+    /// Texel count, flags, fixed-point bits, tile origin (x | y << 16).
     pub pass_info: [u32; 4],
     /// Environment radiance (rgb), estimate decay (w).
     pub environment: [f32; 4],

@@ -260,30 +260,36 @@ impl Commands {
         }
     }
 
-    /// Begins the attachment-less render pass of `pipeline` over `extent` pixels, with a
-    /// viewport of `viewport_size` pixels whose origin sits at `-offset` (so one tile of a
-    /// larger virtual viewport lands on the framebuffer).
+    /// Begins the attachment-less render pass of `pipeline` with a viewport covering its
+    /// whole framebuffer, drawing only inside the scissor rectangle (`origin`, `size`). Tiles
+    /// share one viewport, so every tile rasterizes exactly the fragments an untiled pass
+    /// would, bit for bit.
     pub fn begin_raster(
         &self,
         pipeline: &RasterPipeline,
         layout: &BindingLayout,
-        extent: [u32; 2],
-        offset: [u32; 2],
-        viewport_size: [u32; 2],
+        origin: [u32; 2],
+        size: [u32; 2],
     ) {
-        let area = vk::Rect2D::default().extent(vk::Extent2D {
-            width: extent[0],
-            height: extent[1],
-        });
+        let area = vk::Rect2D {
+            offset: vk::Offset2D {
+                x: origin[0] as i32,
+                y: origin[1] as i32,
+            },
+            extent: vk::Extent2D {
+                width: size[0],
+                height: size[1],
+            },
+        };
         let begin = vk::RenderPassBeginInfo::default()
             .render_pass(pipeline.render_pass)
             .framebuffer(pipeline.framebuffer)
             .render_area(area);
         let viewport = [vk::Viewport {
-            x: -(offset[0] as f32),
-            y: -(offset[1] as f32),
-            width: viewport_size[0] as f32,
-            height: viewport_size[1] as f32,
+            x: 0.0,
+            y: 0.0,
+            width: pipeline.extent[0] as f32,
+            height: pipeline.extent[1] as f32,
             min_depth: 0.0,
             max_depth: 1.0,
         }];

@@ -178,7 +178,7 @@ pub struct RasterPipelineDesc<'a> {
     pub tess_evaluation: Option<&'a [u32]>,
     pub fragment: &'a [u32],
     pub vertex_layout: VertexLayout,
-    /// Largest framebuffer (tile) the pipeline draws into.
+    /// Framebuffer size: the whole bundle window (tiles are scissor rectangles in it).
     pub extent: [u32; 2],
 }
 
@@ -242,14 +242,6 @@ impl RasterPipeline {
                 .with_context(|| format!("creating {}x{} framebuffer", extent[0], extent[1]))?;
         }
         self.extent = extent;
-        Ok(())
-    }
-
-    /// Makes the framebuffer `extent` pixels (tiles change size when the bundle is tiled).
-    pub fn resize(&mut self, extent: [u32; 2]) -> Result<()> {
-        if extent != self.extent {
-            self.create_framebuffer(extent)?;
-        }
         Ok(())
     }
 
