@@ -1,1 +1,293 @@
-fn main() {}
+//! The `bundlebake` command line: `bake`, `bench` and `make-scenes`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::{bail, Context as _, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+
+use bundlebake::bake::{self, directions::Sampler, BakeOutput, BakeSettings};
+use bundlebake::scene::{self, LoadOptions, Scene};
+use bundlebake::vk::{Context, ContextDesc};
+use bundlebake::{io, scene::library};
+
+#[derive(Parser)]
+#[command(
+    name = "bundlebake",
+    version,
+    about = "Bakes diffuse global illumination into light maps with global ray-bundles on Vulkan"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SamplerArg {
+    Stratified,
+    Random,
+}
+
+#[derive(clap::Args, Clone)]
+struct BakeArgs {
+    /// Bundle directions, burn-in included (typical 256-10000).
+    #[arg(long, default_value_t = 1024)]
+    directions: u32,
+    /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere).
+    #[arg(long, default_value_t = 1024)]
+    bundle_res: u32,
+    /// Light-map resolution for nodes whose extras don't set lightmap_res.
+    #[arg(long, default_value_t = 256)]
+    lightmap_res: u32,
+    /// Seed of the direction sequence; the same seed gives the same light maps.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// How bundle directions are drawn.
+    #[arg(long = "directions-sampler", value_enum, default_value_t = SamplerArg::Stratified)]
+    sampler: SamplerArg,
+    /// Lookups average over about this many recent directions (>= 1).
+    #[arg(long, default_value_t = 8.0)]
+    lookup_window: f32,
+    /// Directions before output accumulation starts (default: from the largest albedo).
+    #[arg(long)]
+    burn_in: Option<u32>,
+    /// Initial linked-list capacity in fragments (grows on overflow).
+    #[arg(long)]
+    node_capacity: Option<u64>,
+    /// Largest linked-list capacity; beyond it directions are tiled (default: device limit).
+    #[arg(long)]
+    max_node_capacity: Option<u64>,
+    /// Use the first Vulkan device whose name contains this.
+    #[arg(long)]
+    device: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Bake the light maps of a glTF scene.
+    Bake {
+        /// Scene file (.gltf or .glb).
+        scene: PathBuf,
+        /// Output directory for <lightmap>.exr, <lightmap>.png and manifest.json.
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        args: BakeArgs,
+    },
+    /// Measure time per direction, throughput and memory at several bundle resolutions.
+    Bench {
+        /// Scene file (default: the bundled Cornell box).
+        scene: Option<PathBuf>,
+        /// Bundle resolutions to measure, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [512u32, 1024])]
+        bundle_res: Vec<u32>,
+        /// Directions per measurement.
+        #[arg(long, default_value_t = 32)]
+        directions: u32,
+        #[arg(long)]
+        device: Option<String>,
+    },
+    /// Write the bundled scenes (Cornell box and analytic test scenes) into a directory.
+    MakeScenes { dir: PathBuf },
+}
+
+fn settings_from(args: &BakeArgs) -> BakeSettings {
+    BakeSettings {
+        directions: args.directions,
+        bundle_res: args.bundle_res,
+        seed: args.seed,
+        sampler: match args.sampler {
+            SamplerArg::Stratified => Sampler::Stratified,
+            SamplerArg::Random => Sampler::Random,
+        },
+        lookup_window: args.lookup_window,
+        burn_in: args.burn_in,
+        initial_node_capacity: args.node_capacity,
+        max_node_capacity: args.max_node_capacity,
+    }
+}
+
+fn open_context(device: Option<String>) -> Result<Arc<Context>> {
+    let ctx = Context::new(&ContextDesc::from_env(device))?;
+    eprintln!(
+        "device: {}{}",
+        ctx.describe(),
+        if ctx.validation_enabled() {
+            " [validation on]"
+        } else {
+            ""
+        }
+    );
+    Ok(ctx)
+}
+
+fn load_scene(path: &Path, lightmap_res: u32) -> Result<Scene> {
+    if lightmap_res == 0 || lightmap_res > scene::MAX_LIGHTMAP_RES {
+        bail!(
+            "--lightmap-res must be in 1..={}, got {lightmap_res}",
+            scene::MAX_LIGHTMAP_RES
+        );
+    }
+    scene::load(
+        path,
+        &LoadOptions {
+            default_lightmap_res: lightmap_res,
+        },
+    )
+}
+
+/// Bakes with a progress bar and fails if the validation layer spoke.
+fn run_bake(ctx: &Arc<Context>, scene: &Scene, settings: &BakeSettings) -> Result<BakeOutput> {
+    let bar = indicatif::ProgressBar::new(settings.directions as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} directions, {elapsed} elapsed, ~{eta} left",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let output = bake::bake(ctx, scene, settings, &mut |done, _| {
+        bar.set_position(done as u64)
+    });
+    bar.finish_and_clear();
+    let output = output?;
+    let messages = ctx.validation_messages();
+    if !messages.is_empty() {
+        bail!(
+            "the Vulkan validation layer reported {} message(s); nothing was written",
+            messages.len()
+        );
+    }
+    Ok(output)
+}
+
+fn bake_command(scene_path: &Path, out_dir: &Path, args: &BakeArgs) -> Result<()> {
+    let settings = settings_from(args);
+    let scene = load_scene(scene_path, args.lightmap_res)?;
+    let ctx = open_context(args.device.clone())?;
+    for pass in bake::BakePlan::new(&scene, &settings).passes {
+        eprintln!(
+            "  {} {}: {}",
+            if pass.runs { "+" } else { "-" },
+            pass.name,
+            pass.why
+        );
+    }
+    let output = run_bake(&ctx, &scene, &settings)?;
+    if let Some(wanted) = output.plan.burn_in_wanted {
+        eprintln!(
+            "warning: albedo {:.3} needs {wanted} burn-in directions for <0.5% bias; only {} of {} were used — raise --directions",
+            scene.max_albedo(),
+            output.stats.burn_in,
+            settings.directions
+        );
+    }
+
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("creating output directory '{}'", out_dir.display()))?;
+    for (desc, image) in scene.lightmaps.iter().zip(&output.lightmaps) {
+        io::write_exr(&out_dir.join(format!("{}.exr", desc.name)), image)?;
+        io::write_preview_png(&out_dir.join(format!("{}.png", desc.name)), image)?;
+    }
+    io::write_json(
+        &out_dir.join("manifest.json"),
+        &io::manifest(&scene, &settings, &output, &ctx.describe()),
+    )?;
+
+    let s = &output.stats;
+    println!(
+        "baked {} light map(s) of '{}': {} directions ({} burn-in) at {}², {} fragments, {} pairs, {:.3e} pairs/s, {:.2} s -> {}",
+        scene.lightmaps.len(),
+        scene_path.display(),
+        s.directions,
+        s.burn_in,
+        settings.bundle_res,
+        s.fragments,
+        s.fragment_pairs,
+        s.fragment_pairs as f64 / s.seconds.max(1e-9),
+        s.seconds,
+        out_dir.display()
+    );
+    Ok(())
+}
+
+fn bench_command(
+    scene_path: Option<PathBuf>,
+    resolutions: &[u32],
+    directions: u32,
+    device: Option<String>,
+) -> Result<()> {
+    let scene = match scene_path {
+        Some(path) => load_scene(&path, 256)?,
+        None => {
+            let dir = std::env::temp_dir().join(format!("bundlebake-bench-{}", std::process::id()));
+            std::fs::create_dir_all(&dir)?;
+            let path = dir.join("cornell_box.gltf");
+            library::cornell_box().write_gltf(&path)?;
+            let scene = load_scene(&path, 256)?;
+            let _ = std::fs::remove_dir_all(&dir);
+            scene
+        }
+    };
+    let ctx = open_context(device)?;
+    println!(
+        "scene '{}': {} triangles, {} texels; {directions} directions per row",
+        scene.source.display(),
+        scene.triangle_count(),
+        scene.texel_count()
+    );
+    println!("| bundle | ms/direction (wall) | raster+list ms | exchange ms | resolve ms | fragments/s (raster) | pairs/s (exchange) | pairs/s (wall) | peak device MiB |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for &res in resolutions {
+        let settings = BakeSettings {
+            directions,
+            bundle_res: res,
+            burn_in: Some(0),
+            ..Default::default()
+        };
+        let out = run_bake(&ctx, &scene, &settings)?;
+        let s = &out.stats;
+        let n = directions as f64;
+        println!(
+            "| {res}² | {:.1} | {:.1} | {:.1} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.1} |",
+            s.seconds * 1e3 / n,
+            s.raster_ns * 1e-6 / n,
+            s.exchange_ns * 1e-6 / n,
+            s.resolve_ns * 1e-6 / n,
+            s.fragments as f64 / (s.raster_ns * 1e-9).max(1e-12),
+            s.fragment_pairs as f64 / (s.exchange_ns * 1e-9).max(1e-12),
+            s.fragment_pairs as f64 / s.seconds.max(1e-12),
+            s.peak_device_bytes as f64 / (1024.0 * 1024.0)
+        );
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Bake {
+            scene,
+            output,
+            args,
+        } => bake_command(scene, output, args),
+        Command::Bench {
+            scene,
+            bundle_res,
+            directions,
+            device,
+        } => bench_command(scene.clone(), bundle_res, *directions, device.clone()),
+        Command::MakeScenes { dir } => library::write_bundled(dir).map(|paths| {
+            for p in paths {
+                println!("wrote {}", p.display());
+            }
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

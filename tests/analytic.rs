@@ -80,3 +80,29 @@ fn occluder_shadow_matches_the_form_factor() {
     assert!(checked >= 9, "only {checked} texels checked");
     assert!(worst < 0.03, "worst relative error {worst} > 3%");
 }
+
+/// The default scene bakes cleanly: finite, non-negative, nearly every covered texel reached.
+#[test]
+fn cornell_box_bakes_finite_and_covered() {
+    let scene = common::scene(&library::cornell_box(), "cornell");
+    let out = common::bake_checked(&scene, &common::small(64, 256));
+    let lm = &out.lightmaps[0];
+    assert!(lm.rgba.iter().all(|v| v.is_finite() && *v >= 0.0));
+    assert!(
+        lm.covered_texels > 10_000,
+        "{} covered texels",
+        lm.covered_texels
+    );
+    assert!(
+        (lm.filled_texels as f64) < 0.02 * lm.covered_texels as f64,
+        "{} of {} covered texels got no fragment",
+        lm.filled_texels,
+        lm.covered_texels
+    );
+    let brightest = lm.rgba.chunks_exact(4).map(|t| t[0]).fold(0.0f32, f32::max);
+    // Nothing can receive more than a full hemisphere of the light's radiance (17 in red).
+    assert!(
+        brightest > 0.1 && brightest < 17.0,
+        "brightest red texel {brightest}"
+    );
+}

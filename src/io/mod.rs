@@ -1,1 +1,261 @@
-//! Output files.
+//! Output files: light maps as EXR, previews as PNG, the bake manifest as JSON.
+//!
+//! Every file is written to a temporary name beside its destination and renamed into place
+//! only when complete, so a failed or interrupted bake never leaves a partial file under the
+//! final name. Nothing here knows about Vulkan.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result};
+
+use crate::bake::LightmapImage;
+
+/// Writes `path` via `path.tmp` and a rename; `write` produces the temporary file.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let result = write(&tmp).and_then(|()| {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming '{}' to '{}'", tmp.display(), path.display()))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// RGBA float32 EXR; RGB = E/π (linear), A = coverage. Row y = 0 is the top of the image,
+/// as it is the top row of the light map (glTF v = 0).
+pub fn write_exr(path: &Path, image: &LightmapImage) -> Result<()> {
+    write_atomically(path, |tmp| {
+        let w = image.width as usize;
+        exr::prelude::write_rgba_file(tmp, w, image.height as usize, |x, y| {
+            let i = 4 * (y * w + x);
+            (
+                image.rgba[i],
+                image.rgba[i + 1],
+                image.rgba[i + 2],
+                image.rgba[i + 3],
+            )
+        })
+        .with_context(|| format!("writing EXR '{}'", tmp.display()))
+    })
+}
+
+/// Reads an RGBA EXR back (for tests and tools): (width, height, rgba).
+pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+    use exr::prelude::*;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![0.0f32; 4 * resolution.width() * resolution.height()],
+            )
+        },
+        |(w, pixels), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+            let i = 4 * (pos.y() * *w + pos.x());
+            pixels[i..i + 4].copy_from_slice(&[r, g, b, a]);
+        },
+    )
+    .with_context(|| format!("reading EXR '{}'", path.display()))?;
+    let size = image.layer_data.size;
+    Ok((
+        size.width() as u32,
+        size.height() as u32,
+        image.layer_data.channel_data.pixels.1,
+    ))
+}
+
+/// Exposure that maps the 99th percentile of covered texels to 0.8 before tone mapping.
+fn preview_exposure(image: &LightmapImage) -> f32 {
+    let mut lum: Vec<f32> = image
+        .rgba
+        .chunks_exact(4)
+        .filter(|t| t[3] > 0.0)
+        .map(|t| 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2])
+        .filter(|l| l.is_finite())
+        .collect();
+    if lum.is_empty() {
+        return 1.0;
+    }
+    lum.sort_by(f32::total_cmp);
+    let p99 = lum[(lum.len() - 1) * 99 / 100];
+    if p99 > 0.0 {
+        // Reinhard x/(1+x) = 0.8 at x = 4.
+        4.0 / p99
+    } else {
+        1.0
+    }
+}
+
+fn srgb_encode(linear: f32) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    let s = if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// A tone-mapped sRGB preview: auto exposure, Reinhard, uncovered texels dimmed to a grey
+/// checkerboard so charts stand out.
+pub fn write_preview_png(path: &Path, image: &LightmapImage) -> Result<()> {
+    let exposure = preview_exposure(image);
+    let (w, h) = (image.width as usize, image.height as usize);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let t = &image.rgba[4 * (y * w + x)..4 * (y * w + x) + 4];
+            if t[3] > 0.0 {
+                for &c in &t[..3] {
+                    let v = c * exposure;
+                    rgb.push(srgb_encode(v / (1.0 + v)));
+                }
+            } else {
+                let checker = if ((x / 8) + (y / 8)) % 2 == 0 { 40 } else { 56 };
+                rgb.extend([checker; 3]);
+            }
+        }
+    }
+    write_png_rgb(path, image.width, image.height, &rgb)
+}
+
+/// An 8-bit sRGB PNG.
+pub fn write_png_rgb(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    write_atomically(path, |tmp| {
+        let file =
+            std::fs::File::create(tmp).with_context(|| format!("creating '{}'", tmp.display()))?;
+        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()?;
+        Ok(())
+    })
+}
+
+/// Pretty JSON.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
+    write_atomically(path, |tmp| {
+        let text = serde_json::to_string_pretty(value)?;
+        std::fs::write(tmp, text + "\n").with_context(|| format!("writing '{}'", tmp.display()))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn image() -> LightmapImage {
+        LightmapImage {
+            width: 3,
+            height: 2,
+            rgba: (0..24).map(|i| i as f32 * 0.25).collect(),
+            covered_texels: 6,
+            filled_texels: 0,
+        }
+    }
+
+    #[test]
+    fn exr_round_trips_exactly_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("bundlebake-io-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("map.exr");
+        write_exr(&path, &image()).unwrap();
+        let (w, h, rgba) = read_exr(&path).unwrap();
+        assert_eq!((w, h), (3, 2));
+        assert_eq!(rgba, image().rgba);
+        assert!(!dir.join("map.exr.tmp").exists());
+        write_preview_png(&dir.join("map.png"), &image()).unwrap();
+        let decoder = png::Decoder::new(std::fs::File::open(dir.join("map.png")).unwrap());
+        let info = decoder.read_info().unwrap().info().clone();
+        assert_eq!((info.width, info.height), (3, 2));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn failed_writes_leave_nothing_behind() {
+        let dir = std::env::temp_dir().join(format!("bundlebake-io-fail-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.json");
+        let r = write_atomically(&path, |tmp| {
+            std::fs::write(tmp, "partial")?;
+            anyhow::bail!("simulated failure")
+        });
+        assert!(r.is_err());
+        assert!(!path.exists() && !dir.join("x.json.tmp").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn srgb_encoding_hits_the_standard_points() {
+        assert_eq!(srgb_encode(0.0), 0);
+        assert_eq!(srgb_encode(1.0), 255);
+        assert_eq!(srgb_encode(0.18), 118); // 18% grey
+    }
+}
+
+/// The bake manifest: per light map its nodes, meshes, file and coverage; per bake the
+/// device, settings, plan and figures.
+pub fn manifest(
+    scene: &crate::scene::Scene,
+    settings: &crate::bake::BakeSettings,
+    output: &crate::bake::BakeOutput,
+    device: &str,
+) -> serde_json::Value {
+    use serde_json::json;
+    let lightmaps: Vec<_> = scene
+        .lightmaps
+        .iter()
+        .zip(&output.lightmaps)
+        .map(|(desc, image)| {
+            json!({
+                "name": desc.name,
+                "file": format!("{}.exr", desc.name),
+                "preview": format!("{}.png", desc.name),
+                "nodes": desc.nodes,
+                "meshes": desc.meshes,
+                "resolution": [desc.width, desc.height],
+                "covered_texels": image.covered_texels,
+                "filled_texels": image.filled_texels,
+                "contents": "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel",
+            })
+        })
+        .collect();
+    let s = &output.stats;
+    json!({
+        "generator": concat!("bundlebake ", env!("CARGO_PKG_VERSION")),
+        "scene": scene.source.display().to_string(),
+        "lightmaps": lightmaps,
+        "bake": {
+            "device": device,
+            "directions": s.directions,
+            "burn_in_directions": s.burn_in,
+            "burn_in_wanted": output.plan.burn_in_wanted,
+            "sampler": format!("{:?}", settings.sampler).to_lowercase(),
+            "seed": settings.seed,
+            "bundle_resolution": settings.bundle_res,
+            "lookup_window": settings.lookup_window,
+            "fragments": s.fragments,
+            "fragment_pairs": s.fragment_pairs,
+            "seconds": s.seconds,
+            "overflow_retries": s.overflow_retries,
+            "tiles_per_side": s.tiles_per_side,
+            "node_capacity": s.node_capacity,
+            "gpu_ms": {
+                "raster": s.raster_ns * 1e-6,
+                "exchange": s.exchange_ns * 1e-6,
+                "resolve": s.resolve_ns * 1e-6,
+            },
+            "peak_device_bytes": s.peak_device_bytes,
+            "passes": output.plan.passes.iter().map(|p| json!({
+                "name": p.name, "runs": p.runs, "why": p.why,
+            })).collect::<Vec<_>>(),
+        },
+    })
+}

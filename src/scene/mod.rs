@@ -15,7 +15,7 @@ use std::path::PathBuf;
 
 use glam::{Vec2, Vec3};
 
-pub use gltf_load::{load, LoadOptions};
+pub use gltf_load::{load, LoadOptions, MAX_LIGHTMAP_RES};
 
 /// A Lambertian material with emission.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,0 +1,155 @@
+//! The command line end to end: a real bake writes its files; bad input fails cleanly with
+//! a message that names the problem and writes nothing.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use bundlebake::scene::builder::{MaterialDesc, MeshDesc, NodeDesc, SceneBuilder};
+use bundlebake::scene::library;
+
+fn bundlebake(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_bundlebake"))
+        .args(args)
+        .env("BUNDLEBAKE_VALIDATION", "1")
+        .output()
+        .expect("running bundlebake");
+    let text =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
+    (out.status.success(), text)
+}
+
+fn assert_fails_cleanly(scene: &Path, expected_words: &[&str], out: &Path) {
+    let (ok, text) = bundlebake(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--directions",
+        "4",
+        "--bundle-res",
+        "64",
+    ]);
+    assert!(!ok, "bake of {} succeeded:\n{text}", scene.display());
+    for w in expected_words {
+        assert!(text.contains(w), "message lacks '{w}':\n{text}");
+    }
+    assert!(!text.contains("panicked"), "panic:\n{text}");
+    assert!(
+        !out.exists() || std::fs::read_dir(out).unwrap().next().is_none(),
+        "files were written to {}",
+        out.display()
+    );
+}
+
+fn triangle_scene(uv1: bool, position_x: f32) -> SceneBuilder {
+    let mut s = SceneBuilder::new();
+    s.environment([1.0, 1.0, 1.0]);
+    let m = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
+    let mesh = s.mesh(MeshDesc {
+        name: "bad_mesh".into(),
+        positions: vec![[position_x, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]],
+        normals: None,
+        uv0: None,
+        uv1: uv1.then(|| vec![[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]]),
+        indices: vec![0, 1, 2],
+        material: m,
+    });
+    s.node(NodeDesc::new("tri", Some(mesh)));
+    s
+}
+
+#[test]
+fn bad_input_fails_with_a_named_problem_and_writes_nothing() {
+    let dir = common::temp_dir("cli-bad");
+    let out = dir.join("out");
+
+    assert_fails_cleanly(
+        &dir.join("missing.gltf"),
+        &["missing.gltf", "does not exist"],
+        &out,
+    );
+
+    let not_gltf = dir.join("notes.gltf");
+    std::fs::write(&not_gltf, "this is not a glTF file").unwrap();
+    assert_fails_cleanly(&not_gltf, &["notes.gltf", "not a readable glTF"], &out);
+
+    let no_uv = dir.join("no_uv1.gltf");
+    triangle_scene(false, 0.0).write_gltf(&no_uv).unwrap();
+    assert_fails_cleanly(&no_uv, &["bad_mesh", "TEXCOORD_1"], &out);
+
+    let nan = dir.join("nan.gltf");
+    triangle_scene(true, f32::NAN).write_gltf(&nan).unwrap();
+    assert_fails_cleanly(&nan, &["bad_mesh", "non-finite position"], &out);
+
+    let (ok, text) = bundlebake(&[
+        "bake",
+        no_uv.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--bundle-res",
+        "0",
+    ]);
+    assert!(!ok && !text.contains("panicked"), "{text}");
+}
+
+#[test]
+fn overlapping_atlas_charts_name_both_nodes() {
+    let dir = common::temp_dir("cli-overlap");
+    let mut s = triangle_scene(true, 0.0);
+    // A second node with the same mesh in the same atlas: identical charts.
+    let mut a = NodeDesc::new("first", Some(0));
+    a.lightmap = Some("shared".into());
+    let mut b = NodeDesc::new("second", Some(0));
+    b.lightmap = Some("shared".into());
+    b.translation = [0.0, 1.0, 0.0];
+    s.node(a);
+    s.node(b);
+    let path = dir.join("overlap.gltf");
+    s.write_gltf(&path).unwrap();
+    assert_fails_cleanly(&path, &["first", "second", "overlap"], &dir.join("out"));
+}
+
+#[test]
+fn bake_writes_exr_png_and_manifest() {
+    let dir = common::temp_dir("cli-bake");
+    let scene = dir.join("open_sky.gltf");
+    library::open_sky(32).write_gltf(&scene).unwrap();
+    let out = dir.join("out");
+    let (ok, text) = bundlebake(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--directions",
+        "16",
+        "--bundle-res",
+        "64",
+    ]);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains("device: "),
+        "the run must say which device it used:\n{text}"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let file = manifest["lightmaps"][0]["file"].as_str().unwrap();
+    let (w, h, rgba) = bundlebake::io::read_exr(&out.join(file)).unwrap();
+    assert_eq!((w, h), (32, 32));
+    let covered: Vec<_> = rgba.chunks_exact(4).filter(|t| t[3] == 1.0).collect();
+    assert_eq!(
+        covered.len() as u64,
+        manifest["lightmaps"][0]["covered_texels"].as_u64().unwrap()
+    );
+    assert!(
+        covered.iter().all(|t| (t[0] - 1.0).abs() < 1e-4),
+        "open sky must read 1.0"
+    );
+    assert!(out.join(file.replace(".exr", ".png")).exists());
+    assert!(std::fs::read_dir(&out).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
