@@ -105,9 +105,9 @@ fn deep_lists_find_the_right_neighbours() {
         .collect();
     for (k, group) in quads.iter().enumerate() {
         let charts = chart_quads(std::slice::from_ref(group), 16, 2).unwrap();
-        let mesh = s.mesh(charts[0].to_mesh(&format!("layer{k}"), black));
+        let mesh = s.mesh(charts[0].to_mesh(format!("layer{k}"), black));
         s.node(
-            NodeDesc::new(&format!("layer{k}"), Some(mesh)).with_lightmap(&format!("layer{k}"), 16),
+            NodeDesc::new(format!("layer{k}"), Some(mesh)).with_lightmap(format!("layer{k}"), 16),
         );
     }
     let scene = common::scene(&s, "deep");
