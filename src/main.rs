@@ -245,6 +245,7 @@ fn bench_command(
             burn_in: Some(0),
             ..Default::default()
         };
+        ctx.reset_peak_allocated_bytes();
         let out = run_bake(&ctx, &scene, &settings)?;
         let s = &out.stats;
         let n = directions as f64;

@@ -20,17 +20,22 @@ fn bundlebake(args: &[&str]) -> (bool, String) {
     (out.status.success(), text)
 }
 
-fn assert_fails_cleanly(scene: &Path, expected_words: &[&str], out: &Path) {
-    let (ok, text) = bundlebake(&[
+/// `bundlebake bake SCENE -o OUT --directions N --bundle-res 64`.
+fn bake(scene: &Path, out: &Path, directions: u32) -> (bool, String) {
+    bundlebake(&[
         "bake",
         scene.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
         "--directions",
-        "4",
+        &directions.to_string(),
         "--bundle-res",
         "64",
-    ]);
+    ])
+}
+
+fn assert_fails_cleanly(scene: &Path, expected_words: &[&str], out: &Path) {
+    let (ok, text) = bake(scene, out, 4);
     assert!(!ok, "bake of {} succeeded:\n{text}", scene.display());
     for w in expected_words {
         assert!(text.contains(w), "message lacks '{w}':\n{text}");
@@ -117,16 +122,7 @@ fn bake_writes_exr_png_and_manifest() {
     let scene = dir.join("open_sky.gltf");
     library::open_sky(32).write_gltf(&scene).unwrap();
     let out = dir.join("out");
-    let (ok, text) = bundlebake(&[
-        "bake",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--directions",
-        "16",
-        "--bundle-res",
-        "64",
-    ]);
+    let (ok, text) = bake(&scene, &out, 16);
     assert!(ok, "{text}");
     assert!(
         text.contains("device: "),

@@ -41,11 +41,8 @@ impl BufferDesc {
     /// Storage buffer the host reads back after each submission (counters, results).
     pub fn readback(size: u64) -> Self {
         Self {
-            size,
-            usage: vk::BufferUsageFlags::STORAGE_BUFFER
-                | vk::BufferUsageFlags::TRANSFER_DST
-                | vk::BufferUsageFlags::TRANSFER_SRC,
             location: MemoryLocation::GpuToCpu,
+            ..Self::storage(size)
         }
     }
 }

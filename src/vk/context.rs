@@ -402,6 +402,12 @@ impl Context {
         self.peak_allocated_bytes.load(Ordering::SeqCst)
     }
 
+    /// Starts a new peak measurement from what is allocated now (for benchmarks).
+    pub fn reset_peak_allocated_bytes(&self) {
+        let now = self.allocated_bytes.load(Ordering::SeqCst);
+        self.peak_allocated_bytes.store(now, Ordering::SeqCst);
+    }
+
     pub(crate) fn object_created(&self) {
         self.live_objects.fetch_add(1, Ordering::SeqCst);
     }
