@@ -335,25 +335,13 @@ struct TexelBuffers {
 
 impl TexelBuffers {
     fn new(ctx: &Arc<Context>, texels: u32) -> Result<Self> {
-        let bytes = texels as u64 * 16;
+        let storage = |name: &str| Buffer::new(ctx, name, BufferDesc::storage(texels as u64 * 16));
         Ok(Self {
-            estimate: Buffer::new(ctx, "irradiance estimate", BufferDesc::storage(bytes))?,
-            direction_lo: Buffer::new(
-                ctx,
-                "direction sums (low words)",
-                BufferDesc::storage(bytes),
-            )?,
-            direction_hi: Buffer::new(
-                ctx,
-                "direction sums (high words)",
-                BufferDesc::storage(bytes),
-            )?,
-            accum_sum: Buffer::new(ctx, "accumulated sums", BufferDesc::storage(bytes))?,
-            accum_compensation: Buffer::new(
-                ctx,
-                "accumulated sums (compensation)",
-                BufferDesc::storage(bytes),
-            )?,
+            estimate: storage("irradiance estimate")?,
+            direction_lo: storage("direction sums (low words)")?,
+            direction_hi: storage("direction sums (high words)")?,
+            accum_sum: storage("accumulated sums")?,
+            accum_compensation: storage("accumulated sums (compensation)")?,
         })
     }
 
