@@ -5,7 +5,9 @@
 // The pixel's fragments, sorted by depth, are the successive surface points along one line
 // of the bundle. Each fragment gathers from its neighbour on the side its front face looks
 // at: the neighbour's outgoing radiance (emission + albedo * current irradiance estimate /
-// pi) when the neighbour's front faces back, its emission alone when it is double-sided,
+// pi, where the estimate includes the direct pass's light and emission is left out when
+// the direct pass already sampled the emitters) when the neighbour's front faces back, its
+// emission alone when it is double-sided,
 // nothing when its back faces us; or the environment when nothing lies in front. One
 // traversal serves both line orientations, +w and -w.
 //
@@ -37,16 +39,21 @@ bool faces_camera(Fragment f) {
     return (f.flags & 1u) != 0u;
 }
 
+// E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
+// pass's light-sampled part (zero when no direct pass ran).
 vec3 irradiance_estimate(uint texel) {
     vec4 e = estimate[texel];
-    return e.w > 0.0 ? e.xyz / e.w : vec3(0.0);
+    return (e.w > 0.0 ? e.xyz / e.w : vec3(0.0)) + direct[texel].rgb;
 }
 
 // Radiance that `source` sends along the line towards `receiver`, which looks at it.
 vec3 radiance_towards(Fragment receiver, Fragment source) {
     uint material = source.flags >> 1;
     vec4 albedo = materials[2u * material];
-    vec3 emission = materials[2u * material + 1u].xyz;
+    // With a direct pass, emitted light reaches receivers through light sampling instead.
+    vec3 emission = (pc.pass_info.y & PASS_DIRECT_EMITTERS) != 0u
+        ? vec3(0.0)
+        : materials[2u * material + 1u].xyz;
     if (faces_camera(source) != faces_camera(receiver)) {
         return emission + albedo.rgb * irradiance_estimate(source.texel);
     }

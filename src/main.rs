@@ -58,9 +58,24 @@ struct BakeArgs {
     /// Largest linked-list capacity; beyond it directions are tiled (default: device limit).
     #[arg(long)]
     max_node_capacity: Option<u64>,
+    /// Direct light from emissive surfaces: by light sampling (on) or by bundles alone (off).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    direct: Switch,
+    /// Points sampled on the emitters by the direct pass.
+    #[arg(long, default_value_t = 256)]
+    light_samples: u32,
+    /// Shadow-map resolution per cube face (default: from the light maps' texel size).
+    #[arg(long)]
+    shadow_res: Option<u32>,
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Switch {
+    On,
+    Off,
 }
 
 #[derive(Subcommand)]
@@ -105,6 +120,10 @@ fn settings_from(args: &BakeArgs) -> BakeSettings {
         burn_in: args.burn_in,
         initial_node_capacity: args.node_capacity,
         max_node_capacity: args.max_node_capacity,
+        direct_light: args.direct == Switch::On,
+        light_samples: args.light_samples,
+        shadow_res: args.shadow_res,
+        ..BakeSettings::default()
     }
 }
 

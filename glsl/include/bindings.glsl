@@ -24,7 +24,18 @@
 #define BINDING_ACCUM_COMPENSATION 8
 // uint[0]: non-zero when some tile of this direction overflowed its node buffer.
 #define BINDING_STATUS 9
-#define BINDING_COUNT 10
+// Texel G-buffer, per texel: vec4(world position, world size of the texel).
+#define BINDING_TEXEL_POSITION 10
+// Texel G-buffer, per texel: vec4(front-face normal, 1 if covered else 0).
+#define BINDING_TEXEL_NORMAL 11
+// Per texel: vec4(E / pi of direct light from light samples, 0); the exchange adds it to
+// the lookups (only reflected light of emitters then travels along bundles).
+#define BINDING_DIRECT 12
+// Light samples of the direct pass (struct Light in light.glsl).
+#define BINDING_LIGHTS 13
+// Shadow maps of one batch of light samples: uint bits of the nearest distance per pixel.
+#define BINDING_SHADOW_MAPS 14
+#define BINDING_COUNT 15
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
@@ -32,5 +43,11 @@
 // Lists up to this long are sorted in registers; longer ones take the quadratic walk.
 #define SORTED_LIST_CAPACITY 32
 #define WORKGROUP_SIZE 64
+// Light kinds (Light.axis.w).
+#define LIGHT_AREA_SAMPLE 0
+#define LIGHT_POINT 1
+#define LIGHT_DIRECTIONAL 2
+// Shadow-map pixels that no surface reached.
+#define SHADOW_EMPTY 0xffffffffu
 
 #endif

@@ -132,16 +132,28 @@ pub fn raster_pipeline(
             tess_control: None,
             tess_evaluation: None,
             fragment: shaders::BUNDLE_FRAG,
-            vertex_layout: VertexLayout {
-                stride: (VERTEX_FLOATS * 4) as u32,
-                attributes: vec![
-                    (0, vk::Format::R32G32B32_SFLOAT, 0),
-                    (1, vk::Format::R32G32_SFLOAT, 12),
-                ],
-            },
+            vertex_layout: scene_vertex_layout(),
             extent,
         },
     )
+}
+
+/// The scene's vertex buffer as the bundle pass reads it: position, then light-map UV.
+pub fn scene_vertex_layout() -> VertexLayout {
+    VertexLayout {
+        stride: (VERTEX_FLOATS * 4) as u32,
+        attributes: vec![
+            (0, vk::Format::R32G32B32_SFLOAT, 0),
+            (1, vk::Format::R32G32_SFLOAT, 12),
+        ],
+    }
+}
+
+/// The same vertex buffer read for positions only (shadow maps need no UV).
+pub fn position_vertex_layout() -> VertexLayout {
+    let mut layout = scene_vertex_layout();
+    layout.attributes.truncate(1);
+    layout
 }
 
 #[cfg(test)]

@@ -27,7 +27,7 @@ pub enum Sampler {
 }
 
 /// Radical inverse of `i` in `base` (van der Corput).
-fn radical_inverse(mut i: u64, base: u64) -> f64 {
+pub(crate) fn radical_inverse(mut i: u64, base: u64) -> f64 {
     let inv = 1.0 / base as f64;
     let (mut result, mut scale) = (0.0, inv);
     while i > 0 {

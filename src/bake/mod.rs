@@ -19,9 +19,11 @@
 //! directions, so its noise is not increased by the short window.
 
 pub mod bundle;
+pub mod direct;
 pub mod directions;
 mod exchange;
 mod gpu_scene;
+pub mod lights;
 pub mod post;
 mod push;
 
@@ -30,13 +32,15 @@ use std::time::Instant;
 
 use anyhow::{bail, Context as _, Result};
 
-use crate::scene::{lightmap, Scene};
+use crate::scene::lightmap::{self, TexelGbuffer};
+use crate::scene::Scene;
 use crate::vk::shaders::shared;
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, TimestampPool};
 use bundle::{Tiling, Window};
+use direct::{DirectPass, DirectStats, ShadowBias};
 use exchange::{groups_for, ExchangePasses};
 use gpu_scene::GpuScene;
-use push::{Push, PASS_ACCUMULATE};
+use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]
@@ -59,6 +63,13 @@ pub struct BakeSettings {
     /// Ceiling on the node capacity; past it a direction is tiled. Defaults to what the
     /// device allows (maxStorageBufferRange / 16 bytes).
     pub max_node_capacity: Option<u64>,
+    /// Light emissive surfaces by light sampling (the direct pass) instead of by bundles.
+    pub direct_light: bool,
+    /// Points sampled on the emitters by the direct pass.
+    pub light_samples: u32,
+    /// Shadow-map resolution per cube face; by default tied to the light maps' texel size.
+    pub shadow_res: Option<u32>,
+    pub shadow_bias: ShadowBias,
 }
 
 impl Default for BakeSettings {
@@ -72,8 +83,25 @@ impl Default for BakeSettings {
             burn_in: None,
             initial_node_capacity: None,
             max_node_capacity: None,
+            direct_light: true,
+            light_samples: 256,
+            shadow_res: None,
+            shadow_bias: ShadowBias::default(),
         }
     }
+}
+
+/// Shadow-map resolution when none is asked for: a cube-face pixel at the scene's radius
+/// as wide as the median light-map texel, in [64, 2048].
+pub fn default_shadow_res(scene: &Scene, gbuffer: &TexelGbuffer) -> u32 {
+    let texel = gbuffer.median_texel_size();
+    if texel.is_nan() || texel <= 0.0 {
+        return 256;
+    }
+    let wanted = 2.0 * scene.bounds.radius() / texel;
+    (wanted.clamp(64.0, 2048.0) as u32)
+        .next_power_of_two()
+        .min(2048)
 }
 
 /// Relative bias left in the lookups when accumulation starts.
@@ -110,23 +138,58 @@ pub struct BakePlan {
     pub burn_in_wanted: Option<u32>,
 }
 
+/// Names of the bake plan's entries (what tests and the manifest refer to).
+pub mod pass {
+    pub const DIRECT_EMITTERS: &str = "direct light from emitters (light sampling)";
+    pub const BUNDLES: &str = "bundle raster + radiance exchange";
+    pub const ENVIRONMENT: &str = "environment lookups";
+    pub const BOUNCES: &str = "multiple bounces (iterative lookup update)";
+    pub const TESSELLATION: &str = "tessellation stages";
+}
+
 impl BakePlan {
     pub fn new(scene: &Scene, settings: &BakeSettings) -> Self {
-        let lit = scene.has_emitters() || scene.environment.max_element() > 0.0;
+        let emitters = scene.has_emitters();
+        let environment = scene.environment.max_element() > 0.0;
         let max_albedo = scene.max_albedo();
+        let direct = emitters && settings.direct_light;
         let mut passes = vec![PlannedPass {
-            name: "bundle raster + radiance exchange",
-            runs: lit,
-            why: if lit {
-                "the scene has emitters or an environment".into()
+            name: pass::DIRECT_EMITTERS,
+            runs: direct,
+            why: match (emitters, settings.direct_light) {
+                (true, true) => format!(
+                    "the scene has emitters: {} light samples with shadow maps",
+                    settings.light_samples
+                ),
+                (true, false) => {
+                    "turned off (--direct off): bundles carry the emitters' light".into()
+                }
+                (false, _) => "no emissive surfaces".into(),
+            },
+        }];
+        // Bundles carry whatever light sampling does not: the environment, emitters when
+        // the direct pass is off, and every reflection.
+        let bundles = environment || (emitters && !direct) || (direct && max_albedo > 0.0);
+        passes.push(PlannedPass {
+            name: pass::BUNDLES,
+            runs: bundles,
+            why: if environment {
+                "the scene has an environment".into()
+            } else if emitters && !direct {
+                "emitters, without the direct pass".into()
+            } else if bundles {
+                format!("indirect light: largest albedo {max_albedo:.3}")
+            } else if direct {
+                "all albedos are zero and there is no environment: direct light is all there is"
+                    .into()
             } else {
                 "nothing emits light: every light map is black".into()
             },
-        }];
+        });
         passes.push(PlannedPass {
-            name: "environment lookups",
-            runs: lit && scene.environment.max_element() > 0.0,
-            why: if scene.environment.max_element() > 0.0 {
+            name: pass::ENVIRONMENT,
+            runs: bundles && environment,
+            why: if environment {
                 format!(
                     "constant environment radiance {:?}",
                     scene.environment.to_array()
@@ -135,18 +198,20 @@ impl BakePlan {
                 "no environment: lines that leave the scene gather nothing".into()
             },
         });
-        let bounces = lit && max_albedo > 0.0;
+        let bounces = bundles && max_albedo > 0.0;
         passes.push(PlannedPass {
-            name: "multiple bounces (iterative lookup update)",
+            name: pass::BOUNCES,
             runs: bounces,
             why: if bounces {
                 format!("largest albedo {max_albedo:.3}")
+            } else if max_albedo > 0.0 {
+                "no bundles run".into()
             } else {
-                "all albedos are zero: direct light only, no burn-in".into()
+                "all albedos are zero: no reflected light, no burn-in".into()
             },
         });
         passes.push(PlannedPass {
-            name: "tessellation stages",
+            name: pass::TESSELLATION,
             runs: false,
             why: "no material asks for tessellation".into(),
         });
@@ -171,6 +236,15 @@ impl BakePlan {
     pub fn runs(&self, name: &str) -> bool {
         self.passes.iter().any(|p| p.name == name && p.runs)
     }
+
+    /// Names of the passes that run, in order.
+    pub fn running(&self) -> Vec<&'static str> {
+        self.passes
+            .iter()
+            .filter(|p| p.runs)
+            .map(|p| p.name)
+            .collect()
+    }
 }
 
 /// Figures of one bake.
@@ -191,6 +265,9 @@ pub struct BakeStats {
     pub raster_ns: f64,
     pub exchange_ns: f64,
     pub resolve_ns: f64,
+    /// Wall time of the direct pass (shadow maps and per-texel light sampling).
+    pub direct_seconds: f64,
+    pub direct: DirectStats,
     pub peak_device_bytes: u64,
 }
 
@@ -331,17 +408,26 @@ struct TexelBuffers {
     direction_hi: Buffer,
     accum_sum: Buffer,
     accum_compensation: Buffer,
+    direct: Buffer,
+    position: Buffer,
+    normal: Buffer,
 }
 
 impl TexelBuffers {
-    fn new(ctx: &Arc<Context>, texels: u32) -> Result<Self> {
+    fn new(ctx: &Arc<Context>, texels: u32, gbuffer: &TexelGbuffer) -> Result<Self> {
         let storage = |name: &str| Buffer::new(ctx, name, BufferDesc::storage(texels as u64 * 16));
+        let upload = |name: &str, data: &[[f32; 4]]| {
+            Buffer::with_data(ctx, name, ash::vk::BufferUsageFlags::STORAGE_BUFFER, data)
+        };
         Ok(Self {
             estimate: storage("irradiance estimate")?,
             direction_lo: storage("direction sums (low words)")?,
             direction_hi: storage("direction sums (high words)")?,
             accum_sum: storage("accumulated sums")?,
             accum_compensation: storage("accumulated sums (compensation)")?,
+            direct: storage("direct light")?,
+            position: upload("texel positions", &gbuffer.positions)?,
+            normal: upload("texel normals", &gbuffer.normals)?,
         })
     }
 
@@ -351,15 +437,20 @@ impl TexelBuffers {
         layout.bind(shared::BINDING_DIRECTION_HI, &self.direction_hi);
         layout.bind(shared::BINDING_ACCUM_SUM, &self.accum_sum);
         layout.bind(shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation);
+        layout.bind(shared::BINDING_DIRECT, &self.direct);
+        layout.bind(shared::BINDING_TEXEL_POSITION, &self.position);
+        layout.bind(shared::BINDING_TEXEL_NORMAL, &self.normal);
     }
 }
 
 /// Fixed-point fraction bits for the per-direction sums: as many as keep the largest
 /// possible sum (every pixel of the window on one texel, at the largest radiance any
-/// lookup can return) below 2^63.
-fn fixed_point_bits(scene: &Scene, resolution: u32) -> u32 {
-    let rho = scene.max_albedo().min(0.999) as f64;
-    let max_radiance = (scene.max_emitted_radiance() as f64 / (1.0 - rho)).max(1e-30);
+/// lookup can return) below 2^63. `max_source` bounds what a lookup can see before
+/// reflection multiplies it: emission (when bundles carry it), the environment, and
+/// albedo × the largest direct E/π.
+fn fixed_point_bits(max_source: f64, max_albedo: f32, resolution: u32) -> u32 {
+    let rho = max_albedo.min(0.999) as f64;
+    let max_radiance = (max_source / (1.0 - rho)).max(1e-30);
     let max_fragments = (resolution as f64).powi(2);
     let bits = 63.0 - (max_radiance * max_fragments).log2().ceil();
     bits.clamp(0.0, 40.0) as u32
@@ -372,6 +463,55 @@ pub fn bake(
     settings: &BakeSettings,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<BakeOutput> {
+    validate(ctx, settings)?;
+    let started = Instant::now();
+    let plan = BakePlan::new(scene, settings);
+    let coverage = lightmap::coverage(scene)?;
+    let gbuffer = lightmap::texel_gbuffer(scene);
+    let mut stats = BakeStats {
+        directions: settings.directions,
+        burn_in: plan.burn_in,
+        tiles_per_side: 1,
+        ..Default::default()
+    };
+
+    let results = if plan.runs(pass::DIRECT_EMITTERS) || plan.runs(pass::BUNDLES) {
+        let result = run_gpu(ctx, scene, &gbuffer, settings, &plan, &mut stats, progress);
+        if result.is_err() {
+            ctx.wait_idle();
+        }
+        result?
+    } else {
+        GpuResults::default()
+    };
+    progress(settings.directions, settings.directions);
+
+    let mut lightmaps = Vec::with_capacity(scene.lightmaps.len());
+    let mut offset = 0usize;
+    for (lm, mask) in scene.lightmaps.iter().zip(&coverage) {
+        let n = lm.texel_count();
+        let range = offset..offset + n;
+        lightmaps.push(post::finish(
+            lm.width,
+            lm.height,
+            post::TexelResults {
+                bundles: results.bundles.as_ref().map(|b| &b[range.clone()]),
+                direct: results.direct.as_ref().map(|d| &d[range.clone()]),
+            },
+            mask,
+        ));
+        offset += n;
+    }
+    stats.seconds = started.elapsed().as_secs_f64();
+    stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
+    Ok(BakeOutput {
+        lightmaps,
+        plan,
+        stats,
+    })
+}
+
+fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
     if settings.directions == 0 {
         bail!("--directions must be at least 1");
     }
@@ -391,87 +531,149 @@ pub fn bake(
             settings.bundle_res
         );
     }
+    if let Some(r) = settings.shadow_res {
+        if !(16..=max_res).contains(&r) {
+            bail!("--shadow-res must be in 16..={max_res}, got {r}");
+        }
+    }
+    if settings.light_samples == 0 {
+        bail!("--light-samples must be at least 1");
+    }
     if !(settings.lookup_window >= 1.0 && settings.lookup_window.is_finite()) {
         bail!(
             "--lookup-window must be at least 1, got {}",
             settings.lookup_window
         );
     }
-
-    let started = Instant::now();
-    let plan = BakePlan::new(scene, settings);
-    let coverage = lightmap::coverage(scene)?;
-    let mut stats = BakeStats {
-        directions: settings.directions,
-        burn_in: plan.burn_in,
-        tiles_per_side: 1,
-        ..Default::default()
-    };
-
-    let texels = if plan.runs("bundle raster + radiance exchange") {
-        let result = run_directions(ctx, scene, settings, &plan, &mut stats, progress);
-        if result.is_err() {
-            ctx.wait_idle();
-        }
-        result?
-    } else {
-        progress(settings.directions, settings.directions);
-        vec![[0.0f64; 4]; scene.texel_count()]
-    };
-
-    let mut lightmaps = Vec::with_capacity(scene.lightmaps.len());
-    let mut offset = 0usize;
-    for (lm, mask) in scene.lightmaps.iter().zip(&coverage) {
-        let n = lm.texel_count();
-        lightmaps.push(post::finish(
-            lm.width,
-            lm.height,
-            &texels[offset..offset + n],
-            mask,
-        ));
-        offset += n;
-    }
-    stats.seconds = started.elapsed().as_secs_f64();
-    stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
-    Ok(BakeOutput {
-        lightmaps,
-        plan,
-        stats,
-    })
+    Ok(())
 }
 
-/// The direction loop. Returns, per texel, the accumulated (Σ radiance, Σ count).
-fn run_directions(
+/// Per-texel results read back from the GPU, over all light maps in order.
+#[derive(Default)]
+struct GpuResults {
+    /// Accumulated (Σ radiance, Σ count) when bundles ran.
+    bundles: Option<Vec<[f64; 4]>>,
+    /// Direct E/π when the direct pass ran.
+    direct: Option<Vec<[f32; 4]>>,
+}
+
+/// What every GPU pass of a bake shares: the scene, the binding set and per-texel state.
+struct GpuBake {
+    scene: GpuScene,
+    layout: BindingLayout,
+    texels: TexelBuffers,
+    commands: Commands,
+}
+
+fn run_gpu(
     ctx: &Arc<Context>,
     scene: &Scene,
+    gbuffer: &TexelGbuffer,
     settings: &BakeSettings,
     plan: &BakePlan,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
-) -> Result<Vec<[f64; 4]>> {
+) -> Result<GpuResults> {
     let gpu_scene = GpuScene::upload(ctx, scene)?;
     let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
-    let texel_buffers = TexelBuffers::new(ctx, gpu_scene.texel_count)?;
-    let mut lists = ListBuffers::new(ctx, settings)?;
+    let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
     layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
-    texel_buffers.bind(&layout);
-    lists.bind(&layout);
-
-    let raster = bundle::raster_pipeline(ctx, &layout, [settings.bundle_res; 2])?;
-    let passes = ExchangePasses::new(ctx, &layout)?;
-    let mut commands = Commands::new(ctx, "bake")?;
-    let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES + 2)?;
+    texels.bind(&layout);
+    let mut gpu = GpuBake {
+        scene: gpu_scene,
+        layout,
+        texels,
+        commands: Commands::new(ctx, "bake")?,
+    };
 
     // Clear the per-texel state once.
-    commands.begin()?;
+    gpu.commands.begin()?;
     for b in [
-        &texel_buffers.estimate,
-        &texel_buffers.accum_sum,
-        &texel_buffers.accum_compensation,
+        &gpu.texels.estimate,
+        &gpu.texels.accum_sum,
+        &gpu.texels.accum_compensation,
+        &gpu.texels.direct,
     ] {
-        commands.fill(b, 0);
+        gpu.commands.fill(b, 0);
     }
+    gpu.commands.submit_and_wait()?;
+
+    let mut results = GpuResults::default();
+    let mut max_direct = 0.0f32;
+    if plan.runs(pass::DIRECT_EMITTERS) {
+        let started = Instant::now();
+        let resolution = settings
+            .shadow_res
+            .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
+        let samples = lights::emitter_samples(scene, settings.light_samples, settings.seed);
+        let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
+        stats.direct = pass.run(
+            ctx,
+            &gpu.layout,
+            &mut gpu.commands,
+            &gpu.scene,
+            &samples,
+            settings.shadow_bias,
+        )?;
+        let direct: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.direct)?;
+        max_direct = direct
+            .iter()
+            .flat_map(|d| d[..3].iter().copied())
+            .fold(0.0, f32::max);
+        results.direct = Some(direct);
+        stats.direct_seconds = started.elapsed().as_secs_f64();
+    }
+    if plan.runs(pass::BUNDLES) {
+        let carried_emission = if plan.runs(pass::DIRECT_EMITTERS) {
+            0.0
+        } else {
+            scene.max_emitted_radiance()
+        };
+        let max_source = carried_emission
+            .max(scene.environment.max_element())
+            .max(scene.max_albedo() * max_direct) as f64;
+        let bits = fixed_point_bits(max_source, scene.max_albedo(), settings.bundle_res);
+        results.bundles = Some(run_directions(
+            ctx, &mut gpu, scene, settings, plan, bits, stats, progress,
+        )?);
+    }
+    Ok(results)
+}
+
+/// Copies a device-local buffer into a host-visible one and reads it.
+fn read_back<T: bytemuck::Pod>(
+    ctx: &Arc<Context>,
+    commands: &mut Commands,
+    buffer: &Buffer,
+) -> Result<Vec<T>> {
+    let readback = Buffer::new(
+        ctx,
+        &format!("{} readback", buffer.name),
+        BufferDesc::readback(buffer.size),
+    )?;
+    commands.begin()?;
+    commands.copy(buffer, &readback, buffer.size);
     commands.submit_and_wait()?;
+    readback.read()
+}
+
+/// The direction loop. Returns, per texel, the accumulated (Σ radiance, Σ count).
+#[allow(clippy::too_many_arguments)]
+fn run_directions(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    scene: &Scene,
+    settings: &BakeSettings,
+    plan: &BakePlan,
+    fixed_point_bits: u32,
+    stats: &mut BakeStats,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Result<Vec<[f64; 4]>> {
+    let mut lists = ListBuffers::new(ctx, settings)?;
+    lists.bind(&gpu.layout);
+    let raster = bundle::raster_pipeline(ctx, &gpu.layout, [settings.bundle_res; 2])?;
+    let passes = ExchangePasses::new(ctx, &gpu.layout)?;
+    let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES + 2)?;
 
     let center = scene.bounds.center();
     let radius = scene.bounds.radius();
@@ -479,13 +681,13 @@ fn run_directions(
         bail!("the scene's geometry has no extent (all vertices coincide)");
     }
     let decay = 1.0 - 1.0 / settings.lookup_window;
+    let flags = if plan.runs(pass::DIRECT_EMITTERS) {
+        PASS_DIRECT_EMITTERS
+    } else {
+        0
+    };
     let base_push = Push {
-        pass_info: [
-            gpu_scene.texel_count,
-            0,
-            fixed_point_bits(scene, settings.bundle_res),
-            0,
-        ],
+        pass_info: [gpu.scene.texel_count, flags, fixed_point_bits, 0],
         environment: [
             scene.environment.x,
             scene.environment.y,
@@ -507,16 +709,16 @@ fn run_directions(
                 push.pass_info[1] |= PASS_ACCUMULATE;
             }
 
-            commands.begin()?;
-            commands.fill(&texel_buffers.direction_lo, 0);
-            commands.fill(&texel_buffers.direction_hi, 0);
-            commands.fill(&lists.status, 0);
-            commands.fill(&lists.counters, 0);
+            gpu.commands.begin()?;
+            gpu.commands.fill(&gpu.texels.direction_lo, 0);
+            gpu.commands.fill(&gpu.texels.direction_hi, 0);
+            gpu.commands.fill(&lists.status, 0);
+            gpu.commands.fill(&lists.counters, 0);
             if let Some(ts) = &timestamps {
-                commands.reset_timestamps(ts);
-                commands.timestamp(ts, 0);
+                gpu.commands.reset_timestamps(ts);
+                gpu.commands.timestamp(ts, 0);
             }
-            commands.transfer_to_shaders();
+            gpu.commands.transfer_to_shaders();
             let mut tiles_used = 0;
             for tile in 0..tiling.tile_count() {
                 let (origin, size) = tiling.tile(tile);
@@ -526,56 +728,58 @@ fn run_directions(
                 tiles_used = tile + 1;
                 push.tile = [size[0], size[1], tile, lists.capacity as u32];
                 push.pass_info[3] = origin[0] | (origin[1] << 16);
-                commands.fill_range(
+                gpu.commands.fill_range(
                     &lists.heads,
                     size[0] as u64 * size[1] as u64 * 4,
                     shared::LIST_END,
                 );
-                commands.transfer_to_shaders();
-                commands.begin_raster(&raster, &layout, origin, size);
-                commands.bind_geometry(&gpu_scene.vertices, &gpu_scene.indices);
-                for draw in &gpu_scene.draws {
+                gpu.commands.transfer_to_shaders();
+                gpu.commands
+                    .begin_raster(&raster, &gpu.layout, origin, size);
+                gpu.commands
+                    .bind_geometry(&gpu.scene.vertices, &gpu.scene.indices);
+                for draw in &gpu.scene.draws {
                     push.draw = [
                         draw.lightmap_first_texel,
                         draw.lightmap_width,
                         draw.lightmap_height,
                         draw.material,
                     ];
-                    commands.draw_indexed(
-                        &layout,
+                    gpu.commands.draw_indexed(
+                        &gpu.layout,
                         push.bytes(),
                         draw.first_index,
                         draw.index_count,
                     );
                 }
-                commands.end_raster();
+                gpu.commands.end_raster();
                 if let Some(ts) = &timestamps {
-                    commands.timestamp(ts, 1 + 2 * tile);
+                    gpu.commands.timestamp(ts, 1 + 2 * tile);
                 }
-                commands.raster_to_compute();
-                commands.dispatch(
+                gpu.commands.raster_to_compute();
+                gpu.commands.dispatch(
                     &passes.exchange,
-                    &layout,
+                    &gpu.layout,
                     push.bytes(),
                     groups_for(size[0] * size[1]),
                 );
                 if let Some(ts) = &timestamps {
-                    commands.timestamp(ts, 2 + 2 * tile);
+                    gpu.commands.timestamp(ts, 2 + 2 * tile);
                 }
-                commands.compute_to_next_raster();
+                gpu.commands.compute_to_next_raster();
             }
-            commands.compute_to_compute();
-            commands.dispatch(
+            gpu.commands.compute_to_compute();
+            gpu.commands.dispatch(
                 &passes.resolve,
-                &layout,
+                &gpu.layout,
                 push.bytes(),
-                groups_for(gpu_scene.texel_count),
+                groups_for(gpu.scene.texel_count),
             );
             let last_timestamp = 1 + 2 * tiling.tile_count();
             if let Some(ts) = &timestamps {
-                commands.timestamp(ts, last_timestamp);
+                gpu.commands.timestamp(ts, last_timestamp);
             }
-            commands.submit_and_wait()?;
+            gpu.commands.submit_and_wait()?;
 
             let counters: Vec<u32> = lists.counters.read()?;
             let status: Vec<u32> = lists.status.read()?;
@@ -584,7 +788,7 @@ fn run_directions(
             if status[0] != 0 || needed > lists.capacity {
                 stats.overflow_retries += 1;
                 lists.grow(ctx, needed)?;
-                lists.bind(&layout);
+                lists.bind(&gpu.layout);
                 continue;
             }
             stats.fragments += counts.iter().map(|&c| c as u64).sum::<u64>();
@@ -615,20 +819,8 @@ fn run_directions(
     stats.tiles_per_side = lists.tiling.tiles_per_side;
     stats.node_capacity = lists.capacity;
 
-    // Read the accumulators back through host-visible copies.
-    let bytes = gpu_scene.texel_count as u64 * 16;
-    let sum_readback = Buffer::new(
-        ctx,
-        "accumulated sums readback",
-        BufferDesc::readback(bytes),
-    )?;
-    let comp_readback = Buffer::new(ctx, "compensation readback", BufferDesc::readback(bytes))?;
-    commands.begin()?;
-    commands.copy(&texel_buffers.accum_sum, &sum_readback, bytes);
-    commands.copy(&texel_buffers.accum_compensation, &comp_readback, bytes);
-    commands.submit_and_wait()?;
-    let sums: Vec<[f32; 4]> = sum_readback.read()?;
-    let comps: Vec<[f32; 4]> = comp_readback.read()?;
+    let sums: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_sum)?;
+    let comps: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_compensation)?;
     Ok(sums
         .iter()
         .zip(&comps)

@@ -1,4 +1,5 @@
-//! From accumulated sums to finished light maps: E/π per texel, then filling.
+//! From accumulated sums to finished light maps: E/π per texel (the bundles' mean plus the
+//! direct pass's light-sampled part), then filling.
 //!
 //! A covered texel that no bundle fragment reached (smaller than a bundle pixel, or seen
 //! only at grazing angles) takes the mean of its reached neighbours. Gutter texels around
@@ -10,57 +11,74 @@ use super::LightmapImage;
 /// How many texel rings of gutter are dilated into.
 pub const GUTTER_DILATION: usize = 4;
 
-/// `texels[i]` = (Σ radiance rgb, Σ fragment count) of texel i; `covered[i]` from UV coverage.
-pub fn finish(width: u32, height: u32, texels: &[[f64; 4]], covered: &[bool]) -> LightmapImage {
+/// What the passes produced for one light map, per texel (row y = 0 first).
+#[derive(Clone, Copy, Debug)]
+pub struct TexelResults<'a> {
+    /// (Σ gathered radiance rgb, Σ fragment count) of the bundles, when they ran.
+    pub bundles: Option<&'a [[f64; 4]]>,
+    /// E/π of the direct pass (rgb), when it ran.
+    pub direct: Option<&'a [[f32; 4]]>,
+}
+
+/// E/π per covered texel = bundles' Σ radiance / Σ count + direct; then holes and gutters.
+pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) -> LightmapImage {
     let (w, h) = (width as usize, height as usize);
     let n = w * h;
-    let mut value: Vec<Option<[f32; 3]>> = (0..n)
-        .map(|i| {
-            let t = texels[i];
-            (covered[i] && t[3] > 0.0).then(|| {
+    // The bundles' part: None where a covered texel got no fragment (a hole).
+    let mut bundle: Vec<Option<[f32; 3]>> = (0..n)
+        .map(|i| match results.bundles {
+            Some(t) => (covered[i] && t[i][3] > 0.0).then(|| {
                 [
-                    (t[0] / t[3]) as f32,
-                    (t[1] / t[3]) as f32,
-                    (t[2] / t[3]) as f32,
+                    (t[i][0] / t[i][3]) as f32,
+                    (t[i][1] / t[i][3]) as f32,
+                    (t[i][2] / t[i][3]) as f32,
                 ]
-            })
+            }),
+            None => covered[i].then_some([0.0; 3]),
         })
         .collect();
 
-    // Fill covered texels without fragments, then dilate into the gutter.
+    // Holes take the mean of their filled neighbours, ring by ring.
     let mut filled_texels = 0;
     let mut holes: Vec<usize> = (0..n)
-        .filter(|&i| covered[i] && value[i].is_none())
+        .filter(|&i| covered[i] && bundle[i].is_none())
         .collect();
-    for pass in 0..(w.max(h) + GUTTER_DILATION) {
-        if pass >= GUTTER_DILATION && holes.is_empty() {
-            break;
-        }
-        // Gutter rings join once the covered holes have had their chance.
-        if pass < GUTTER_DILATION {
-            holes.extend((0..n).filter(|&i| {
-                !covered[i] && value[i].is_none() && has_value_neighbour(&value, w, h, i)
-            }));
-            holes.sort_unstable();
-            holes.dedup();
-        }
+    while !holes.is_empty() {
         let updates: Vec<(usize, [f32; 3])> = holes
             .iter()
-            .filter_map(|&i| neighbour_mean(&value, w, h, i).map(|v| (i, v)))
+            .filter_map(|&i| neighbour_mean(&bundle, w, h, i).map(|v| (i, v)))
             .collect();
         if updates.is_empty() {
-            if pass >= GUTTER_DILATION {
-                break;
-            }
-            continue;
+            break;
         }
         for &(i, v) in &updates {
-            if covered[i] {
-                filled_texels += 1;
-            }
+            bundle[i] = Some(v);
+            filled_texels += 1;
+        }
+        holes.retain(|&i| bundle[i].is_none());
+    }
+
+    // The direct part is known at every covered texel (the texel G-buffer covers them all).
+    let mut value: Vec<Option<[f32; 3]>> = (0..n)
+        .map(|i| {
+            let b = bundle[i]?;
+            let d = results.direct.map_or([0.0; 4], |d| d[i]);
+            Some([b[0] + d[0], b[1] + d[1], b[2] + d[2]])
+        })
+        .collect();
+
+    // Dilate into the gutter so bilinear filtering at chart edges does not pull in black.
+    for _ in 0..GUTTER_DILATION {
+        let updates: Vec<(usize, [f32; 3])> = (0..n)
+            .filter(|&i| value[i].is_none() && !covered[i])
+            .filter_map(|i| neighbour_mean(&value, w, h, i).map(|v| (i, v)))
+            .collect();
+        if updates.is_empty() {
+            break;
+        }
+        for (i, v) in updates {
             value[i] = Some(v);
         }
-        holes.retain(|&i| value[i].is_none() && covered[i]);
     }
 
     let mut rgba = vec![0.0f32; 4 * n];
@@ -89,10 +107,6 @@ fn neighbours(w: usize, h: usize, i: usize) -> impl Iterator<Item = usize> {
         })
 }
 
-fn has_value_neighbour(value: &[Option<[f32; 3]>], w: usize, h: usize, i: usize) -> bool {
-    neighbours(w, h, i).any(|j| value[j].is_some())
-}
-
 fn neighbour_mean(value: &[Option<[f32; 3]>], w: usize, h: usize, i: usize) -> Option<[f32; 3]> {
     let mut sum = [0.0f32; 3];
     let mut count = 0;
@@ -111,12 +125,49 @@ fn neighbour_mean(value: &[Option<[f32; 3]>], w: usize, h: usize, i: usize) -> O
 mod tests {
     use super::*;
 
+    fn bundles_only(texels: &[[f64; 4]]) -> TexelResults<'_> {
+        TexelResults {
+            bundles: Some(texels),
+            direct: None,
+        }
+    }
+
+    #[test]
+    fn direct_light_adds_to_bundles_and_stands_alone() {
+        let texels = [[2.0, 2.0, 2.0, 2.0], [0.0; 4]];
+        let direct = [[0.5, 0.25, 0.0, 0.0], [3.0, 3.0, 3.0, 0.0]];
+        let covered = [true, true];
+        let both = finish(
+            2,
+            1,
+            TexelResults {
+                bundles: Some(&texels),
+                direct: Some(&direct),
+            },
+            &covered,
+        );
+        // Texel 1 had no fragment: its bundle part comes from texel 0, its direct part is its own.
+        assert_eq!(both.texel(0, 0), [1.5, 1.25, 1.0, 1.0]);
+        assert_eq!(both.texel(1, 0), [4.0, 4.0, 4.0, 1.0]);
+        let alone = finish(
+            2,
+            1,
+            TexelResults {
+                bundles: None,
+                direct: Some(&direct),
+            },
+            &covered,
+        );
+        assert_eq!(alone.texel(1, 0), [3.0, 3.0, 3.0, 1.0]);
+        assert_eq!(alone.filled_texels, 0);
+    }
+
     #[test]
     fn radiance_is_sum_over_count_and_holes_take_neighbour_means() {
         // 3x1 map: covered, covered but unreached, covered.
         let texels = [[2.0, 4.0, 6.0, 2.0], [0.0; 4], [6.0, 6.0, 6.0, 3.0]];
         let covered = [true, true, true];
-        let img = finish(3, 1, &texels, &covered);
+        let img = finish(3, 1, bundles_only(&texels), &covered);
         assert_eq!(img.texel(0, 0), [1.0, 2.0, 3.0, 1.0]);
         assert_eq!(img.texel(1, 0), [1.5, 2.0, 2.5, 1.0]);
         assert_eq!(img.filled_texels, 1);
@@ -129,7 +180,7 @@ mod tests {
         texels[0] = [3.0, 3.0, 3.0, 1.0];
         let mut covered = vec![false; 8];
         covered[0] = true;
-        let img = finish(8, 1, &texels, &covered);
+        let img = finish(8, 1, bundles_only(&texels), &covered);
         for x in 1..=GUTTER_DILATION as u32 {
             assert_eq!(img.texel(x, 0), [3.0, 3.0, 3.0, 0.0], "gutter texel {x}");
         }

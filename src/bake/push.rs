@@ -22,6 +22,8 @@ pub struct Push {
 
 /// `pass_info[1]`: add this direction to the output accumulators.
 pub const PASS_ACCUMULATE: u32 = 1;
+/// `pass_info[1]`: the direct pass sampled the emitters; bundles carry no emission.
+pub const PASS_DIRECT_EMITTERS: u32 = 2;
 
 const _: () = assert!(std::mem::size_of::<Push>() == crate::vk::PUSH_CONSTANT_BYTES as usize);
 

@@ -345,8 +345,18 @@ pub fn occluder(res: u32) -> SceneBuilder {
 /// `f(a, b) = 1/(2π) [a/√(1+a²) atan(b/√(1+a²)) + b/√(1+b²) atan(a/√(1+b²))]`, which is odd in
 /// `a` and in `b`, so signed corner offsets combine as `f(x1,z1) - f(x0,z1) - f(x1,z0) + f(x0,z0)`.
 pub fn occluder_form_factor(x: f64, z: f64) -> f64 {
-    let h = f64::from(OCCLUDER_HEIGHT);
-    let half = 0.5 * f64::from(OCCLUDER_SIDE);
+    parallel_square_form_factor(x, z, f64::from(OCCLUDER_SIDE), f64::from(OCCLUDER_HEIGHT))
+}
+
+/// Form factor from a differential area at (x, 0, z), facing +y, to a parallel square of
+/// side `side` centred above the origin at height `h`, facing it.
+///
+/// Superposition of the classic corner formula for a rectangle `a x b` (in units of the
+/// height) parallel to the element with one corner straight above it:
+/// `f(a, b) = 1/(2π) [a/√(1+a²) atan(b/√(1+a²)) + b/√(1+b²) atan(a/√(1+b²))]`, which is odd in
+/// `a` and in `b`, so signed corner offsets combine as `f(x1,z1) - f(x0,z1) - f(x1,z0) + f(x0,z0)`.
+pub fn parallel_square_form_factor(x: f64, z: f64, side: f64, h: f64) -> f64 {
+    let half = 0.5 * side;
     let f = |a: f64, b: f64| {
         let (a, b) = (a / h, b / h);
         let (ra, rb) = ((1.0 + a * a).sqrt(), (1.0 + b * b).sqrt());
@@ -355,6 +365,64 @@ pub fn occluder_form_factor(x: f64, z: f64) -> f64 {
     let (x0, x1) = (-half - x, half - x);
     let (z0, z1) = (-half - z, half - z);
     f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0)
+}
+
+/// Side of the [`small_emitter`] light (m).
+pub const SMALL_EMITTER_SIDE: f32 = 0.2;
+/// Height of the [`small_emitter`] light above the floor (m).
+pub const SMALL_EMITTER_HEIGHT: f32 = 0.5;
+/// Radiance of the [`small_emitter`] light.
+pub const SMALL_EMITTER_RADIANCE: f32 = 10.0;
+/// Side of the [`small_emitter`] floor (m).
+pub const SMALL_EMITTER_FLOOR_SIDE: f32 = 2.0;
+
+/// Direct light from a small source: a black (albedo 0) [`SMALL_EMITTER_FLOOR_SIDE`] square
+/// `floor` at y = 0 facing up and, [`SMALL_EMITTER_HEIGHT`] above its centre, a one-sided
+/// square `light` of side [`SMALL_EMITTER_SIDE`] facing down, emitting
+/// [`SMALL_EMITTER_RADIANCE`] (albedo 0); black environment. The light covers about 0.16 sr
+/// of the centre's hemisphere, 2.5 % of it. Both nodes share the light map `"small_emitter"`.
+///
+/// Analytic expectation: E/π at floor point (x, 0, z) is radiance × F, F the form factor
+/// [`parallel_square_form_factor`]`(x, z, side, height)` (≈ 0.0484 at the centre); nothing
+/// reflects, so that is all the light there is.
+pub fn small_emitter(res: u32) -> SceneBuilder {
+    let square = |side: f32, y: f32, facing: Vec3| {
+        let h = 0.5 * side;
+        orient_quad(
+            [
+                Vec3::new(-h, y, -h),
+                Vec3::new(h, y, -h),
+                Vec3::new(h, y, h),
+                Vec3::new(-h, y, h),
+            ],
+            facing,
+        )
+    };
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("floor", [0.0; 3]));
+    let light = s.material(MaterialDesc::emissive(
+        "light",
+        [0.0; 3],
+        [SMALL_EMITTER_RADIANCE; 3],
+    ));
+    let g = chart_quads(
+        &[
+            vec![square(SMALL_EMITTER_FLOOR_SIDE, 0.0, Vec3::Y)],
+            vec![square(
+                SMALL_EMITTER_SIDE,
+                SMALL_EMITTER_HEIGHT,
+                Vec3::NEG_Y,
+            )],
+        ],
+        res,
+        GUTTER_TEXELS,
+    )
+    .expect("two charts fit");
+    let floor = s.mesh(g[0].to_mesh("floor", black));
+    let lamp = s.mesh(g[1].to_mesh("light", light));
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("small_emitter", res));
+    s.node(NodeDesc::new("light", Some(lamp)).with_lightmap("small_emitter", res));
+    s
 }
 
 /// Writes `cornell_box.gltf`, `open_sky.gltf`, `furnace.gltf` (albedo 0.5, emission 1, so

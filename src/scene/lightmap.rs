@@ -7,7 +7,7 @@
 //! margin), so charts that merely touch are not reported.
 
 use anyhow::{bail, Result};
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 
 use super::Scene;
 
@@ -69,6 +69,127 @@ pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
     Ok(masks)
 }
 
+/// The texel G-buffer: for every texel of every light map (in [`Scene::lightmaps`] order,
+/// row y = 0 first), the surface point it stands for. Passes that work per texel (direct
+/// light) read it instead of rasterizing the scene in UV space on the GPU.
+#[derive(Clone, Debug, Default)]
+pub struct TexelGbuffer {
+    /// World position (xyz) and the texel's side in world units (w).
+    pub positions: Vec<[f32; 4]>,
+    /// Front-face geometric normal (xyz); w = 1 for covered texels, 0 for empty ones.
+    pub normals: Vec<[f32; 4]>,
+}
+
+impl TexelGbuffer {
+    pub fn is_covered(&self, texel: usize) -> bool {
+        self.normals[texel][3] != 0.0
+    }
+
+    /// Median world size of the covered texels (0 when none is covered).
+    pub fn median_texel_size(&self) -> f32 {
+        let mut sizes: Vec<f32> = (0..self.positions.len())
+            .filter(|&i| self.is_covered(i))
+            .map(|i| self.positions[i][3])
+            .collect();
+        if sizes.is_empty() {
+            return 0.0;
+        }
+        let mid = sizes.len() / 2;
+        *sizes.select_nth_unstable_by(mid, f32::total_cmp).1
+    }
+}
+
+/// Builds the [`TexelGbuffer`] by conservative rasterization in UV space: the same texels
+/// [`coverage`] marks. A texel stands for the point of its triangles nearest its centre in
+/// UV (the centre itself when a triangle contains it, else the nearest point of the
+/// nearest triangle, so edge texels only partly covered sit on the surface, never beside
+/// it). The normal is the triangle's geometric front-face normal, which is what bundle
+/// fragments' facing uses too.
+pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
+    let total = scene.texel_count();
+    let mut out = TexelGbuffer {
+        positions: vec![[0.0; 4]; total],
+        normals: vec![[0.0; 4]; total],
+    };
+    let mut best = vec![f32::INFINITY; total];
+    let mut first_texel = Vec::with_capacity(scene.lightmaps.len());
+    let mut offset = 0usize;
+    for lm in &scene.lightmaps {
+        first_texel.push(offset);
+        offset += lm.texel_count();
+    }
+
+    for instance in &scene.instances {
+        let lm = &scene.lightmaps[instance.lightmap];
+        let (w, h) = (lm.width, lm.height);
+        let scale = Vec2::new(w as f32, h as f32);
+        let base = first_texel[instance.lightmap];
+        for tri in instance.indices.chunks_exact(3) {
+            let uv = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
+            let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+            let cross = (p[1] - p[0]).cross(p[2] - p[0]);
+            let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
+            if cross.length_squared() == 0.0 || uv_area < 1e-12 || !cross.is_finite() {
+                continue;
+            }
+            let normal = cross.normalize();
+            // Texels per world area is constant over a triangle: its side in world units.
+            let texel_size = (0.5 * cross.length() / uv_area).sqrt();
+            let lo = uv[0].min(uv[1]).min(uv[2]).floor().max(Vec2::ZERO);
+            let hi = uv[0].max(uv[1]).max(uv[2]).ceil().min(scale);
+            let (x0, y0, x1, y1) = (lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32);
+            for y in y0..y1.max(y0 + 1).min(h) {
+                for x in x0..x1.max(x0 + 1).min(w) {
+                    let cell = Vec2::new(x as f32, y as f32);
+                    if !triangle_overlaps_box(uv, cell, cell + Vec2::ONE) {
+                        continue;
+                    }
+                    let centre = cell + Vec2::splat(0.5);
+                    let (point, bary) = closest_point_in_triangle(uv, centre);
+                    let distance = point.distance(centre);
+                    let i = base + (y * w + x) as usize;
+                    if distance < best[i] {
+                        best[i] = distance;
+                        let world: Vec3 = p[0] * bary[0] + p[1] * bary[1] + p[2] * bary[2];
+                        out.positions[i] = [world.x, world.y, world.z, texel_size];
+                        out.normals[i] = [normal.x, normal.y, normal.z, 1.0];
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The point of triangle `t` nearest `p` and its barycentric coordinates.
+fn closest_point_in_triangle(t: [Vec2; 3], p: Vec2) -> (Vec2, [f32; 3]) {
+    let bary = |q: Vec2| -> [f32; 3] {
+        let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
+        let b1 = (q - t[0]).perp_dot(t[2] - t[0]) / area;
+        let b2 = (t[1] - t[0]).perp_dot(q - t[0]) / area;
+        [1.0 - b1 - b2, b1, b2]
+    };
+    let inside = bary(p);
+    if inside.iter().all(|&b| b >= 0.0) {
+        return (p, inside);
+    }
+    let mut best = (f32::INFINITY, t[0], [1.0, 0.0, 0.0]);
+    for i in 0..3 {
+        let (a, b) = (t[i], t[(i + 1) % 3]);
+        let e = b - a;
+        let s = ((p - a).dot(e) / e.length_squared().max(1e-30)).clamp(0.0, 1.0);
+        let q = a + e * s;
+        let d = q.distance_squared(p);
+        if d < best.0 {
+            let mut w = [0.0f32; 3];
+            w[i] = 1.0 - s;
+            w[(i + 1) % 3] = s;
+            best = (d, q, w);
+        }
+    }
+    (best.1, best.2)
+}
+
 /// Separating-axis test of a triangle against an axis-aligned box.
 fn triangle_overlaps_box(t: [Vec2; 3], bmin: Vec2, bmax: Vec2) -> bool {
     let tmin = t[0].min(t[1]).min(t[2]);
@@ -113,6 +234,21 @@ fn point_strictly_inside(t: [Vec2; 3], p: Vec2) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closest_point_is_the_point_itself_inside_and_on_an_edge_outside() {
+        let t = tri([0.0, 0.0], [4.0, 0.0], [0.0, 4.0]);
+        let (q, b) = closest_point_in_triangle(t, Vec2::new(1.0, 1.0));
+        assert_eq!(q, Vec2::new(1.0, 1.0));
+        assert!((b[0] - 0.5).abs() < 1e-6 && (b[1] - 0.25).abs() < 1e-6);
+        // Beyond the hypotenuse: the nearest point is its foot on x + y = 4.
+        let (q, b) = closest_point_in_triangle(t, Vec2::new(3.0, 3.0));
+        assert!((q - Vec2::new(2.0, 2.0)).length() < 1e-5, "{q}");
+        assert!(b[0].abs() < 1e-6 && (b[1] - 0.5).abs() < 1e-6);
+        // Below the bottom edge, past its end: the vertex.
+        let (q, _) = closest_point_in_triangle(t, Vec2::new(5.0, -1.0));
+        assert!((q - Vec2::new(4.0, 0.0)).length() < 1e-5);
+    }
 
     fn tri(a: [f32; 2], b: [f32; 2], c: [f32; 2]) -> [Vec2; 3] {
         [Vec2::from(a), Vec2::from(b), Vec2::from(c)]

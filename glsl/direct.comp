@@ -1,0 +1,113 @@
+#version 460
+// Direct light, one invocation per light-map texel, over one batch of light samples whose
+// shadow maps are ready. Adds each sample's unoccluded contribution to the texel's direct
+// E / pi (BINDING_DIRECT):
+//   area sample (a point on an emitter, weight = Le A / (p N)):  Le A cos_x cos_y / (p N d^2)
+//   point or spot light (weight = intensity in cd):             I cos_x / d^2 * cone * range
+//   directional light (weight = illuminance in lux):            E cos_x
+// The texel's point comes from the texel G-buffer. The shadow test compares the receiver's
+// distance from the light with the map's nearest distance, allowing a bias of a constant
+// plus a slope-scaled number of map pixels (a tilted receiver spans more depth per pixel),
+// and looks up from a point moved a fraction of a texel along the normal, so surfaces do
+// not shadow themselves; casters nearer than that margin to the receiver do not cast.
+#include "light.glsl"
+
+layout(local_size_x = WORKGROUP_SIZE) in;
+
+const float PI = 3.14159265358979;
+const float MAX_SLOPE = 10.0;
+
+float stored_distance(uint index) {
+    uint bits = shadow_maps[index];
+    return bits == SHADOW_EMPTY ? 3.0e38 : uintBitsToFloat(bits);
+}
+
+float slope(float cos_x) {
+    return min(sqrt(max(1.0 - cos_x * cos_x, 0.0)) / max(cos_x, 1e-6), MAX_SLOPE);
+}
+
+// glTF spot cone: smooth fall-off between the outer and inner cone angles.
+float cone(Light light, float cos_axis) {
+    float cos_outer = light.frame_v.w;
+    float cos_inner = light.power.w;
+    if (cos_outer <= -1.0) return 1.0;
+    float t = clamp((cos_axis - cos_outer) / max(cos_inner - cos_outer, 1e-4), 0.0, 1.0);
+    return t * t;
+}
+
+// KHR_lights_punctual's recommended window: no light past `range`, smooth towards it.
+float range_window(Light light, float d) {
+    float range = light.position.w;
+    if (range <= 0.0) return 1.0;
+    float x = d / range;
+    float w = clamp(1.0 - x * x * x * x, 0.0, 1.0);
+    return w * w;
+}
+
+void main() {
+    uint texel = gl_GlobalInvocationID.x;
+    if (texel >= lp.batch.z) {
+        return;
+    }
+    vec4 n4 = texel_normal[texel];
+    if (n4.w == 0.0) {
+        return;
+    }
+    vec3 n = n4.xyz;
+    vec3 p = texel_position[texel].xyz;
+    float texel_size = texel_position[texel].w;
+    vec3 lookup_point = p + n * (texel_size * lp.bias.z);
+
+    vec3 sum = vec3(0.0);
+    for (uint i = 0u; i < lp.batch.y; ++i) {
+        Light light = lights[lp.batch.x + i];
+        uint kind = uint(light.axis.w);
+        uint resolution = light.shadow.y;
+        if (kind == LIGHT_DIRECTIONAL) {
+            float cos_x = dot(n, -light.axis.xyz);
+            if (cos_x <= 0.0) continue;
+            float radius = light.frame_u.w;
+            vec3 d = to_light_frame(light, lookup_point - light.position.xyz);
+            uvec2 pixel = map_pixel(d.xy / radius, resolution);
+            float stored = stored_distance(light.shadow.x + pixel.y * resolution + pixel.x);
+            float pixel_world = 2.0 * radius / float(resolution);
+            float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
+            if (d.z + radius > stored + bias) continue;
+            sum += light.power.rgb * cos_x;
+            continue;
+        }
+
+        vec3 to_light = light.position.xyz - p;
+        float d2 = dot(to_light, to_light);
+        float dist = sqrt(d2);
+        vec3 l = to_light / max(dist, 1e-30);
+        float cos_x = dot(n, l);
+        if (cos_x <= 0.0) continue;
+        // Clamp the 1/d^2 singularity at a quarter texel: a texel touching an emitter averages
+        // over its own extent, which a point sample cannot resolve.
+        float inv_d2 = 1.0 / max(d2, 0.0625 * texel_size * texel_size);
+        float factor;
+        if (kind == LIGHT_AREA_SAMPLE) {
+            float cos_y = dot(light.axis.xyz, -l);
+            if (light.shadow.w != 0u) cos_y = abs(cos_y);
+            if (cos_y <= 0.0) continue;
+            factor = cos_y * inv_d2;
+        } else {
+            factor = inv_d2 * cone(light, dot(light.axis.xyz, -l)) * range_window(light, dist);
+            if (factor <= 0.0) continue;
+        }
+
+        vec3 d = to_light_frame(light, lookup_point - light.position.xyz);
+        uint face = cube_face_of(d);
+        if (((light.shadow.z >> face) & 1u) == 0u) continue;
+        vec4 clip = cube_clip(d, face, light.frame_u.w);
+        uvec2 pixel = map_pixel(clip.xy / clip.w, resolution);
+        float stored = stored_distance(light.shadow.x + (face * resolution + pixel.y) * resolution + pixel.x);
+        float receiver = length(d);
+        float pixel_world = receiver * 2.0 / float(resolution);
+        float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
+        if (receiver > stored + bias) continue;
+        sum += light.power.rgb * cos_x * factor;
+    }
+    direct[texel] += vec4(sum / PI, 0.0);
+}

@@ -1,0 +1,184 @@
+//! The direct pass: light sampling in raster form (next-event estimation). For each batch of
+//! light samples, a shadow map per sample (`glsl/shadow.*`), then one invocation per texel
+//! (`glsl/direct.comp`) adds every sample's shadow-tested contribution to the texel's
+//! direct E/π, which later bundle lookups include and the output adds.
+
+use std::sync::Arc;
+
+use anyhow::{bail, Result};
+use bytemuck::{Pod, Zeroable};
+
+use super::bundle::position_vertex_layout;
+use super::exchange::groups_for;
+use super::gpu_scene::GpuScene;
+use super::lights::{GpuLight, CUBE_FACES};
+use crate::vk::shaders::{self, shared};
+use crate::vk::{
+    BindingLayout, Buffer, BufferDesc, Commands, ComputePipeline, Context, RasterPipeline,
+    RasterPipelineDesc,
+};
+
+/// Push constants of the shadow raster and the direct pass (`LightPush` in light.glsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+struct LightPush {
+    batch: [u32; 4],
+    info: [u32; 4],
+    bias: [f32; 4],
+}
+
+/// Shadow-test margins, in shadow-map pixels and light-map texels (see direct.comp).
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowBias {
+    pub constant_pixels: f32,
+    pub slope_pixels: f32,
+    pub normal_offset_texels: f32,
+}
+
+impl Default for ShadowBias {
+    fn default() -> Self {
+        Self {
+            constant_pixels: 1.0,
+            slope_pixels: 1.0,
+            normal_offset_texels: 0.5,
+        }
+    }
+}
+
+/// Most bytes one batch's shadow maps may take (they share one storage buffer).
+const SHADOW_BATCH_BYTES: u64 = 64 << 20;
+
+pub struct DirectPass {
+    raster: RasterPipeline,
+    compute: ComputePipeline,
+    resolution: u32,
+}
+
+/// Figures of the direct pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DirectStats {
+    pub lights: u32,
+    pub batches: u32,
+    pub shadow_faces: u32,
+    pub resolution: u32,
+}
+
+impl DirectPass {
+    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout, resolution: u32) -> Result<Self> {
+        let raster = RasterPipeline::new(
+            ctx,
+            layout,
+            &RasterPipelineDesc {
+                name: "shadow raster",
+                vertex: shaders::SHADOW_VERT,
+                tess_control: None,
+                tess_evaluation: None,
+                fragment: shaders::SHADOW_FRAG,
+                vertex_layout: position_vertex_layout(),
+                extent: [resolution; 2],
+            },
+        )?;
+        let compute = ComputePipeline::new(ctx, layout, shaders::DIRECT_COMP, "direct light")?;
+        Ok(Self {
+            raster,
+            compute,
+            resolution,
+        })
+    }
+
+    /// Adds the contributions of `lights` to `direct` (E/π per texel, vec4). `layout` must
+    /// have the scene, texel G-buffer and `direct` bound; this binds lights and shadow maps.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &self,
+        ctx: &Arc<Context>,
+        layout: &BindingLayout,
+        commands: &mut Commands,
+        scene: &GpuScene,
+        lights: &[GpuLight],
+        bias: ShadowBias,
+    ) -> Result<DirectStats> {
+        let r = self.resolution as u64;
+        let map_words = CUBE_FACES as u64 * r * r;
+        let budget = SHADOW_BATCH_BYTES.min(ctx.info.max_storage_buffer_range);
+        let per_batch = (budget / (4 * map_words)).max(1) as usize;
+        if 4 * map_words > ctx.info.max_storage_buffer_range {
+            bail!(
+                "a {r}² shadow cube needs {} bytes, more than this device's maxStorageBufferRange; lower --shadow-res",
+                4 * map_words
+            );
+        }
+        let per_batch = per_batch.min(lights.len().max(1));
+        let mut placed = lights.to_vec();
+        for (i, light) in placed.iter_mut().enumerate() {
+            light.shadow[0] = ((i % per_batch) as u64 * map_words) as u32;
+            light.shadow[1] = self.resolution;
+        }
+        let light_buffer = Buffer::with_data(
+            ctx,
+            "light samples",
+            ash::vk::BufferUsageFlags::STORAGE_BUFFER,
+            &placed,
+        )?;
+        let shadow_maps = Buffer::new(
+            ctx,
+            "shadow maps",
+            BufferDesc::storage(4 * map_words * per_batch as u64),
+        )?;
+        layout.bind(shared::BINDING_LIGHTS, &light_buffer);
+        layout.bind(shared::BINDING_SHADOW_MAPS, &shadow_maps);
+
+        let total_indices: u32 = scene.draws.iter().map(|d| d.index_count).sum();
+        let mut stats = DirectStats {
+            lights: lights.len() as u32,
+            resolution: self.resolution,
+            ..Default::default()
+        };
+        let bias = [
+            bias.constant_pixels,
+            bias.slope_pixels,
+            bias.normal_offset_texels,
+            0.0,
+        ];
+        for (batch, chunk) in placed.chunks(per_batch).enumerate() {
+            let first = (batch * per_batch) as u32;
+            commands.begin()?;
+            commands.fill(&shadow_maps, shared::SHADOW_EMPTY);
+            commands.transfer_to_shaders();
+            for (k, light) in chunk.iter().enumerate() {
+                let faces = if light.kind() == shared::LIGHT_DIRECTIONAL {
+                    1
+                } else {
+                    light.face_mask()
+                };
+                for face in (0..CUBE_FACES).filter(|f| faces & (1 << f) != 0) {
+                    let push = LightPush {
+                        batch: [first, chunk.len() as u32, scene.texel_count, face],
+                        info: [first + k as u32, 0, 0, 0],
+                        bias,
+                    };
+                    commands.begin_raster(&self.raster, layout, [0, 0], [self.resolution; 2]);
+                    commands.bind_geometry(&scene.vertices, &scene.indices);
+                    commands.draw_indexed(layout, bytemuck::bytes_of(&push), 0, total_indices);
+                    commands.end_raster();
+                    stats.shadow_faces += 1;
+                }
+            }
+            commands.raster_to_compute();
+            let push = LightPush {
+                batch: [first, chunk.len() as u32, scene.texel_count, 0],
+                info: [0; 4],
+                bias,
+            };
+            commands.dispatch(
+                &self.compute,
+                layout,
+                bytemuck::bytes_of(&push),
+                groups_for(scene.texel_count),
+            );
+            commands.submit_and_wait()?;
+            stats.batches += 1;
+        }
+        Ok(stats)
+    }
+}

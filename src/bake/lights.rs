@@ -1,0 +1,252 @@
+//! Light samples for the direct pass: stratified points on emissive triangles (and, from
+//! the scene's punctual lights, point, spot and directional lights), in the GPU layout of
+//! `struct Light` in `glsl/include/buffers.glsl`.
+//!
+//! Emitter sampling. A triangle is chosen with probability ∝ area × luminance of its
+//! emitted radiance, and a point uniformly inside it, so a sample's pdf per unit area is
+//! p = P(triangle) / area and its weight Le / (p N) = Le · area / (P(triangle) N). The N
+//! points come from a Hammersley set ((j + s) / N, φ₂(j) + s') with one random shift per
+//! seed: the first coordinate picks the triangle through the inverse CDF (so every
+//! triangle gets its share of samples to within one), the remainder of it and the second
+//! coordinate place the point, which keeps points on one quad evenly spread.
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+use super::directions::{radical_inverse, SplitMix64};
+use crate::scene::Scene;
+use crate::vk::shaders::shared;
+
+/// One light sample, laid out like `struct Light` (96 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuLight {
+    pub position: [f32; 4],
+    pub axis: [f32; 4],
+    pub frame_u: [f32; 4],
+    pub frame_v: [f32; 4],
+    pub power: [f32; 4],
+    pub shadow: [u32; 4],
+}
+
+/// Cube faces a light sample may need (its map has room for all of them).
+pub const CUBE_FACES: u32 = 6;
+/// Faces +w, ±u, ±v: the hemisphere in front of a one-sided emitter.
+pub const FRONT_HEMISPHERE_FACES: u32 = 0b01_1111;
+pub const ALL_FACES: u32 = 0b11_1111;
+
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+impl GpuLight {
+    pub fn kind(&self) -> u32 {
+        self.axis[3] as u32
+    }
+
+    /// Cube faces (bit mask) or 1 for a directional light's single window.
+    pub fn face_mask(&self) -> u32 {
+        self.shadow[2]
+    }
+
+    fn with_frame(mut self, axis: Vec3) -> Self {
+        let (u, v) = axis.any_orthonormal_pair();
+        self.axis[..3].copy_from_slice(&axis.to_array());
+        self.frame_u[..3].copy_from_slice(&u.to_array());
+        self.frame_v[..3].copy_from_slice(&v.to_array());
+        self
+    }
+}
+
+struct EmissiveTriangle {
+    corners: [Vec3; 3],
+    normal: Vec3,
+    area: f32,
+    emission: Vec3,
+    double_sided: bool,
+}
+
+fn emissive_triangles(scene: &Scene) -> Vec<EmissiveTriangle> {
+    let mut out = Vec::new();
+    for instance in &scene.instances {
+        let material = &scene.materials[instance.material];
+        if luminance(material.emission) <= 0.0 {
+            continue;
+        }
+        for tri in instance.indices.chunks_exact(3) {
+            let corners = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+            let cross = (corners[1] - corners[0]).cross(corners[2] - corners[0]);
+            let area = 0.5 * cross.length();
+            if !(area > 0.0 && area.is_finite()) {
+                continue;
+            }
+            out.push(EmissiveTriangle {
+                corners,
+                normal: cross.normalize(),
+                area,
+                emission: material.emission,
+                double_sided: material.double_sided,
+            });
+        }
+    }
+    out
+}
+
+/// Total emitted power proxy Σ area × luminance(Le) (0 when nothing emits).
+pub fn emitter_weight(scene: &Scene) -> f64 {
+    emissive_triangles(scene)
+        .iter()
+        .map(|t| t.area as f64 * luminance(t.emission) as f64)
+        .sum()
+}
+
+/// `count` stratified light samples on the scene's emitters (empty if nothing emits).
+pub fn emitter_samples(scene: &Scene, count: u32, seed: u64) -> Vec<GpuLight> {
+    let triangles = emissive_triangles(scene);
+    if triangles.is_empty() || count == 0 {
+        return Vec::new();
+    }
+    let weights: Vec<f64> = triangles
+        .iter()
+        .map(|t| t.area as f64 * luminance(t.emission) as f64)
+        .collect();
+    let total: f64 = weights.iter().sum();
+    let mut cdf = Vec::with_capacity(weights.len() + 1);
+    cdf.push(0.0f64);
+    for w in &weights {
+        cdf.push(cdf.last().unwrap() + w / total);
+    }
+
+    let mut rng = SplitMix64::new(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x11_6874);
+    let shift = (rng.next_f64(), rng.next_f64());
+    let n = count as f64;
+    let scene_scale = scene.bounds.radius().max(f32::MIN_POSITIVE);
+    (0..count)
+        .map(|j| {
+            let u1 = ((j as f64 + shift.0) / n).min(1.0 - f64::EPSILON);
+            let u2 = (radical_inverse(j as u64, 2) + shift.1).fract();
+            let t = cdf.partition_point(|&c| c <= u1).clamp(1, triangles.len()) - 1;
+            let probability = cdf[t + 1] - cdf[t];
+            let u1 = ((u1 - cdf[t]) / probability).clamp(0.0, 1.0);
+            let tri = &triangles[t];
+            let a = u1.sqrt() as f32;
+            let b = u2 as f32;
+            let point = tri.corners[0] * (1.0 - a)
+                + tri.corners[1] * (a * (1.0 - b))
+                + tri.corners[2] * (a * b);
+            // Lift the point off its own surface so the emitter does not shadow itself; the
+            // near plane sits below the lift.
+            let lift = 1e-3 * tri.area.sqrt() + 1e-6 * scene_scale;
+            let weight = tri.emission * (tri.area / (probability * n) as f32);
+            let mut light = GpuLight {
+                position: [0.0; 4],
+                axis: [0.0, 0.0, 0.0, shared::LIGHT_AREA_SAMPLE as f32],
+                frame_u: [0.0, 0.0, 0.0, 0.5 * lift],
+                frame_v: [0.0, 0.0, 0.0, -1.0],
+                power: [weight.x, weight.y, weight.z, -1.0],
+                shadow: [
+                    0,
+                    0,
+                    if tri.double_sided {
+                        ALL_FACES
+                    } else {
+                        FRONT_HEMISPHERE_FACES
+                    },
+                    tri.double_sided as u32,
+                ],
+            }
+            .with_frame(tri.normal);
+            let lifted = point + tri.normal * lift;
+            light.position[..3].copy_from_slice(&lifted.to_array());
+            light
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Instance, LightmapDesc, Material};
+
+    fn quad_scene(emission: [f32; 3], corners: [Vec3; 4]) -> Scene {
+        let mut bounds = crate::scene::Aabb::empty();
+        corners.iter().for_each(|&p| bounds.extend(p));
+        Scene {
+            source: "test".into(),
+            materials: vec![Material {
+                name: "light".into(),
+                albedo: Vec3::ZERO,
+                emission: Vec3::from(emission),
+                double_sided: false,
+            }],
+            instances: vec![Instance {
+                node: "light".into(),
+                mesh: "light".into(),
+                positions: corners.to_vec(),
+                normals: vec![Vec3::Y; 4],
+                lightmap_uvs: vec![glam::Vec2::ZERO; 4],
+                indices: vec![0, 1, 2, 0, 2, 3],
+                material: 0,
+                lightmap: 0,
+            }],
+            lightmaps: vec![LightmapDesc {
+                name: "lm".into(),
+                width: 1,
+                height: 1,
+                nodes: vec!["light".into()],
+                meshes: vec!["light".into()],
+            }],
+            environment: Vec3::ZERO,
+            bounds,
+        }
+    }
+
+    #[test]
+    fn emitter_samples_carry_the_whole_power_and_spread_evenly() {
+        // A 2 x 1 m quad facing -y (wound clockwise seen from above), radiance (3, 2, 1).
+        let corners = [
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
+        let scene = quad_scene([3.0, 2.0, 1.0], corners);
+        let n = 64;
+        let samples = emitter_samples(&scene, n, 9);
+        assert_eq!(samples.len(), n as usize);
+        // Σ weight = Le · area.
+        let sum: Vec3 = samples
+            .iter()
+            .map(|s| Vec3::from_slice(&s.power[..3]))
+            .sum();
+        assert!((sum - Vec3::new(6.0, 4.0, 2.0)).length() < 1e-4, "{sum}");
+        // Normal follows the winding; points lie (lifted a hair) on the quad.
+        for s in &samples {
+            assert!((Vec3::from_slice(&s.axis[..3]) - Vec3::NEG_Y).length() < 1e-6);
+            let p = Vec3::from_slice(&s.position[..3]);
+            assert!(
+                (p.y - 1.0).abs() < 2e-3
+                    && (0.0..=2.0).contains(&p.x)
+                    && (0.0..=1.0).contains(&p.z)
+            );
+            assert_eq!(s.face_mask(), FRONT_HEMISPHERE_FACES);
+        }
+        // Stratified: the sample mean of x and z hits the quad's centroid (1, 0.5) far more
+        // closely than 64 independent points would (their standard error is 0.072 and 0.036).
+        let mean = samples
+            .iter()
+            .map(|s| Vec3::from_slice(&s.position[..3]))
+            .sum::<Vec3>()
+            / n as f32;
+        assert!(
+            (mean.x - 1.0).abs() < 0.02 && (mean.z - 0.5).abs() < 0.02,
+            "{mean}"
+        );
+    }
+
+    #[test]
+    fn nothing_emits_no_samples() {
+        let corners = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, 1.0), Vec3::Z];
+        assert!(emitter_samples(&quad_scene([0.0; 3], corners), 16, 1).is_empty());
+    }
+}
