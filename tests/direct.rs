@@ -4,7 +4,12 @@
 mod common;
 
 use bundlebake::bake::{pass, BakeOutput, BakeSettings};
+use bundlebake::scene::builder::{
+    box_faces, chart_quads, look_at_rotation, orient_quad, LightDesc, MaterialDesc, NodeDesc,
+    SceneBuilder,
+};
 use bundlebake::scene::{library, Scene};
+use glam::Vec3;
 
 /// Relative errors of floor texels within `radius` of the centre against radiance × F.
 fn small_emitter_errors(scene: &Scene, out: &BakeOutput, radius: f32) -> Vec<f64> {
@@ -82,4 +87,249 @@ fn small_emitter_direct_light_matches_the_form_factor() {
         bundle_rms > 2.0 * direct_rms && bundle_rms > 0.02,
         "bundles alone at 10x the count: rms {bundle_rms} vs {direct_rms}"
     );
+}
+
+const FLOOR_SIDE: f32 = 4.0;
+const BOX_CENTRE: [f32; 3] = [0.8, 0.2, 0.0];
+const BOX_HALF: f32 = 0.2;
+
+/// A black 4 m floor with a black 0.4 m box on it, lit by `light` placed at `at` shining
+/// towards `towards`; light map "punctual" of `res` texels.
+fn punctual_scene(light: LightDesc, at: Vec3, towards: Vec3, res: u32) -> SceneBuilder {
+    let h = 0.5 * FLOOR_SIDE;
+    let floor = orient_quad(
+        [
+            Vec3::new(-h, 0.0, -h),
+            Vec3::new(h, 0.0, -h),
+            Vec3::new(h, 0.0, h),
+            Vec3::new(-h, 0.0, h),
+        ],
+        Vec3::Y,
+    );
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let g = chart_quads(
+        &[
+            vec![floor],
+            box_faces(Vec3::from(BOX_CENTRE), Vec3::splat(BOX_HALF)),
+        ],
+        res,
+        library::GUTTER_TEXELS,
+    )
+    .unwrap();
+    let floor = s.mesh(g[0].to_mesh("floor", black));
+    let cube = s.mesh(g[1].to_mesh("box", black));
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("punctual", res));
+    s.node(NodeDesc::new("box", Some(cube)).with_lightmap("punctual", res));
+    let up = if (towards - at).cross(Vec3::Z).length() > 1e-3 {
+        Vec3::Z
+    } else {
+        Vec3::X
+    };
+    s.light(
+        light,
+        NodeDesc {
+            translation: at.to_array(),
+            rotation: look_at_rotation(at, towards, up),
+            ..NodeDesc::new("lamp", None)
+        },
+    );
+    s
+}
+
+/// Does the segment from `from` along `dir` (unit) for length `len` pass through the box?
+fn hits_box(from: Vec3, dir: Vec3, len: f32) -> bool {
+    let (lo, hi) = (
+        Vec3::from(BOX_CENTRE) - BOX_HALF,
+        Vec3::from(BOX_CENTRE) + BOX_HALF,
+    );
+    let inv = dir.recip();
+    let (t0, t1) = ((lo - from) * inv, (hi - from) * inv);
+    let near = t0.min(t1).max_element().max(0.0);
+    let far = t0.max(t1).min_element().min(len);
+    near <= far
+}
+
+/// Floor texels, split by shadow: (lit everywhere within a margin, dark everywhere within
+/// it); texels on the shadow's edge or on the box are skipped. `to_light(p)` gives the unit
+/// direction towards the light and its distance.
+struct FloorTexels {
+    lit: Vec<(glam::UVec2, Vec3)>,
+    shadowed: Vec<glam::UVec2>,
+}
+
+fn classify_floor(scene: &Scene, to_light: impl Fn(Vec3) -> (Vec3, f32)) -> FloorTexels {
+    let desc = &scene.lightmaps[0];
+    let margin = 1.5 * FLOOR_SIDE / desc.width as f32;
+    let mut out = FloorTexels {
+        lit: Vec::new(),
+        shadowed: Vec::new(),
+    };
+    for y in 0..desc.height {
+        for x in 0..desc.width {
+            let Some(p) = common::texel_world_position(scene, 0, x, y) else {
+                continue;
+            };
+            if p.y.abs() > 1e-4 || p.x.abs() > 1.8 || p.z.abs() > 1.8 {
+                continue;
+            }
+            let probes = [
+                Vec3::ZERO,
+                Vec3::new(margin, 0.0, 0.0),
+                Vec3::new(-margin, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, margin),
+                Vec3::new(0.0, 0.0, -margin),
+            ];
+            let blocked = probes
+                .iter()
+                .filter(|&&o| {
+                    let (dir, len) = to_light(p + o);
+                    hits_box(p + o, dir, len)
+                })
+                .count();
+            let inside_box_footprint = (p.x - BOX_CENTRE[0]).abs() < BOX_HALF + margin
+                && (p.z - BOX_CENTRE[2]).abs() < BOX_HALF + margin;
+            if blocked == 0 && !inside_box_footprint {
+                out.lit.push((glam::UVec2::new(x, y), p));
+            } else if blocked == probes.len() && !inside_box_footprint {
+                out.shadowed.push(glam::UVec2::new(x, y));
+            }
+        }
+    }
+    out
+}
+
+/// Checks lit texels against `expected(p)` (E/π) within `tolerance` and shadowed ones are 0.
+fn check_floor(
+    name: &str,
+    out: &BakeOutput,
+    texels: &FloorTexels,
+    expected: impl Fn(Vec3) -> f64,
+    tolerance: f64,
+) {
+    let lm = &out.lightmaps[0];
+    let mut worst = 0.0f64;
+    let mut checked = 0;
+    for (t, p) in &texels.lit {
+        let e = expected(*p);
+        if e <= 0.0 {
+            continue;
+        }
+        let got = lm.texel(t.x, t.y)[0] as f64;
+        worst = worst.max((got - e).abs() / e);
+        checked += 1;
+    }
+    let darkest_shadow = texels
+        .shadowed
+        .iter()
+        .map(|t| lm.texel(t.x, t.y)[0])
+        .fold(0.0f32, f32::max);
+    eprintln!(
+        "{name}: {checked} lit floor texels, worst relative error {worst:.4}; {} shadowed texels, largest value {darkest_shadow:e}",
+        texels.shadowed.len()
+    );
+    assert!(checked > 1000, "{name}: only {checked} lit texels checked");
+    assert!(worst < tolerance, "{name}: worst relative error {worst}");
+    assert!(texels.shadowed.len() > 30, "{name}: no shadow to check");
+    assert_eq!(darkest_shadow, 0.0, "{name}: light inside the box's shadow");
+}
+
+const LAMP: [f32; 3] = [0.0, 2.0, 0.0];
+
+fn point_expectation(p: Vec3, candela: f64) -> f64 {
+    let d = Vec3::from(LAMP) - p;
+    let r = d.length() as f64;
+    candela * (d.y as f64 / r) / (r * r) / std::f64::consts::PI
+}
+
+fn to_lamp(p: Vec3) -> (Vec3, f32) {
+    let d = Vec3::from(LAMP) - p;
+    (d.normalize(), d.length())
+}
+
+/// A point light: E/π = I cos θ / (π d²) on the floor within 1 %, zero in the box's shadow.
+#[test]
+fn point_light_gives_inverse_square_cosine_irradiance_and_a_sharp_shadow() {
+    let candela = 25.0;
+    let scene = common::scene(
+        &punctual_scene(
+            LightDesc::point("lamp", [1.0; 3], candela),
+            Vec3::from(LAMP),
+            Vec3::ZERO,
+            128,
+        ),
+        "point_light",
+    );
+    let out = common::bake_checked(&scene, &common::small(1, 256));
+    assert_eq!(out.plan.running(), vec![pass::PUNCTUAL]);
+    let texels = classify_floor(&scene, to_lamp);
+    check_floor(
+        "point light",
+        &out,
+        &texels,
+        |p| point_expectation(p, candela as f64),
+        0.01,
+    );
+}
+
+/// A spot light (inner 20°, outer 30°): the point-light value inside the inner cone, exactly
+/// zero outside the outer one.
+#[test]
+fn spot_light_is_full_inside_its_inner_cone_and_dark_outside_its_outer_cone() {
+    let candela = 25.0;
+    let (inner, outer) = (20f32.to_radians(), 30f32.to_radians());
+    let scene = common::scene(
+        &punctual_scene(
+            LightDesc::spot("spot", [1.0; 3], candela, inner, outer),
+            Vec3::from(LAMP),
+            Vec3::ZERO,
+            128,
+        ),
+        "spot_light",
+    );
+    let out = common::bake_checked(&scene, &common::small(1, 256));
+    let lm = &out.lightmaps[0];
+    let texels = classify_floor(&scene, to_lamp);
+    let (mut inside, mut outside, mut worst, mut brightest_outside) = (0, 0, 0.0f64, 0.0f32);
+    for (t, p) in &texels.lit {
+        let angle = (Vec3::from(LAMP) - *p).angle_between(Vec3::Y);
+        let got = lm.texel(t.x, t.y)[0];
+        // A texel spans about 0.9° seen from the lamp: keep clear of the cone edges.
+        if angle < inner - 0.02 {
+            let e = point_expectation(*p, candela as f64);
+            worst = worst.max((got as f64 - e).abs() / e);
+            inside += 1;
+        } else if angle > outer + 0.02 {
+            brightest_outside = brightest_outside.max(got);
+            outside += 1;
+        }
+    }
+    eprintln!("spot light: {inside} texels inside the inner cone, worst relative error {worst:.4}; {outside} outside the outer cone, brightest {brightest_outside:e}");
+    assert!(
+        inside > 300 && outside > 1000,
+        "{inside} inside, {outside} outside"
+    );
+    assert!(worst < 0.01, "worst relative error {worst}");
+    assert_eq!(brightest_outside, 0.0);
+}
+
+/// A directional light of 3 lux from an oblique direction: E/π = 3 cos θ / π, and the box's
+/// shadow is dark.
+#[test]
+fn directional_light_gives_cosine_irradiance_and_a_sharp_shadow() {
+    let lux = 3.0;
+    let direction = Vec3::new(-0.5, -1.0, 0.3).normalize();
+    let scene = common::scene(
+        &punctual_scene(
+            LightDesc::directional("sun", [1.0; 3], lux),
+            Vec3::new(0.0, 3.0, 0.0),
+            Vec3::new(0.0, 3.0, 0.0) + direction,
+            128,
+        ),
+        "directional_light",
+    );
+    let out = common::bake_checked(&scene, &common::small(1, 256));
+    let texels = classify_floor(&scene, |_| (-direction, 100.0));
+    let expected = (lux * -direction.y) as f64 / std::f64::consts::PI;
+    check_floor("directional light", &out, &texels, |_| expected, 0.01);
 }

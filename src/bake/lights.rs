@@ -14,7 +14,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
 use super::directions::{radical_inverse, SplitMix64};
-use crate::scene::Scene;
+use crate::scene::{LightKind, Scene};
 use crate::vk::shaders::shared;
 
 /// One light sample, laid out like `struct Light` (96 bytes).
@@ -163,6 +163,64 @@ pub fn emitter_samples(scene: &Scene, count: u32, seed: u64) -> Vec<GpuLight> {
         .collect()
 }
 
+/// The scene's punctual lights as light samples: point and spot lights keep a shadow cube
+/// (a spot light only the faces its cone reaches), a directional light one orthographic
+/// window over the scene's bounding sphere (a single bundle along the light: exact
+/// visibility up to its pixel size).
+pub fn punctual_lights(scene: &Scene) -> Vec<GpuLight> {
+    let radius = scene.bounds.radius().max(f32::MIN_POSITIVE);
+    scene
+        .lights
+        .iter()
+        .filter(|l| l.intensity.max_element() > 0.0)
+        .map(|l| {
+            let power = [l.intensity.x, l.intensity.y, l.intensity.z, -1.0];
+            match l.kind {
+                LightKind::Directional => {
+                    let c = scene.bounds.center();
+                    GpuLight {
+                        position: [c.x, c.y, c.z, 0.0],
+                        axis: [0.0, 0.0, 0.0, shared::LIGHT_DIRECTIONAL as f32],
+                        frame_u: [0.0, 0.0, 0.0, radius * 1.001],
+                        frame_v: [0.0, 0.0, 0.0, -1.0],
+                        power,
+                        shadow: [0, 0, 1, 0],
+                    }
+                    .with_frame(l.direction)
+                }
+                LightKind::Point | LightKind::Spot { .. } => {
+                    let (cos_outer, cos_inner, faces) = match l.kind {
+                        LightKind::Spot {
+                            inner_cone,
+                            outer_cone,
+                        } => (
+                            outer_cone.cos(),
+                            inner_cone.cos(),
+                            // A cone of up to 45° fits the forward face's 90° frustum.
+                            if outer_cone <= std::f32::consts::FRAC_PI_4 {
+                                1
+                            } else {
+                                FRONT_HEMISPHERE_FACES
+                            },
+                        ),
+                        _ => (-1.0, -1.0, ALL_FACES),
+                    };
+                    let p = l.position;
+                    GpuLight {
+                        position: [p.x, p.y, p.z, l.range.unwrap_or(0.0)],
+                        axis: [0.0, 0.0, 0.0, shared::LIGHT_POINT as f32],
+                        frame_u: [0.0, 0.0, 0.0, 1e-5 * radius],
+                        frame_v: [0.0, 0.0, 0.0, cos_outer],
+                        power: [power[0], power[1], power[2], cos_inner],
+                        shadow: [0, 0, faces, 0],
+                    }
+                    .with_frame(l.direction)
+                }
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,6 +255,7 @@ mod tests {
                 meshes: vec!["light".into()],
             }],
             environment: Vec3::ZERO,
+            lights: Vec::new(),
             bounds,
         }
     }

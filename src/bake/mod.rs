@@ -141,6 +141,7 @@ pub struct BakePlan {
 /// Names of the bake plan's entries (what tests and the manifest refer to).
 pub mod pass {
     pub const DIRECT_EMITTERS: &str = "direct light from emitters (light sampling)";
+    pub const PUNCTUAL: &str = "punctual lights (shadow maps)";
     pub const BUNDLES: &str = "bundle raster + radiance exchange";
     pub const ENVIRONMENT: &str = "environment lookups";
     pub const BOUNCES: &str = "multiple bounces (iterative lookup update)";
@@ -167,9 +168,20 @@ impl BakePlan {
                 (false, _) => "no emissive surfaces".into(),
             },
         }];
+        let punctual = scene.has_lights();
+        passes.push(PlannedPass {
+            name: pass::PUNCTUAL,
+            runs: punctual,
+            why: if punctual {
+                format!("{} KHR_lights_punctual light(s)", scene.lights.len())
+            } else {
+                "no KHR_lights_punctual lights".into()
+            },
+        });
         // Bundles carry whatever light sampling does not: the environment, emitters when
         // the direct pass is off, and every reflection.
-        let bundles = environment || (emitters && !direct) || (direct && max_albedo > 0.0);
+        let sampled = direct || punctual;
+        let bundles = environment || (emitters && !direct) || (sampled && max_albedo > 0.0);
         passes.push(PlannedPass {
             name: pass::BUNDLES,
             runs: bundles,
@@ -179,7 +191,7 @@ impl BakePlan {
                 "emitters, without the direct pass".into()
             } else if bundles {
                 format!("indirect light: largest albedo {max_albedo:.3}")
-            } else if direct {
+            } else if sampled {
                 "all albedos are zero and there is no environment: direct light is all there is"
                     .into()
             } else {
@@ -475,7 +487,10 @@ pub fn bake(
         ..Default::default()
     };
 
-    let results = if plan.runs(pass::DIRECT_EMITTERS) || plan.runs(pass::BUNDLES) {
+    let results = if plan.runs(pass::DIRECT_EMITTERS)
+        || plan.runs(pass::PUNCTUAL)
+        || plan.runs(pass::BUNDLES)
+    {
         let result = run_gpu(ctx, scene, &gbuffer, settings, &plan, &mut stats, progress);
         if result.is_err() {
             ctx.wait_idle();
@@ -600,12 +615,18 @@ fn run_gpu(
 
     let mut results = GpuResults::default();
     let mut max_direct = 0.0f32;
-    if plan.runs(pass::DIRECT_EMITTERS) {
+    if plan.runs(pass::DIRECT_EMITTERS) || plan.runs(pass::PUNCTUAL) {
         let started = Instant::now();
         let resolution = settings
             .shadow_res
             .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
-        let samples = lights::emitter_samples(scene, settings.light_samples, settings.seed);
+        let mut samples = Vec::new();
+        if plan.runs(pass::DIRECT_EMITTERS) {
+            samples = lights::emitter_samples(scene, settings.light_samples, settings.seed);
+        }
+        if plan.runs(pass::PUNCTUAL) {
+            samples.extend(lights::punctual_lights(scene));
+        }
         let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
         stats.direct = pass.run(
             ctx,

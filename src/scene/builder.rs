@@ -158,6 +158,55 @@ pub struct CameraDesc {
     pub zfar: Option<f32>,
 }
 
+/// A `KHR_lights_punctual` light (attached to a node by [`SceneBuilder::light`]; it shines
+/// along the node's local -Z).
+#[derive(Clone, Debug)]
+pub struct LightDesc {
+    pub name: String,
+    /// `"directional"`, `"point"` or `"spot"`.
+    pub kind: &'static str,
+    pub color: [f32; 3],
+    /// Candela (point, spot) or lux (directional).
+    pub intensity: f32,
+    pub range: Option<f32>,
+    /// Spot cone half-angles (radians): inner, outer.
+    pub cone: Option<(f32, f32)>,
+}
+
+impl LightDesc {
+    pub fn point(name: impl Into<String>, color: [f32; 3], candela: f32) -> Self {
+        Self {
+            name: name.into(),
+            kind: "point",
+            color,
+            intensity: candela,
+            range: None,
+            cone: None,
+        }
+    }
+
+    pub fn spot(
+        name: impl Into<String>,
+        color: [f32; 3],
+        candela: f32,
+        inner: f32,
+        outer: f32,
+    ) -> Self {
+        Self {
+            kind: "spot",
+            cone: Some((inner, outer)),
+            ..Self::point(name, color, candela)
+        }
+    }
+
+    pub fn directional(name: impl Into<String>, color: [f32; 3], lux: f32) -> Self {
+        Self {
+            kind: "directional",
+            ..Self::point(name, color, lux)
+        }
+    }
+}
+
 /// Collects materials, meshes and nodes and writes them as glTF 2.0.
 ///
 /// Add materials before the meshes that use them, and meshes before the nodes that use them
@@ -170,6 +219,8 @@ pub struct SceneBuilder {
     nodes: Vec<NodeDesc>,
     node_camera: Vec<Option<usize>>,
     cameras: Vec<CameraDesc>,
+    node_light: Vec<Option<usize>>,
+    lights: Vec<LightDesc>,
     root_extras: Map<String, Value>,
 }
 
@@ -246,7 +297,17 @@ impl SceneBuilder {
         }
         self.nodes.push(n);
         self.node_camera.push(None);
+        self.node_light.push(None);
         self.nodes.len() - 1
+    }
+
+    /// Adds a node carrying a punctual light and returns the node index. Lights shine along
+    /// the node's local -z; see [`look_at_rotation`].
+    pub fn light(&mut self, light: LightDesc, node: NodeDesc) -> usize {
+        self.lights.push(light);
+        let index = self.node(node);
+        self.node_light[index] = Some(self.lights.len() - 1);
+        index
     }
 
     /// Adds a node carrying a perspective camera and returns the node index. glTF cameras look
@@ -442,8 +503,18 @@ impl SceneBuilder {
             .nodes
             .iter()
             .zip(&self.node_camera)
-            .map(|(n, camera)| node_json(n, *camera))
+            .zip(&self.node_light)
+            .map(|((n, camera), light)| {
+                let mut o = node_json(n, *camera);
+                if let Some(light) = light {
+                    o["extensions"] = json!({ "KHR_lights_punctual": { "light": light } });
+                }
+                o
+            })
             .collect();
+        if !self.lights.is_empty() {
+            extensions_used.push("KHR_lights_punctual");
+        }
 
         let mut doc = json!({
             "asset": { "version": "2.0", "generator": GENERATOR },
@@ -463,6 +534,11 @@ impl SceneBuilder {
         put("cameras", self.cameras.iter().map(camera_json).collect());
         if !extensions_used.is_empty() {
             doc["extensionsUsed"] = json!(extensions_used);
+        }
+        if !self.lights.is_empty() {
+            doc["extensions"] = json!({
+                "KHR_lights_punctual": { "lights": self.lights.iter().map(light_json).collect::<Vec<_>>() }
+            });
         }
         if !self.root_extras.is_empty() {
             doc["extras"] = json!({ "bundlebake": self.root_extras });
@@ -558,6 +634,22 @@ pub fn num(x: f32) -> Value {
 /// A slice of `f32` as a JSON array of [`num`]s.
 pub fn nums(xs: &[f32]) -> Value {
     Value::Array(xs.iter().map(|&x| num(x)).collect())
+}
+
+fn light_json(l: &LightDesc) -> Value {
+    let mut o = json!({
+        "name": l.name,
+        "type": l.kind,
+        "color": nums(&l.color),
+        "intensity": num(l.intensity),
+    });
+    if let Some(r) = l.range {
+        o["range"] = num(r);
+    }
+    if let Some((inner, outer)) = l.cone {
+        o["spot"] = json!({ "innerConeAngle": num(inner), "outerConeAngle": num(outer) });
+    }
+    o
 }
 
 fn camera_json(c: &CameraDesc) -> Value {

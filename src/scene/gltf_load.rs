@@ -11,7 +11,9 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use serde_json::Value;
 
-use super::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
+use super::{
+    sanitize_name, Aabb, Instance, LightKind, LightmapDesc, Material, PunctualLight, Scene,
+};
 
 /// Options that come from the command line rather than the file.
 #[derive(Clone, Debug)]
@@ -128,6 +130,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         buffers: &buffers,
         default_material,
         instances: Vec::new(),
+        lights: Vec::new(),
         lightmap_keys: Vec::new(),
     };
     for node in scene.nodes() {
@@ -135,6 +138,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     }
     let mut instances = walk.instances;
     let lightmap_keys = walk.lightmap_keys;
+    let lights = walk.lights;
     if instances.is_empty() {
         bail!("'{display}' has no triangle meshes to bake");
     }
@@ -200,7 +204,67 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         instances,
         lightmaps,
         environment,
+        lights,
         bounds,
+    })
+}
+
+/// A `KHR_lights_punctual` light on node `node_name`, placed by the node's world transform
+/// (lights shine along local -Z). Checks the values the extension allows.
+fn punctual_light(
+    light: &gltf::khr_lights_punctual::Light,
+    node_name: &str,
+    world: Mat4,
+) -> Result<PunctualLight> {
+    use gltf::khr_lights_punctual::Kind;
+    let name = light
+        .name()
+        .map(str::to_string)
+        .unwrap_or_else(|| format!("light {}", light.index()));
+    let what = format!("node '{node_name}': light '{name}'");
+    let color = Vec3::from(light.color());
+    let intensity = light.intensity();
+    if !color.is_finite() || color.min_element() < 0.0 || !intensity.is_finite() || intensity < 0.0
+    {
+        bail!("{what}: colour and intensity must be finite and non-negative");
+    }
+    let kind = match light.kind() {
+        Kind::Directional => LightKind::Directional,
+        Kind::Point => LightKind::Point,
+        Kind::Spot {
+            inner_cone_angle,
+            outer_cone_angle,
+        } => {
+            let half_pi = std::f32::consts::FRAC_PI_2;
+            if !(0.0..half_pi + 1e-6).contains(&outer_cone_angle)
+                || !(0.0..=outer_cone_angle).contains(&inner_cone_angle)
+                || outer_cone_angle <= 0.0
+            {
+                bail!("{what}: spot cone angles must satisfy 0 <= innerConeAngle <= outerConeAngle <= pi/2, got {inner_cone_angle} and {outer_cone_angle}");
+            }
+            LightKind::Spot {
+                inner_cone: inner_cone_angle,
+                outer_cone: outer_cone_angle,
+            }
+        }
+    };
+    let range = light.range();
+    if let Some(r) = range {
+        if !(r > 0.0 && r.is_finite()) {
+            bail!("{what}: range must be positive, got {r}");
+        }
+    }
+    let direction = world.transform_vector3(Vec3::NEG_Z);
+    if direction.length_squared().is_nan() || direction.length_squared() <= 0.0 {
+        bail!("{what}: the node's transform collapses the light's direction");
+    }
+    Ok(PunctualLight {
+        name,
+        kind,
+        intensity: color * intensity,
+        position: world.transform_point3(Vec3::ZERO),
+        direction: direction.normalize(),
+        range,
     })
 }
 
@@ -217,6 +281,7 @@ struct Walk<'a> {
     buffers: &'a [gltf::buffer::Data],
     default_material: usize,
     instances: Vec<Instance>,
+    lights: Vec<PunctualLight>,
     lightmap_keys: Vec<LightmapKey>,
 }
 
@@ -236,6 +301,11 @@ impl Walk<'_> {
         }
         if let Some(mesh) = node.mesh() {
             self.mesh(&mesh, &node_name, node, world, options)?;
+        }
+        if let Some(light) = node.light() {
+            let light = punctual_light(&light, &node_name, world)
+                .with_context(|| format!("'{}'", self.display))?;
+            self.lights.push(light);
         }
         for child in node.children() {
             self.node(&child, world, options)?;

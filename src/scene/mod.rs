@@ -46,6 +46,32 @@ pub struct Instance {
     pub lightmap: usize,
 }
 
+/// What kind of `KHR_lights_punctual` light, with a spot light's cone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    /// Parallel light along [`PunctualLight::direction`]; intensity in lux.
+    Directional,
+    /// Light from a point in all directions; intensity in candela.
+    Point,
+    /// A point light limited to a cone about [`PunctualLight::direction`]: full inside
+    /// `inner_cone`, fading to nothing at `outer_cone` (half-angles, radians).
+    Spot { inner_cone: f32, outer_cone: f32 },
+}
+
+/// A `KHR_lights_punctual` light, placed in world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PunctualLight {
+    pub name: String,
+    pub kind: LightKind,
+    /// Colour × intensity: candela (point, spot) or lux (directional), per channel.
+    pub intensity: Vec3,
+    pub position: Vec3,
+    /// Unit direction the light shines along (the node's local -Z).
+    pub direction: Vec3,
+    /// Distance past which a point or spot light has no effect (`None`: unlimited).
+    pub range: Option<f32>,
+}
+
 /// One output light map: a node's own, or an atlas shared by several nodes.
 #[derive(Clone, Debug)]
 pub struct LightmapDesc {
@@ -104,6 +130,8 @@ pub struct Scene {
     pub lightmaps: Vec<LightmapDesc>,
     /// Constant radiance arriving from every direction where nothing is in the way.
     pub environment: Vec3,
+    /// Punctual lights (`KHR_lights_punctual`).
+    pub lights: Vec<PunctualLight>,
     pub bounds: Aabb,
 }
 
@@ -130,6 +158,10 @@ impl Scene {
             .iter()
             .map(|i| self.materials[i.material].emission.max_element())
             .fold(self.environment.max_element(), f32::max)
+    }
+
+    pub fn has_lights(&self) -> bool {
+        self.lights.iter().any(|l| l.intensity.max_element() > 0.0)
     }
 
     pub fn has_emitters(&self) -> bool {
