@@ -7,6 +7,7 @@
 //! output naming, the manifest) works from the same description.
 
 pub mod builder;
+pub mod environment;
 mod gltf_load;
 pub mod library;
 pub mod lightmap;
