@@ -20,6 +20,7 @@
 
 pub mod bundle;
 pub mod directions;
+pub mod env_sampling;
 mod exchange;
 mod gpu_scene;
 pub mod post;
