@@ -21,6 +21,7 @@
 pub mod bundle;
 pub mod direct;
 pub mod directions;
+pub mod env_sampling;
 mod exchange;
 mod gpu_scene;
 pub mod lights;
