@@ -5,5 +5,6 @@
 //! → the command line in `main.rs`.
 pub mod bake;
 pub mod io;
+pub mod reference;
 pub mod scene;
 pub mod vk;
