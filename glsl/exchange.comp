@@ -81,8 +81,18 @@ void deposit(uint texel, vec3 radiance) {
     atomicAdd(direction_lo[4u * texel + 3u], 1u);
 }
 
+// What arrives from where nothing is in front: the receiver looks back along the bundle
+// (towards the camera) when it faces the camera, else along it.
+vec3 environment_towards(Fragment receiver) {
+    if ((pc.pass_info.y & PASS_ENVIRONMENT_MAP) == 0u) {
+        return pc.environment.rgb;
+    }
+    vec3 forward = pc.axis_forward.xyz;
+    return environment_map_radiance(faces_camera(receiver) ? -forward : forward);
+}
+
 void gather(Fragment receiver, bool has_source, Fragment source) {
-    vec3 radiance = has_source ? radiance_towards(receiver, source) : pc.environment.rgb;
+    vec3 radiance = has_source ? radiance_towards(receiver, source) : environment_towards(receiver);
     deposit(receiver.texel, radiance);
 }
 

@@ -26,7 +26,10 @@ void main() {
     vec3 high = vec3(direction_hi[4u * texel], direction_hi[4u * texel + 1u], direction_hi[4u * texel + 2u]);
     vec3 low = vec3(direction_lo[4u * texel], direction_lo[4u * texel + 1u], direction_lo[4u * texel + 2u]);
     vec3 sum = high * exp2(32.0 - bits) + low * exp2(-bits);
-    vec4 direction_sample = vec4(sum, float(count));
+    // Importance-sampled directions count by their weight (1 for uniform ones), in the
+    // radiance sums and the fragment counts alike, so the ratio stays exact for constant
+    // incident radiance.
+    vec4 direction_sample = vec4(sum, float(count)) * uintBitsToFloat(pc.draw.x);
 
     estimate[texel] = estimate[texel] * pc.environment.w + direction_sample;
 

@@ -67,6 +67,13 @@ struct BakeArgs {
     /// Shadow-map resolution per cube face (default: from the light maps' texel size).
     #[arg(long)]
     shadow_res: Option<u32>,
+    /// Draw bundle directions by the environment map (paper eq. 2) when it varies.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    env_importance: Switch,
+    /// Offset Lo in p(w) ~ Le(w) + Le(-w) + 2 Lo (default: the map's mean luminance, which
+    /// keeps half the directions uniform and every weight <= 2).
+    #[arg(long)]
+    env_offset: Option<f32>,
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
@@ -123,6 +130,8 @@ fn settings_from(args: &BakeArgs) -> BakeSettings {
         direct_light: args.direct == Switch::On,
         light_samples: args.light_samples,
         shadow_res: args.shadow_res,
+        env_importance: args.env_importance == Switch::On,
+        env_offset: args.env_offset,
         ..BakeSettings::default()
     }
 }

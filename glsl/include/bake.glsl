@@ -9,7 +9,8 @@ layout(push_constant) uniform Push {
     vec4 axis_u;         // window x axis (xyz), sub-pixel jitter in clip units (w)
     vec4 axis_v;         // window y axis (xyz), sub-pixel jitter in clip units (w)
     vec4 axis_forward;   // projection direction (xyz), 1 / (2 * depth radius) (w)
-    uvec4 draw;          // light-map first texel, width, height, material
+    uvec4 draw;          // raster: light-map first texel, width, height, material;
+                         // resolve: x = bits of this direction's importance weight
     uvec4 tile;          // tile width, height (pixels), counter slot, node capacity
     uvec4 pass_info;     // texel count, flags (PASS_ACCUMULATE), fixed-point bits, tile origin (x | y << 16)
     vec4 environment;    // constant environment radiance (rgb), estimate EMA decay (w)
@@ -18,5 +19,7 @@ layout(push_constant) uniform Push {
 #define PASS_ACCUMULATE 1u
 // Emitters are handled by the direct pass: bundles carry no emitted radiance.
 #define PASS_DIRECT_EMITTERS 2u
+// Lines that leave the scene look up the environment map (else the constant radiance).
+#define PASS_ENVIRONMENT_MAP 4u
 
 #endif

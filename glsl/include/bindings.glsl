@@ -35,7 +35,10 @@
 #define BINDING_LIGHTS 13
 // Shadow maps of one batch of light samples: uint bits of the nearest distance per pixel.
 #define BINDING_SHADOW_MAPS 14
-#define BINDING_COUNT 15
+// Environment map: vec4(width, height, cos, sin of its rotation), then the lat-long texels
+// row by row (rgb, 0), row 0 = zenith. Bound to a one-texel dummy without a map.
+#define BINDING_ENVIRONMENT 15
+#define BINDING_COUNT 16
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.

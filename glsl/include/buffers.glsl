@@ -29,5 +29,35 @@ struct Light {
 };
 layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights { Light lights[]; };
 layout(std430, set = 0, binding = BINDING_SHADOW_MAPS) buffer ShadowMaps { uint shadow_maps[]; };
+layout(std430, set = 0, binding = BINDING_ENVIRONMENT) readonly buffer EnvironmentMap { vec4 environment_map[]; };
+
+// Radiance of the environment map from world direction d (unit), bilinear between texel
+// centres, wrapping in u and clamping in v; the convention of `scene::environment`:
+// rotate d by -rotation about +Y, u = 0.5 + atan(m.x, -m.z) / 2pi, v = acos(m.y) / pi.
+vec3 environment_map_radiance(vec3 d) {
+    vec4 header = environment_map[0];
+    int w = int(header.x);
+    int h = int(header.y);
+    float c = header.z;
+    float s = header.w;
+    vec3 m = vec3(c * d.x - s * d.z, d.y, s * d.x + c * d.z);
+    // atan(0, 0) is undefined straight up and down, where every u is right.
+    float u = (abs(m.x) + abs(m.z) > 0.0) ? 0.5 + atan(m.x, -m.z) * (0.5 / 3.14159265358979) : 0.5;
+    float v = acos(clamp(m.y, -1.0, 1.0)) * (1.0 / 3.14159265358979);
+    float x = u * float(w) - 0.5;
+    float y = v * float(h) - 0.5;
+    float x0 = floor(x);
+    float y0 = floor(y);
+    float fx = x - x0;
+    float fy = y - y0;
+    int xa = int(x0);
+    int xs0 = ((xa % w) + w) % w;
+    int xs1 = (((xa + 1) % w) + w) % w;
+    int ys0 = clamp(int(y0), 0, h - 1);
+    int ys1 = clamp(int(y0) + 1, 0, h - 1);
+    vec3 top = mix(environment_map[1 + ys0 * w + xs0].rgb, environment_map[1 + ys0 * w + xs1].rgb, fx);
+    vec3 bottom = mix(environment_map[1 + ys1 * w + xs0].rgb, environment_map[1 + ys1 * w + xs1].rgb, fx);
+    return mix(top, bottom, fy);
+}
 
 #endif

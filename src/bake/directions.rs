@@ -93,6 +93,32 @@ impl SplitMix64 {
     }
 }
 
+/// The per-seed generator of the whole set's shift and rotation (so they are shared by all
+/// directions of one seed).
+fn set_rng(seed: u64) -> SplitMix64 {
+    SplitMix64::new(seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ 0x5eed)
+}
+
+fn set_rotation(seed: u64) -> Quat {
+    let mut rng = set_rng(seed);
+    rng.next_f64();
+    rng.next_f64();
+    random_rotation(&mut rng)
+}
+
+/// Point `index` of the Halton (2, 3) set in the unit square, toroidally shifted per seed
+/// (Cranley–Patterson): every prefix is evenly spread and each point is uniform over seeds.
+/// The stratified sampler maps it to the hemisphere; environment importance sampling feeds
+/// it to its inverse CDF.
+pub fn stratified_point(seed: u64, index: u64) -> [f64; 2] {
+    let mut rng = set_rng(seed);
+    let shift = (rng.next_f64(), rng.next_f64());
+    [
+        (radical_inverse(index, 2) + shift.0).fract(),
+        (radical_inverse(index, 3) + shift.1).fract(),
+    ]
+}
+
 /// Direction `index` of the stratified sequence for `seed`.
 pub fn direction(seed: u64, index: u64) -> Direction {
     direction_with(Sampler::Stratified, seed, index)
@@ -105,13 +131,8 @@ pub fn direction_with(sampler: Sampler, seed: u64, index: u64) -> Direction {
     let forward = match sampler {
         Sampler::Random => hemisphere(rng.next_f64(), rng.next_f64()),
         Sampler::Stratified => {
-            // Shift and rotation depend on the seed only, so they are shared by the whole set.
-            let mut set_rng = SplitMix64::new(seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ 0x5eed);
-            let shift = (set_rng.next_f64(), set_rng.next_f64());
-            let rotation = random_rotation(&mut set_rng);
-            let u = (radical_inverse(index, 2) + shift.0).fract();
-            let v = (radical_inverse(index, 3) + shift.1).fract();
-            (rotation * hemisphere(u, v)).normalize()
+            let [u, v] = stratified_point(seed, index);
+            (set_rotation(seed) * hemisphere(u, v)).normalize()
         }
     };
     let roll = (std::f64::consts::TAU * rng.next_f64()) as f32;

@@ -40,6 +40,28 @@ fn luminance(c: Vec3) -> f64 {
     0.2126 * c.x as f64 + 0.7152 * c.y as f64 + 0.0722 * c.z as f64
 }
 
+/// Per texel, the mean luminance of the bilinear lookup over the texel's cell: the lookup
+/// interpolates between texel centres, so a bright texel's light spills half a texel into
+/// its neighbours' cells. Weighting cells by the texel value alone would sample that spill
+/// with the neighbours' (dim) density, a rare, heavy-tailed contribution that makes
+/// low-count bakes read low. Integrating the bilinear function over the cell gives the
+/// weights 9/16 (the texel), 3/32 (each edge neighbour) and 1/64 (each corner), wrapping in
+/// u and clamping in v like the lookup.
+fn filtered_luminance(map: &EnvironmentMap) -> Vec<f64> {
+    let (w, h) = (map.width as i64, map.height as i64);
+    let raw: Vec<f64> = map.texels.iter().copied().map(luminance).collect();
+    let at = |x: i64, y: i64| raw[(y.clamp(0, h - 1) * w + x.rem_euclid(w)) as usize];
+    let mut out = Vec::with_capacity(raw.len());
+    for y in 0..h {
+        for x in 0..w {
+            let edges = at(x - 1, y) + at(x + 1, y) + at(x, y - 1) + at(x, y + 1);
+            let corners = at(x - 1, y - 1) + at(x + 1, y - 1) + at(x - 1, y + 1) + at(x + 1, y + 1);
+            out.push(at(x, y) * (9.0 / 16.0) + edges * (3.0 / 32.0) + corners * (1.0 / 64.0));
+        }
+    }
+    out
+}
+
 /// The largest f64 below 1, so that u = 1 stays inside the last CDF interval.
 const ONE_MINUS_EPSILON: f64 = 1.0 - f64::EPSILON / 2.0;
 
@@ -72,7 +94,7 @@ impl LineDistribution {
         // Cells per texel in u: one, or two for an odd width so that mirror cells exist.
         let split = if w % 2 == 0 { 1 } else { 2 };
         let columns = w * split;
-        let texel_luminance: Vec<f64> = map.texels.iter().copied().map(luminance).collect();
+        let texel_luminance = filtered_luminance(map);
         let le = |row: usize, column: usize| texel_luminance[row * w + column / split];
         let row_cos = row_boundary_cosines(map.height);
 
@@ -539,7 +561,9 @@ mod tests {
                 let (d, _) = dist.sample([rng.next_f64(), rng.next_f64()]);
                 let uv = EnvironmentMap::uv_of(d, m.rotation_degrees);
                 let (x, y) = ((uv.x * 256.0) as u32, (uv.y * 128.0) as u32);
-                if (x, y) == (100, 20) || (x, y) == (228, 107) {
+                // The sun texel's light spills into its 8 neighbours' cells (bilinear).
+                let near = |cx: u32, cy: u32| x.abs_diff(cx) <= 1 && y.abs_diff(cy) <= 1;
+                if near(100, 20) || near(228, 107) {
                     sun_directions += 1;
                 }
                 d

@@ -24,6 +24,7 @@ pub struct GpuScene {
     pub vertices: Buffer,
     pub indices: Buffer,
     pub materials: Buffer,
+    pub environment: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
 }
@@ -100,8 +101,38 @@ impl GpuScene {
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 &materials,
             )?,
+            environment: environment_buffer(ctx, scene)?,
             draws,
             texel_count: texel_count as u32,
         })
     }
+}
+
+/// The environment map in the layout of `BINDING_ENVIRONMENT`: a header vec4(width,
+/// height, cos, sin of the rotation), then the texels. Without a map, a 1×1 black one, so
+/// the binding is always valid.
+fn environment_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
+    let mut data: Vec<[f32; 4]> = Vec::new();
+    match &scene.environment_map {
+        Some(map) => {
+            let (sin, cos) = map.rotation_degrees.to_radians().sin_cos();
+            data.reserve(map.texels.len() + 1);
+            data.push([map.width as f32, map.height as f32, cos, sin]);
+            data.extend(map.texels.iter().map(|t| [t.x, t.y, t.z, 0.0]));
+        }
+        None => data.extend([[1.0, 1.0, 1.0, 0.0], [0.0; 4]]),
+    }
+    let bytes = data.len() as u64 * 16;
+    if bytes > ctx.info.max_storage_buffer_range {
+        bail!(
+            "the environment map needs {bytes} bytes on the device, more than its maxStorageBufferRange ({}); use a smaller map",
+            ctx.info.max_storage_buffer_range
+        );
+    }
+    Buffer::with_data(
+        ctx,
+        "environment map",
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        &data,
+    )
 }

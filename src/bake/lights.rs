@@ -255,6 +255,7 @@ mod tests {
                 meshes: vec!["light".into()],
             }],
             environment: Vec3::ZERO,
+            environment_map: None,
             lights: Vec::new(),
             bounds,
         }

@@ -39,9 +39,10 @@ use crate::vk::shaders::shared;
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, TimestampPool};
 use bundle::{Tiling, Window};
 use direct::{DirectPass, DirectStats, ShadowBias};
+use env_sampling::LineDistribution;
 use exchange::{groups_for, ExchangePasses};
 use gpu_scene::GpuScene;
-use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS};
+use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]
@@ -71,6 +72,10 @@ pub struct BakeSettings {
     /// Shadow-map resolution per cube face; by default tied to the light maps' texel size.
     pub shadow_res: Option<u32>,
     pub shadow_bias: ShadowBias,
+    /// Draw bundle directions by the environment map (paper eq. 2) when there is one.
+    pub env_importance: bool,
+    /// The offset Lo of p(ω) ∝ Le(ω) + Le(−ω) + 2 Lo; default: the map's mean luminance.
+    pub env_offset: Option<f32>,
 }
 
 impl Default for BakeSettings {
@@ -88,6 +93,8 @@ impl Default for BakeSettings {
             light_samples: 256,
             shadow_res: None,
             shadow_bias: ShadowBias::default(),
+            env_importance: true,
+            env_offset: None,
         }
     }
 }
@@ -145,6 +152,7 @@ pub mod pass {
     pub const PUNCTUAL: &str = "punctual lights (shadow maps)";
     pub const BUNDLES: &str = "bundle raster + radiance exchange";
     pub const ENVIRONMENT: &str = "environment lookups";
+    pub const ENV_IMPORTANCE: &str = "environment importance sampling of directions";
     pub const BOUNCES: &str = "multiple bounces (iterative lookup update)";
     pub const TESSELLATION: &str = "tessellation stages";
 }
@@ -152,7 +160,7 @@ pub mod pass {
 impl BakePlan {
     pub fn new(scene: &Scene, settings: &BakeSettings) -> Self {
         let emitters = scene.has_emitters();
-        let environment = scene.environment.max_element() > 0.0;
+        let environment = scene.has_environment();
         let max_albedo = scene.max_albedo();
         let direct = emitters && settings.direct_light;
         let mut passes = vec![PlannedPass {
@@ -202,13 +210,35 @@ impl BakePlan {
         passes.push(PlannedPass {
             name: pass::ENVIRONMENT,
             runs: bundles && environment,
-            why: if environment {
-                format!(
+            why: match &scene.environment_map {
+                Some(map) if environment => format!(
+                    "environment map '{}' ({}x{})",
+                    map.source.display(),
+                    map.width,
+                    map.height
+                ),
+                _ if environment => format!(
                     "constant environment radiance {:?}",
                     scene.environment.to_array()
-                )
+                ),
+                _ => "no environment: lines that leave the scene gather nothing".into(),
+            },
+        });
+        let varying_map = scene.environment_map.as_ref().is_some_and(|m| {
+            let first = m.texels[0];
+            m.texels.iter().any(|&t| t != first)
+        });
+        let importance = bundles && varying_map && settings.env_importance;
+        passes.push(PlannedPass {
+            name: pass::ENV_IMPORTANCE,
+            runs: importance,
+            why: if importance {
+                "the environment map is not constant: directions follow Le(w) + Le(-w) + 2 Lo"
+                    .into()
+            } else if varying_map && bundles {
+                "turned off (--env-importance off): uniform directions".into()
             } else {
-                "no environment: lines that leave the scene gather nothing".into()
+                "no varying environment map: uniform stratified directions".into()
             },
         });
         let bounces = bundles && max_albedo > 0.0;
@@ -552,6 +582,11 @@ fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
             bail!("--shadow-res must be in 16..={max_res}, got {r}");
         }
     }
+    if let Some(offset) = settings.env_offset {
+        if !(offset.is_finite() && offset >= 0.0) {
+            bail!("--env-offset must be finite and non-negative, got {offset}");
+        }
+    }
     if settings.light_samples == 0 {
         bail!("--light-samples must be at least 1");
     }
@@ -594,6 +629,7 @@ fn run_gpu(
     let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
     let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
     layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
+    layout.bind(shared::BINDING_ENVIRONMENT, &gpu_scene.environment);
     texels.bind(&layout);
     let mut gpu = GpuBake {
         scene: gpu_scene,
@@ -652,7 +688,7 @@ fn run_gpu(
             scene.max_emitted_radiance()
         };
         let max_source = carried_emission
-            .max(scene.environment.max_element())
+            .max(scene.max_environment_radiance())
             .max(scene.max_albedo() * max_direct) as f64;
         let bits = fixed_point_bits(max_source, scene.max_albedo(), settings.bundle_res);
         results.bundles = Some(run_directions(
@@ -703,10 +739,21 @@ fn run_directions(
         bail!("the scene's geometry has no extent (all vertices coincide)");
     }
     let decay = 1.0 - 1.0 / settings.lookup_window;
-    let flags = if plan.runs(pass::DIRECT_EMITTERS) {
-        PASS_DIRECT_EMITTERS
-    } else {
-        0
+    let mut flags = 0;
+    if plan.runs(pass::DIRECT_EMITTERS) {
+        flags |= PASS_DIRECT_EMITTERS;
+    }
+    if scene.environment_map.is_some() {
+        flags |= PASS_ENVIRONMENT_MAP;
+    }
+    let importance = match &scene.environment_map {
+        Some(map) if plan.runs(pass::ENV_IMPORTANCE) => {
+            let offset = settings
+                .env_offset
+                .unwrap_or_else(|| LineDistribution::default_offset(map));
+            Some(LineDistribution::new(map, offset))
+        }
+        _ => None,
     };
     let base_push = Push {
         pass_info: [gpu.scene.texel_count, flags, fixed_point_bits, 0],
@@ -720,7 +767,17 @@ fn run_directions(
     };
 
     for index in 0..settings.directions {
-        let direction = directions::direction_with(settings.sampler, settings.seed, index as u64);
+        let mut direction =
+            directions::direction_with(settings.sampler, settings.seed, index as u64);
+        let weight = match &importance {
+            Some(distribution) => {
+                let u = directions::stratified_point(settings.seed, index as u64);
+                let (forward, _) = distribution.sample(u);
+                direction.forward = forward;
+                distribution.weight(forward) as f32
+            }
+            None => 1.0,
+        };
         let window = Window::new(&direction, center, radius, settings.bundle_res);
         let accumulate = index >= plan.burn_in;
         loop {
@@ -791,6 +848,7 @@ fn run_directions(
                 gpu.commands.compute_to_next_raster();
             }
             gpu.commands.compute_to_compute();
+            push.draw = [weight.to_bits(), 0, 0, 0];
             gpu.commands.dispatch(
                 &passes.resolve,
                 &gpu.layout,

@@ -10,7 +10,8 @@ pub struct Push {
     pub axis_u: [f32; 4],
     pub axis_v: [f32; 4],
     pub axis_forward: [f32; 4],
-    /// Light-map first texel, width, height, material.
+    /// Raster: light-map first texel, width, height, material. Resolve: x = bits of the
+    /// direction's importance weight.
     pub draw: [u32; 4],
     /// Tile width, height, counter slot, node capacity.
     pub tile: [u32; 4],
@@ -24,6 +25,8 @@ pub struct Push {
 pub const PASS_ACCUMULATE: u32 = 1;
 /// `pass_info[1]`: the direct pass sampled the emitters; bundles carry no emission.
 pub const PASS_DIRECT_EMITTERS: u32 = 2;
+/// `pass_info[1]`: lines leaving the scene look up the environment map.
+pub const PASS_ENVIRONMENT_MAP: u32 = 4;
 
 const _: () = assert!(std::mem::size_of::<Push>() == crate::vk::PUSH_CONSTANT_BYTES as usize);
 

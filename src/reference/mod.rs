@@ -126,10 +126,25 @@ impl Lighting<'static> {
             lights: Vec::new(),
         }
     }
+}
 
-    /// The scene's own lighting: its constant [`Scene::environment`].
-    pub fn of_scene(scene: &Scene) -> Self {
-        Self::constant(scene.environment.as_dvec3())
+impl<'a> Lighting<'a> {
+    /// The scene's own lighting: its environment map when it has one, else its constant
+    /// [`Scene::environment`]. (Punctual lights are not traced yet.)
+    pub fn of_scene(scene: &'a Scene) -> Self {
+        match &scene.environment_map {
+            Some(map) => Self {
+                environment: Box::new(move |d: DVec3| map.radiance(d.as_vec3()).as_dvec3()),
+                lights: Vec::new(),
+            },
+            None => {
+                let radiance = scene.environment.as_dvec3();
+                Self {
+                    environment: Box::new(move |_| radiance),
+                    lights: Vec::new(),
+                }
+            }
+        }
     }
 }
 

@@ -11,6 +11,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use serde_json::Value;
 
+use super::environment::{load_environment_map, EnvironmentMap};
 use super::{
     sanitize_name, Aabb, Instance, LightKind, LightmapDesc, Material, PunctualLight, Scene,
 };
@@ -64,6 +65,41 @@ fn rgb(value: &Value, what: &str) -> Result<Vec3> {
     Ok(Vec3::from(out))
 }
 
+/// `extras.bundlebake.environment`: a constant `[r, g, b]`, or a lat-long map
+/// `{"map": "sky.hdr", "intensity": 1, "rotation": 0}` (`.exr` or `.hdr`, the path relative
+/// to the glTF file, rotation in degrees about +Y).
+fn environment(value: &Value, base: &Path) -> Result<(Vec3, Option<EnvironmentMap>)> {
+    const WHAT: &str = "extras.bundlebake.environment";
+    let Some(object) = value.as_object() else {
+        return Ok((rgb(value, WHAT)?, None));
+    };
+    if let Some(key) = object
+        .keys()
+        .find(|k| !["map", "intensity", "rotation"].contains(&k.as_str()))
+    {
+        bail!("{WHAT}: unknown key '{key}' (expected map, intensity, rotation)");
+    }
+    let file = object
+        .get("map")
+        .and_then(Value::as_str)
+        .filter(|f| !f.is_empty())
+        .ok_or_else(|| anyhow!("{WHAT}.map must name an .exr or .hdr file"))?;
+    let number = |key: &str, default: f32| -> Result<f32> {
+        match object.get(key) {
+            None => Ok(default),
+            Some(v) => v
+                .as_f64()
+                .map(|x| x as f32)
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| anyhow!("{WHAT}.{key} must be a finite number, got {v}")),
+        }
+    };
+    let intensity = number("intensity", 1.0)?;
+    let rotation = number("rotation", 0.0)?;
+    let map = load_environment_map(&base.join(file), intensity, rotation)?;
+    Ok((Vec3::ZERO, Some(map)))
+}
+
 /// Loads `path` (a `.gltf` or `.glb`).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     let display = path.display();
@@ -77,16 +113,14 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         .map_err(|e| anyhow!("'{display}': cannot load buffers: {e}"))?;
     let doc = &gltf.document;
 
-    let environment = match bundlebake_extras(&doc.as_json().extras)
+    let (environment, environment_map) = match bundlebake_extras(&doc.as_json().extras)
         .with_context(|| format!("'{display}': root extras"))?
     {
         Some(map) => match map.get("environment") {
-            Some(v) => {
-                rgb(v, "extras.bundlebake.environment").with_context(|| format!("'{display}'"))?
-            }
-            None => Vec3::ZERO,
+            Some(v) => environment(v, base).with_context(|| format!("'{display}'"))?,
+            None => (Vec3::ZERO, None),
         },
-        None => Vec3::ZERO,
+        None => (Vec3::ZERO, None),
     };
 
     let mut materials: Vec<Material> = doc
@@ -204,6 +238,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         instances,
         lightmaps,
         environment,
+        environment_map,
         lights,
         bounds,
     })

@@ -16,6 +16,8 @@ use std::path::PathBuf;
 
 use glam::{Vec2, Vec3};
 
+use environment::EnvironmentMap;
+
 pub use gltf_load::{load, LoadOptions, MAX_LIGHTMAP_RES};
 
 /// A Lambertian material with emission.
@@ -129,8 +131,11 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub instances: Vec<Instance>,
     pub lightmaps: Vec<LightmapDesc>,
-    /// Constant radiance arriving from every direction where nothing is in the way.
+    /// Constant radiance arriving from every direction where nothing is in the way (zero
+    /// when an environment map is given).
     pub environment: Vec3,
+    /// A lat-long environment map, which replaces the constant.
+    pub environment_map: Option<EnvironmentMap>,
     /// Punctual lights (`KHR_lights_punctual`).
     pub lights: Vec<PunctualLight>,
     pub bounds: Aabb,
@@ -158,7 +163,20 @@ impl Scene {
         self.instances
             .iter()
             .map(|i| self.materials[i.material].emission.max_element())
-            .fold(self.environment.max_element(), f32::max)
+            .fold(self.max_environment_radiance(), f32::max)
+    }
+
+    /// Largest radiance the environment (constant or map) sends.
+    pub fn max_environment_radiance(&self) -> f32 {
+        let map = self
+            .environment_map
+            .as_ref()
+            .map_or(0.0, EnvironmentMap::max_radiance);
+        self.environment.max_element().max(map)
+    }
+
+    pub fn has_environment(&self) -> bool {
+        self.max_environment_radiance() > 0.0
     }
 
     pub fn has_lights(&self) -> bool {

@@ -1,0 +1,183 @@
+//! Environment maps: lookups where lines leave the scene, and importance sampling of the
+//! bundle directions by the map (the seed paper's eq. 2).
+
+mod common;
+
+use bundlebake::bake::{pass, BakeOutput, BakeSettings, LightmapImage};
+use bundlebake::io;
+use bundlebake::scene::builder::SceneBuilder;
+use bundlebake::scene::environment::EnvironmentMap;
+use bundlebake::scene::{library, load, LoadOptions, Scene};
+use glam::Vec3;
+use serde_json::json;
+
+/// Writes a `width` × `height` lat-long map with radiance `f(direction)` at texel centres.
+fn write_map(path: &std::path::Path, width: u32, height: u32, f: impl Fn(Vec3) -> f32) {
+    let mut rgba = Vec::with_capacity((4 * width * height) as usize);
+    for y in 0..height {
+        for x in 0..width {
+            let d = EnvironmentMap::direction_of(
+                (x as f32 + 0.5) / width as f32,
+                (y as f32 + 0.5) / height as f32,
+                0.0,
+            );
+            let l = f(d);
+            rgba.extend_from_slice(&[l, l, l, 1.0]);
+        }
+    }
+    let image = LightmapImage {
+        width,
+        height,
+        rgba,
+        covered_texels: 0,
+        filled_texels: 0,
+    };
+    io::write_exr(path, &image).unwrap();
+}
+
+/// `builder` under the map `f`, written next to the glTF and loaded through the real loader.
+fn scene_with_map(
+    mut builder: SceneBuilder,
+    name: &str,
+    size: (u32, u32),
+    f: impl Fn(Vec3) -> f32,
+) -> Scene {
+    let dir = common::temp_dir(name);
+    write_map(&dir.join("sky.exr"), size.0, size.1, f);
+    builder.root_extra("environment", json!({ "map": "sky.exr", "intensity": 1.0 }));
+    let path = dir.join(format!("{name}.gltf"));
+    builder.write_gltf(&path).unwrap();
+    load(&path, &LoadOptions::default()).unwrap()
+}
+
+/// A plane under a map that is 1 above the horizon and 0 below sees E/π = 1.
+#[test]
+fn plane_under_an_upper_hemisphere_map_sees_one() {
+    let scene = scene_with_map(library::open_sky(32), "half_sky", (128, 64), |d| {
+        if d.y > 0.0 {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let out = common::bake_checked(&scene, &common::small(256, 128));
+    assert!(out.plan.runs(pass::ENVIRONMENT));
+    assert!(out.plan.runs(pass::ENV_IMPORTANCE));
+    let (mean, worst, n) = common::deviation(&out, 1.0);
+    eprintln!("half sky map: mean E/pi {mean:.5}, worst relative deviation {worst:.5}, {n} texels");
+    assert!((mean - 1.0).abs() < 0.01, "mean {mean}");
+    assert!(worst < 0.02, "worst {worst}");
+}
+
+/// The sun: a disc of `radius_deg` at 50° elevation, radiance `radiance`, over a dim sky of
+/// 0.5 above the horizon.
+fn sun_and_sky(radius_deg: f32, radiance: f32) -> impl Fn(Vec3) -> f32 {
+    let sun = Vec3::new(0.4, 50f32.to_radians().sin(), -0.3).normalize();
+    move |d: Vec3| {
+        if d.angle_between(sun) < radius_deg.to_radians() {
+            radiance
+        } else if d.y > 0.0 {
+            0.5
+        } else {
+            0.0
+        }
+    }
+}
+
+fn rms_against(out: &BakeOutput, reference: &BakeOutput) -> f64 {
+    let (a, b) = (&out.lightmaps[0], &reference.lightmaps[0]);
+    let (mut sum, mut norm, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (x, r) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
+        if r[3] == 0.0 {
+            continue;
+        }
+        sum += ((x[0] - r[0]) as f64).powi(2);
+        norm += r[0] as f64;
+        n += 1;
+    }
+    (sum / n as f64).sqrt() / (norm / n as f64)
+}
+
+fn directions(directions: u32, importance: bool, seed: u64) -> BakeSettings {
+    BakeSettings {
+        env_importance: importance,
+        seed,
+        ..common::small(directions, 128)
+    }
+}
+
+/// A small, very bright sun (5°, radiance 400: its irradiance is about 5 × the sky's) over
+/// the occluder scene: at 256 directions, importance sampling is at least 2× closer to the
+/// converged (4096-direction) result than uniform directions, averaged over three seeds.
+#[test]
+fn sun_and_sky_importance_sampling_beats_uniform_directions() {
+    let scene = scene_with_map(
+        library::occluder(32),
+        "sun_and_sky",
+        (256, 128),
+        sun_and_sky(5.0, 400.0),
+    );
+    let converged = common::bake_checked(&scene, &directions(4096, true, 101));
+    let (mut importance, mut uniform) = (0.0, 0.0);
+    let seeds = [1u64, 2, 3];
+    for &seed in &seeds {
+        let is = common::bake_checked(&scene, &directions(256, true, seed));
+        let un = common::bake_checked(&scene, &directions(256, false, seed));
+        importance += rms_against(&is, &converged) / seeds.len() as f64;
+        uniform += rms_against(&un, &converged) / seeds.len() as f64;
+    }
+    eprintln!(
+        "sun and sky, 256 directions: relative RMSE importance {importance:.4}, uniform {uniform:.4} (ratio {:.2})",
+        uniform / importance
+    );
+    assert!(uniform > 2.0 * importance, "ratio {}", uniform / importance);
+}
+
+/// E/π of an upward-facing, unoccluded plane under `map`: the cosine-weighted mean of the
+/// map's own (bilinear) lookup over the upper hemisphere, by midpoint quadrature — an
+/// answer independent of both direction samplers.
+fn plane_irradiance(map: &EnvironmentMap) -> f64 {
+    let n = 1500;
+    let mut sum = 0.0f64;
+    for i in 0..n {
+        for j in 0..n {
+            // Cosine-weighted: cos θ = sqrt(u), φ = 2πv.
+            let z = ((i as f64 + 0.5) / n as f64).sqrt();
+            let r = (1.0 - z * z).sqrt();
+            let phi = std::f64::consts::TAU * (j as f64 + 0.5) / n as f64;
+            let d = Vec3::new((r * phi.cos()) as f32, z as f32, (r * phi.sin()) as f32);
+            sum += map.radiance(d).x as f64;
+        }
+    }
+    sum / (n * n) as f64
+}
+
+/// Importance-sampled and uniform directions converge to the same answer: the quadrature of
+/// the map over the plane's hemisphere. The sun is wider here (15°, radiance 40) so that
+/// uniform directions, too, get there within a CI-sized bake (mean of three seeds).
+#[test]
+fn importance_sampled_and_uniform_bakes_converge_to_the_same_light() {
+    let scene = scene_with_map(
+        library::open_sky(16),
+        "wide_sun",
+        (256, 128),
+        sun_and_sky(15.0, 40.0),
+    );
+    let expected = plane_irradiance(scene.environment_map.as_ref().unwrap());
+    let mean_of = |importance: bool, seed: u64| {
+        let out = common::bake_checked(&scene, &directions(2048, importance, seed));
+        common::deviation(&out, expected as f32).0
+    };
+    let is = mean_of(true, 1);
+    let uniform = [1u64, 2, 3].map(|seed| mean_of(false, seed));
+    let uniform_mean = uniform.iter().sum::<f64>() / 3.0;
+    eprintln!("wide sun, 2048 directions: quadrature {expected:.4}; importance {is:.4}; uniform {uniform:?} (mean {uniform_mean:.4})");
+    assert!(
+        (is - expected).abs() / expected < 0.015,
+        "importance {is} vs {expected}"
+    );
+    assert!(
+        (uniform_mean - expected).abs() / expected < 0.03,
+        "uniform {uniform_mean} vs {expected}"
+    );
+}
