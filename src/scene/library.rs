@@ -426,8 +426,8 @@ pub fn small_emitter(res: u32) -> SceneBuilder {
 }
 
 /// Writes `cornell_box.gltf`, `open_sky.gltf`, `furnace.gltf` (albedo 0.5, emission 1, so
-/// E/π = 2) and `occluder.gltf` (the last three at [`BUNDLED_RES`]) into `dir` (created if
-/// missing) and returns their paths in that order.
+/// E/π = 2), `occluder.gltf` and `small_emitter.gltf` (the last four at [`BUNDLED_RES`])
+/// into `dir` (created if missing) and returns their paths in that order.
 pub fn write_bundled(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let scenes = [
@@ -435,6 +435,7 @@ pub fn write_bundled(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         ("open_sky.gltf", open_sky(BUNDLED_RES)),
         ("furnace.gltf", furnace(0.5, 1.0, BUNDLED_RES)),
         ("occluder.gltf", occluder(BUNDLED_RES)),
+        ("small_emitter.gltf", small_emitter(BUNDLED_RES)),
     ];
     let mut paths = Vec::with_capacity(scenes.len());
     for (name, scene) in scenes {
@@ -771,10 +772,10 @@ mod tests {
     }
 
     #[test]
-    fn write_bundled_writes_four_files() {
+    fn write_bundled_writes_five_files() {
         let dir = temp_dir("bundled");
         let paths = write_bundled(&dir.join("scenes")).unwrap();
-        assert_eq!(paths.len(), 4);
+        assert_eq!(paths.len(), 5);
         for p in &paths {
             let (doc, meshes) = read_back(p);
             assert!(doc.nodes().count() >= 1);

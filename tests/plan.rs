@@ -1,0 +1,75 @@
+//! The bake plan: for each bundled scene, exactly the passes its content calls for.
+
+mod common;
+
+use bundlebake::bake::{pass, BakePlan, BakeSettings};
+use bundlebake::scene::library;
+
+fn running(
+    builder: &bundlebake::scene::builder::SceneBuilder,
+    name: &str,
+    settings: &BakeSettings,
+) -> Vec<&'static str> {
+    BakePlan::new(&common::scene(builder, name), settings).running()
+}
+
+#[test]
+fn each_bundled_scene_runs_only_the_passes_it_needs() {
+    let defaults = BakeSettings::default();
+    // Emitters and reflecting walls, no environment: light sampling plus indirect bundles.
+    assert_eq!(
+        running(&library::cornell_box(), "plan_cornell", &defaults),
+        vec![pass::DIRECT_EMITTERS, pass::BUNDLES, pass::BOUNCES]
+    );
+    // Sky only: bundles with environment lookups; a constant sky needs no importance sampling.
+    assert_eq!(
+        running(&library::open_sky(16), "plan_open_sky", &defaults),
+        vec![pass::BUNDLES, pass::ENVIRONMENT, pass::BOUNCES]
+    );
+    assert_eq!(
+        running(&library::furnace(0.5, 1.0, 16), "plan_furnace", &defaults),
+        vec![pass::DIRECT_EMITTERS, pass::BUNDLES, pass::BOUNCES]
+    );
+    // Black surfaces under a sky: one bounce of sky light, no burn-in, no direct pass.
+    assert_eq!(
+        running(&library::occluder(16), "plan_occluder", &defaults),
+        vec![pass::BUNDLES, pass::ENVIRONMENT]
+    );
+    // A light over a black floor: nothing reflects, so no bundles at all.
+    assert_eq!(
+        running(&library::small_emitter(16), "plan_small_emitter", &defaults),
+        vec![pass::DIRECT_EMITTERS]
+    );
+    // Without the direct pass the bundles carry the emitters themselves.
+    let no_direct = BakeSettings {
+        direct_light: false,
+        ..BakeSettings::default()
+    };
+    assert_eq!(
+        running(
+            &library::cornell_box(),
+            "plan_cornell_no_direct",
+            &no_direct
+        ),
+        vec![pass::BUNDLES, pass::BOUNCES]
+    );
+}
+
+#[test]
+fn a_scene_without_light_runs_nothing_and_says_why() {
+    let mut dark = library::open_sky(8);
+    dark.environment([0.0; 3]);
+    let plan = BakePlan::new(&common::scene(&dark, "plan_dark"), &BakeSettings::default());
+    assert!(plan.running().is_empty());
+    let bundles = plan
+        .passes
+        .iter()
+        .find(|p| p.name == pass::BUNDLES)
+        .unwrap();
+    assert!(
+        bundles.why.contains("nothing emits light"),
+        "{}",
+        bundles.why
+    );
+    assert_eq!(plan.burn_in, 0);
+}
