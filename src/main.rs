@@ -107,6 +107,10 @@ enum Command {
         /// Directions per measurement.
         #[arg(long, default_value_t = 32)]
         directions: u32,
+        /// Also compare relative RMSE at equal bake time with and without the direct pass
+        /// (bakes a 4096-direction reference first: minutes).
+        #[arg(long)]
+        compare_direct: bool,
         #[arg(long)]
         device: Option<String>,
     },
@@ -236,6 +240,16 @@ fn bake_command(scene_path: &Path, out_dir: &Path, args: &BakeArgs) -> Result<()
         s.seconds,
         out_dir.display()
     );
+    if s.direct.lights > 0 {
+        println!(
+            "  direct pass: {} light samples, {} shadow-map faces at {}², {:.2} s; bundles {:.2} s",
+            s.direct.lights,
+            s.direct.shadow_faces,
+            s.direct.resolution,
+            s.direct_seconds,
+            s.bundle_seconds
+        );
+    }
     Ok(())
 }
 
@@ -243,6 +257,7 @@ fn bench_command(
     scene_path: Option<PathBuf>,
     resolutions: &[u32],
     directions: u32,
+    compare_direct: bool,
     device: Option<String>,
 ) -> Result<()> {
     let scene = match scene_path {
@@ -264,8 +279,8 @@ fn bench_command(
         scene.triangle_count(),
         scene.texel_count()
     );
-    println!("| bundle | ms/direction (wall) | raster+list ms | exchange ms | resolve ms | fragments/s (raster) | pairs/s (exchange) | pairs/s (wall) | peak device MiB |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| bundle | ms/direction (wall) | raster+list ms | exchange ms | resolve ms | fragments/s (raster) | pairs/s (exchange) | pairs/s (wall) | direct pass s | peak device MiB |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for &res in resolutions {
         let settings = BakeSettings {
             directions,
@@ -278,16 +293,63 @@ fn bench_command(
         let s = &out.stats;
         let n = directions as f64;
         println!(
-            "| {res}² | {:.1} | {:.1} | {:.1} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.1} |",
-            s.seconds * 1e3 / n,
+            "| {res}² | {:.1} | {:.1} | {:.1} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.2} | {:.1} |",
+            s.bundle_seconds * 1e3 / n,
             s.raster_ns * 1e-6 / n,
             s.exchange_ns * 1e-6 / n,
             s.resolve_ns * 1e-6 / n,
             s.fragments as f64 / (s.raster_ns * 1e-9).max(1e-12),
             s.fragment_pairs as f64 / (s.exchange_ns * 1e-9).max(1e-12),
-            s.fragment_pairs as f64 / s.seconds.max(1e-12),
+            s.fragment_pairs as f64 / s.bundle_seconds.max(1e-12),
+            s.direct_seconds,
             s.peak_device_bytes as f64 / (1024.0 * 1024.0)
         );
+        if res == resolutions[0] && s.direct.lights > 0 {
+            println!(
+                "  direct pass: {} light samples, {} shadow faces at {}², {} batches, {:.2} s",
+                s.direct.lights,
+                s.direct.shadow_faces,
+                s.direct.resolution,
+                s.direct.batches,
+                s.direct_seconds
+            );
+        }
+    }
+    if compare_direct {
+        compare_direct_pass(&ctx, &scene, resolutions[0])?;
+    }
+    Ok(())
+}
+
+/// Relative RMSE against a converged bake at equal bake time, with and without the direct
+/// pass (the light-sampling issue's benchmark).
+fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Result<()> {
+    let converged_directions = 4096;
+    println!();
+    println!("direct pass on vs off at equal time ({bundle_res}² bundles; converged: direct on, {converged_directions} directions, seed 99)");
+    let settings = |directions: u32, direct: bool, seed: u64| BakeSettings {
+        directions,
+        bundle_res,
+        seed,
+        direct_light: direct,
+        ..Default::default()
+    };
+    let converged = run_bake(ctx, scene, &settings(converged_directions, true, 99))?;
+    let per_direction = converged.stats.bundle_seconds / converged_directions as f64;
+    println!("| direct pass | directions | bake s | relative RMSE vs converged |");
+    println!("|---|---|---|---|");
+    for directions in [256u32, 1024] {
+        let on = run_bake(ctx, scene, &settings(directions, true, 1))?;
+        // Give the bundles-only bake the time the direct pass took as extra directions.
+        let off_directions = (on.stats.seconds / per_direction).round().max(1.0) as u32;
+        let off = run_bake(ctx, scene, &settings(off_directions, false, 1))?;
+        for (name, out, n) in [("on", &on, directions), ("off", &off, off_directions)] {
+            println!(
+                "| {name} | {n} | {:.1} | {:.4} |",
+                out.stats.seconds,
+                bake::post::relative_rmse(&out.lightmaps, &converged.lightmaps)
+            );
+        }
     }
     Ok(())
 }
@@ -304,8 +366,15 @@ fn main() -> ExitCode {
             scene,
             bundle_res,
             directions,
+            compare_direct,
             device,
-        } => bench_command(scene.clone(), bundle_res, *directions, device.clone()),
+        } => bench_command(
+            scene.clone(),
+            bundle_res,
+            *directions,
+            *compare_direct,
+            device.clone(),
+        ),
         Command::MakeScenes { dir } => library::write_bundled(dir).map(|paths| {
             for p in paths {
                 println!("wrote {}", p.display());

@@ -106,3 +106,36 @@ fn cornell_box_bakes_finite_and_covered() {
         "brightest red texel {brightest}"
     );
 }
+
+/// Stratified against uniformly random bundle directions on the Cornell box: relative RMSE
+/// against a converged (4096-direction) bake at 256 and 1024 directions. Stratification must
+/// win at both counts.
+#[test]
+fn stratified_directions_beat_random_ones_on_the_cornell_box() {
+    use bundlebake::bake::directions::Sampler;
+    use bundlebake::bake::post::relative_rmse;
+    use bundlebake::bake::BakeSettings;
+    let scene = common::scene(&library::cornell_box(), "cornell_strat");
+    let with = |directions: u32, sampler: Sampler, seed: u64| BakeSettings {
+        sampler,
+        seed,
+        light_samples: 64,
+        ..common::small(directions, 128)
+    };
+    let converged = common::bake_checked(&scene, &with(4096, Sampler::Stratified, 77));
+    for directions in [256u32, 1024] {
+        let error = |sampler| {
+            let out = common::bake_checked(&scene, &with(directions, sampler, 3));
+            relative_rmse(&out.lightmaps, &converged.lightmaps)
+        };
+        let (stratified, random) = (error(Sampler::Stratified), error(Sampler::Random));
+        eprintln!(
+            "cornell, {directions} directions: relative RMSE stratified {stratified:.4}, random {random:.4} (ratio {:.2})",
+            random / stratified
+        );
+        assert!(
+            random > stratified,
+            "{directions} directions: random {random} vs stratified {stratified}"
+        );
+    }
+}

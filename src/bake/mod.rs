@@ -310,6 +310,8 @@ pub struct BakeStats {
     pub resolve_ns: f64,
     /// Wall time of the direct pass (shadow maps and per-texel light sampling).
     pub direct_seconds: f64,
+    /// Wall time of the bundle direction loop.
+    pub bundle_seconds: f64,
     pub direct: DirectStats,
     pub peak_device_bytes: u64,
 }
@@ -691,9 +693,11 @@ fn run_gpu(
             .max(scene.max_environment_radiance())
             .max(scene.max_albedo() * max_direct) as f64;
         let bits = fixed_point_bits(max_source, scene.max_albedo(), settings.bundle_res);
+        let started = Instant::now();
         results.bundles = Some(run_directions(
             ctx, &mut gpu, scene, settings, plan, bits, stats, progress,
         )?);
+        stats.bundle_seconds = started.elapsed().as_secs_f64();
     }
     Ok(results)
 }

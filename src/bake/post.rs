@@ -96,6 +96,28 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
     }
 }
 
+/// Relative RMSE of `baked` against `reference` over the reference's covered texels, all
+/// maps and RGB channels together: sqrt(mean (b - r)²) / mean(r).
+pub fn relative_rmse(baked: &[LightmapImage], reference: &[LightmapImage]) -> f64 {
+    let (mut squares, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (b, r) in baked.iter().zip(reference) {
+        for (tb, tr) in b.rgba.chunks_exact(4).zip(r.rgba.chunks_exact(4)) {
+            if tr[3] == 0.0 {
+                continue;
+            }
+            for k in 0..3 {
+                squares += (tb[k] as f64 - tr[k] as f64).powi(2);
+                sum += tr[k] as f64;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 || sum <= 0.0 {
+        return f64::NAN;
+    }
+    (squares / n as f64).sqrt() / (sum / n as f64)
+}
+
 fn neighbours(w: usize, h: usize, i: usize) -> impl Iterator<Item = usize> {
     let (x, y) = ((i % w) as isize, (i / w) as isize);
     (-1isize..=1)

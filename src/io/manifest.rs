@@ -52,6 +52,19 @@ pub fn manifest(
                 "exchange": s.exchange_ns * 1e-6,
                 "resolve": s.resolve_ns * 1e-6,
             },
+            "direct_pass": {
+                "light_samples": s.direct.lights,
+                "shadow_map_faces": s.direct.shadow_faces,
+                "shadow_resolution": s.direct.resolution,
+                "seconds": s.direct_seconds,
+            },
+            "bundle_seconds": s.bundle_seconds,
+            "environment_map": scene.environment_map.as_ref().map(|m| json!({
+                "file": m.source.display().to_string(),
+                "resolution": [m.width, m.height],
+                "rotation_degrees": m.rotation_degrees,
+            })),
+            "punctual_lights": scene.lights.len(),
             "peak_device_bytes": s.peak_device_bytes,
             "passes": output.plan.passes.iter().map(|p| json!({
                 "name": p.name, "runs": p.runs, "why": p.why,
