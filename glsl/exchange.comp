@@ -81,18 +81,29 @@ void deposit(uint texel, vec3 radiance) {
     atomicAdd(direction_lo[4u * texel + 3u], 1u);
 }
 
-// What arrives from where nothing is in front: the receiver looks back along the bundle
-// (towards the camera) when it faces the camera, else along it.
-vec3 environment_towards(Fragment receiver) {
+// What arrives from where nothing is in front, for receivers that face the camera (they
+// look back along the bundle) and for those that face away (they look along it). The same
+// for every line of the bundle, so each invocation looks it up once, outside the list walk.
+struct Sky {
+    vec3 facing_camera;
+    vec3 facing_away;
+};
+
+Sky environment_of_bundle() {
     if ((pc.pass_info.y & PASS_ENVIRONMENT_MAP) == 0u) {
-        return pc.environment.rgb;
+        return Sky(pc.environment.rgb, pc.environment.rgb);
     }
     vec3 forward = pc.axis_forward.xyz;
-    return environment_map_radiance(faces_camera(receiver) ? -forward : forward);
+    return Sky(environment_map_radiance(-forward), environment_map_radiance(forward));
 }
 
-void gather(Fragment receiver, bool has_source, Fragment source) {
-    vec3 radiance = has_source ? radiance_towards(receiver, source) : environment_towards(receiver);
+void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
+    vec3 radiance;
+    if (has_source) {
+        radiance = radiance_towards(receiver, source);
+    } else {
+        radiance = faces_camera(receiver) ? sky.facing_camera : sky.facing_away;
+    }
     deposit(receiver.texel, radiance);
 }
 
@@ -110,6 +121,7 @@ void main() {
         return;
     }
 
+    Sky sky = environment_of_bundle();
     Fragment sorted[SORTED_LIST_CAPACITY];
     uint n = 0u;
     uint node = heads[pixel];
@@ -130,9 +142,9 @@ void main() {
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
             if (faces_camera(f)) {
-                gather(f, i > 0u, sorted[max(i, 1u) - 1u]);
+                gather(f, i > 0u, sorted[max(i, 1u) - 1u], sky);
             } else {
-                gather(f, i + 1u < n, sorted[min(i + 1u, n - 1u)]);
+                gather(f, i + 1u < n, sorted[min(i + 1u, n - 1u)], sky);
             }
         }
         if (n > 1u) {
@@ -159,7 +171,7 @@ void main() {
                 found = true;
             }
         }
-        gather(f, found, best);
+        gather(f, found, best, sky);
         count++;
     }
     atomicAdd(status[1], count - 1u);

@@ -5,8 +5,7 @@ mod common;
 
 use bundlebake::bake::{pass, BakeOutput, BakeSettings};
 use bundlebake::scene::builder::{
-    box_faces, chart_quads, look_at_rotation, orient_quad, LightDesc, MaterialDesc, NodeDesc,
-    SceneBuilder,
+    box_faces, chart_quads, look_at_rotation, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
 };
 use bundlebake::scene::{library, Scene};
 use glam::Vec3;
@@ -96,16 +95,7 @@ const BOX_HALF: f32 = 0.2;
 /// A black 4 m floor with a black 0.4 m box on it, lit by `light` placed at `at` shining
 /// towards `towards`; light map "punctual" of `res` texels.
 fn punctual_scene(light: LightDesc, at: Vec3, towards: Vec3, res: u32) -> SceneBuilder {
-    let h = 0.5 * FLOOR_SIDE;
-    let floor = orient_quad(
-        [
-            Vec3::new(-h, 0.0, -h),
-            Vec3::new(h, 0.0, -h),
-            Vec3::new(h, 0.0, h),
-            Vec3::new(-h, 0.0, h),
-        ],
-        Vec3::Y,
-    );
+    let floor = library::horizontal_square(FLOOR_SIDE, 0.0, Vec3::Y);
     let mut s = SceneBuilder::new();
     let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
     let g = chart_quads(

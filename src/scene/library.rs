@@ -242,22 +242,28 @@ pub fn cornell_box() -> SceneBuilder {
     s
 }
 
+/// A horizontal square of side `side` centred above the origin at height `y`, wound to face
+/// `facing` (+y or -y).
+pub fn horizontal_square(side: f32, y: f32, facing: Vec3) -> [Vec3; 4] {
+    let h = 0.5 * side;
+    orient_quad(
+        [
+            Vec3::new(-h, y, -h),
+            Vec3::new(h, y, -h),
+            Vec3::new(h, y, h),
+            Vec3::new(-h, y, h),
+        ],
+        facing,
+    )
+}
+
 /// One upward-facing 1 x 1 m square `plane` at y = 0 centred on the origin, albedo 0.5, under a
 /// constant white environment of radiance [1, 1, 1]; light map `"open_sky"` of `res` texels.
 ///
 /// Analytic expectation: nothing occludes the sky, so E/π = 1 everywhere on the plane (and the
 /// plane's outgoing radiance is 0.5).
 pub fn open_sky(res: u32) -> SceneBuilder {
-    let h = 0.5;
-    let plane = orient_quad(
-        [
-            Vec3::new(-h, 0.0, -h),
-            Vec3::new(h, 0.0, -h),
-            Vec3::new(h, 0.0, h),
-            Vec3::new(-h, 0.0, h),
-        ],
-        Vec3::Y,
-    );
+    let plane = horizontal_square(1.0, 0.0, Vec3::Y);
     let mut s = SceneBuilder::new();
     s.environment([1.0, 1.0, 1.0]);
     let m = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
@@ -301,18 +307,7 @@ pub fn furnace(albedo: f32, emission: f32, res: u32) -> SceneBuilder {
 /// from the point to the square, [`occluder_form_factor`]`(x, z)` (≈ 0.5541 under the centre,
 /// so E/π ≈ 0.4459 there).
 pub fn occluder(res: u32) -> SceneBuilder {
-    let square = |side: f32, y: f32| {
-        let h = 0.5 * side;
-        orient_quad(
-            [
-                Vec3::new(-h, y, -h),
-                Vec3::new(h, y, -h),
-                Vec3::new(h, y, h),
-                Vec3::new(-h, y, h),
-            ],
-            Vec3::Y,
-        )
-    };
+    let square = |side: f32, y: f32| horizontal_square(side, y, Vec3::Y);
     let mut s = SceneBuilder::new();
     s.environment([1.0, 1.0, 1.0]);
     let black = s.material(MaterialDesc::diffuse("floor", [0.0; 3]));
@@ -386,18 +381,7 @@ pub const SMALL_EMITTER_FLOOR_SIDE: f32 = 2.0;
 /// [`parallel_square_form_factor`]`(x, z, side, height)` (≈ 0.0484 at the centre); nothing
 /// reflects, so that is all the light there is.
 pub fn small_emitter(res: u32) -> SceneBuilder {
-    let square = |side: f32, y: f32, facing: Vec3| {
-        let h = 0.5 * side;
-        orient_quad(
-            [
-                Vec3::new(-h, y, -h),
-                Vec3::new(h, y, -h),
-                Vec3::new(h, y, h),
-                Vec3::new(-h, y, h),
-            ],
-            facing,
-        )
-    };
+    let square = horizontal_square;
     let mut s = SceneBuilder::new();
     let black = s.material(MaterialDesc::diffuse("floor", [0.0; 3]));
     let light = s.material(MaterialDesc::emissive(
