@@ -381,22 +381,20 @@ pub const SMALL_EMITTER_FLOOR_SIDE: f32 = 2.0;
 /// [`parallel_square_form_factor`]`(x, z, side, height)` (≈ 0.0484 at the centre); nothing
 /// reflects, so that is all the light there is.
 pub fn small_emitter(res: u32) -> SceneBuilder {
+    small_emitter_with(SMALL_EMITTER_SIDE, SMALL_EMITTER_RADIANCE, 0.0, res)
+}
+
+/// [`small_emitter`] with another light side and radiance, and a floor of albedo
+/// `floor_albedo` (a flat floor receives no light from itself, so E/π stays radiance × F).
+pub fn small_emitter_with(side: f32, radiance: f32, floor_albedo: f32, res: u32) -> SceneBuilder {
     let square = horizontal_square;
     let mut s = SceneBuilder::new();
-    let black = s.material(MaterialDesc::diffuse("floor", [0.0; 3]));
-    let light = s.material(MaterialDesc::emissive(
-        "light",
-        [0.0; 3],
-        [SMALL_EMITTER_RADIANCE; 3],
-    ));
+    let black = s.material(MaterialDesc::diffuse("floor", [floor_albedo; 3]));
+    let light = s.material(MaterialDesc::emissive("light", [0.0; 3], [radiance; 3]));
     let g = chart_quads(
         &[
             vec![square(SMALL_EMITTER_FLOOR_SIDE, 0.0, Vec3::Y)],
-            vec![square(
-                SMALL_EMITTER_SIDE,
-                SMALL_EMITTER_HEIGHT,
-                Vec3::NEG_Y,
-            )],
+            vec![square(side, SMALL_EMITTER_HEIGHT, Vec3::NEG_Y)],
         ],
         res,
         GUTTER_TEXELS,
