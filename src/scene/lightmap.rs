@@ -41,27 +41,19 @@ pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
         let owner = &mut owners[instance.lightmap];
         for tri in instance.indices.chunks_exact(3) {
             let t = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
-            let lo = t[0].min(t[1]).min(t[2]).floor().max(Vec2::ZERO);
-            let hi = t[0].max(t[1]).max(t[2]).ceil().min(scale);
-            let (x0, y0, x1, y1) = (lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32);
-            for y in y0..y1.max(y0 + 1).min(h) {
-                for x in x0..x1.max(x0 + 1).min(w) {
-                    let cell = Vec2::new(x as f32, y as f32);
-                    if !triangle_overlaps_box(t, cell, cell + Vec2::ONE) {
-                        continue;
+            for (x, y) in touched_texels(t, w, h) {
+                let i = (y * w + x) as usize;
+                mask[i] = true;
+                let centre = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                if point_strictly_inside(t, centre) {
+                    let previous = owner[i];
+                    if previous != u32::MAX && previous != node_id {
+                        bail!(
+                            "light map '{}': the TEXCOORD_1 charts of nodes '{}' and '{}' overlap (texel {x}, {y}); nodes sharing an atlas need disjoint charts",
+                            lm.name, node_ids[previous as usize], instance.node
+                        );
                     }
-                    let i = (y * w + x) as usize;
-                    mask[i] = true;
-                    if point_strictly_inside(t, cell + Vec2::splat(0.5)) {
-                        let previous = owner[i];
-                        if previous != u32::MAX && previous != node_id {
-                            bail!(
-                                "light map '{}': the TEXCOORD_1 charts of nodes '{}' and '{}' overlap (texel {x}, {y}); nodes sharing an atlas need disjoint charts",
-                                lm.name, node_ids[previous as usize], instance.node
-                            );
-                        }
-                        owner[i] = node_id;
-                    }
+                    owner[i] = node_id;
                 }
             }
         }
@@ -135,30 +127,36 @@ pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
             let normal = cross.normalize();
             // Texels per world area is constant over a triangle: its side in world units.
             let texel_size = (0.5 * cross.length() / uv_area).sqrt();
-            let lo = uv[0].min(uv[1]).min(uv[2]).floor().max(Vec2::ZERO);
-            let hi = uv[0].max(uv[1]).max(uv[2]).ceil().min(scale);
-            let (x0, y0, x1, y1) = (lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32);
-            for y in y0..y1.max(y0 + 1).min(h) {
-                for x in x0..x1.max(x0 + 1).min(w) {
-                    let cell = Vec2::new(x as f32, y as f32);
-                    if !triangle_overlaps_box(uv, cell, cell + Vec2::ONE) {
-                        continue;
-                    }
-                    let centre = cell + Vec2::splat(0.5);
-                    let (point, bary) = closest_point_in_triangle(uv, centre);
-                    let distance = point.distance(centre);
-                    let i = base + (y * w + x) as usize;
-                    if distance < best[i] {
-                        best[i] = distance;
-                        let world: Vec3 = p[0] * bary[0] + p[1] * bary[1] + p[2] * bary[2];
-                        out.positions[i] = [world.x, world.y, world.z, texel_size];
-                        out.normals[i] = [normal.x, normal.y, normal.z, 1.0];
-                    }
+            for (x, y) in touched_texels(uv, w, h) {
+                let centre = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let (point, bary) = closest_point_in_triangle(uv, centre);
+                let distance = point.distance(centre);
+                let i = base + (y * w + x) as usize;
+                if distance < best[i] {
+                    best[i] = distance;
+                    let world: Vec3 = p[0] * bary[0] + p[1] * bary[1] + p[2] * bary[2];
+                    out.positions[i] = [world.x, world.y, world.z, texel_size];
+                    out.normals[i] = [normal.x, normal.y, normal.z, 1.0];
                 }
             }
         }
     }
     out
+}
+
+/// Texels (x, y) of a `w` × `h` map whose square the triangle `t` (in texel units) touches:
+/// conservative rasterization, the one definition of coverage every pass shares.
+fn touched_texels(t: [Vec2; 3], w: u32, h: u32) -> impl Iterator<Item = (u32, u32)> {
+    let scale = Vec2::new(w as f32, h as f32);
+    let lo = t[0].min(t[1]).min(t[2]).floor().max(Vec2::ZERO);
+    let hi = t[0].max(t[1]).max(t[2]).ceil().min(scale);
+    let (x0, y0, x1, y1) = (lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32);
+    (y0..y1.max(y0 + 1).min(h))
+        .flat_map(move |y| (x0..x1.max(x0 + 1).min(w)).map(move |x| (x, y)))
+        .filter(move |&(x, y)| {
+            let cell = Vec2::new(x as f32, y as f32);
+            triangle_overlaps_box(t, cell, cell + Vec2::ONE)
+        })
 }
 
 /// The point of triangle `t` nearest `p` and its barycentric coordinates.
