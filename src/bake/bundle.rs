@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use anyhow::Result;
 use ash::vk;
-use glam::Vec3;
+use glam::{Mat4, Vec3, Vec4};
 
 use super::directions::Direction;
 use super::push::Push;
@@ -68,7 +68,29 @@ impl Window {
         2.0 * self.radius / resolution as f32
     }
 
-    /// Writes the projection into the push constants.
+    /// World → clip of the bundle's orthographic projection, sub-pixel jitter included:
+    /// x, y = window axes over the radius, z = depth over the depth range mapped to [0, 1].
+    pub fn view_projection(&self) -> Mat4 {
+        let inv_r = 1.0 / self.radius;
+        let depth_scale = 1.0 / (2.0 * self.radius);
+        let row = |axis: Vec3, scale: f32, offset: f32| {
+            Vec4::new(
+                axis.x * scale,
+                axis.y * scale,
+                axis.z * scale,
+                offset - axis.dot(self.center) * scale,
+            )
+        };
+        Mat4::from_cols_array_2d(&[
+            row(self.u, inv_r, self.jitter_clip[0]).to_array(),
+            row(self.v, inv_r, self.jitter_clip[1]).to_array(),
+            row(self.forward, depth_scale, 0.5).to_array(),
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+        .transpose()
+    }
+
+    /// Writes the window (centre, axes, scales) into the compute passes' push constants.
     pub fn apply(&self, push: &mut Push) {
         push.center_scale = [
             self.center.x,
@@ -168,6 +190,30 @@ mod tests {
             assert!((w.u.length() - 1.0).abs() < 1e-5 && (w.v.length() - 1.0).abs() < 1e-5);
             assert!(w.u.dot(w.v).abs() < 1e-5 && w.u.dot(w.forward).abs() < 1e-5);
             assert!((w.u.cross(w.v) + w.forward).length() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn view_projection_matches_the_window_axes() {
+        let d = super::super::directions::direction(3, 11);
+        let w = Window::new(&d, Vec3::new(1.0, -2.0, 0.5), 2.0, 256);
+        for p in [
+            Vec3::ZERO,
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(-1.5, 0.2, 0.9),
+        ] {
+            let clip = w.view_projection() * p.extend(1.0);
+            let rel = p - w.center;
+            let expect = Vec3::new(
+                rel.dot(w.u) / w.radius + w.jitter_clip[0],
+                rel.dot(w.v) / w.radius + w.jitter_clip[1],
+                rel.dot(w.forward) / (2.0 * w.radius) + 0.5,
+            );
+            assert!(
+                (clip.truncate() - expect).length() < 1e-5,
+                "{clip} vs {expect}"
+            );
+            assert_eq!(clip.w, 1.0);
         }
     }
 

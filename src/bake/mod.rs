@@ -42,7 +42,7 @@ use direct::{DirectPass, DirectStats, ShadowBias};
 use env_sampling::LineDistribution;
 use exchange::{groups_for, ExchangePasses};
 use gpu_scene::GpuScene;
-use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
+use push::{Push, SurfacePush, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]
@@ -817,12 +817,22 @@ fn run_directions(
                     shared::LIST_END,
                 );
                 gpu.commands.transfer_to_shaders();
+                let mut surface = SurfacePush {
+                    view_projection: window.view_projection().to_cols_array(),
+                    target: [
+                        size[0],
+                        origin[0] | (origin[1] << 16),
+                        tile,
+                        lists.capacity as u32,
+                    ],
+                    ..Default::default()
+                };
                 gpu.commands
                     .begin_raster(&raster, &gpu.layout, origin, size);
                 gpu.commands
                     .bind_geometry(&gpu.scene.vertices, &gpu.scene.indices);
                 for draw in &gpu.scene.draws {
-                    push.draw = [
+                    surface.draw = [
                         draw.lightmap_first_texel,
                         draw.lightmap_width,
                         draw.lightmap_height,
@@ -830,7 +840,7 @@ fn run_directions(
                     ];
                     gpu.commands.draw_indexed(
                         &gpu.layout,
-                        push.bytes(),
+                        surface.bytes(),
                         draw.first_index,
                         draw.index_count,
                     );
