@@ -64,7 +64,14 @@ fn main() {
             let requester_dir = if requester.is_absolute() {
                 requester.parent().unwrap().to_path_buf()
             } else {
-                glsl_root.join(requester).parent().unwrap().to_path_buf()
+                // Top-level stages are named `glsl/<path>` (relative to the crate root).
+                glsl_root
+                    .parent()
+                    .unwrap()
+                    .join(requester)
+                    .parent()
+                    .unwrap()
+                    .to_path_buf()
             };
             for dir in [requester_dir, include_root.clone()] {
                 let candidate = dir.join(requested);

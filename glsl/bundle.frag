@@ -7,6 +7,9 @@
 #include "surface.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
+// The surface normal (facing comes from the rasterized winding, which the tessellated
+// surface keeps; the cosine term from fragment counts): part of the shared interface.
+layout(location = 1) in vec3 surface_normal;
 
 void main() {
     uint slot = atomicAdd(counters[sp.target.z], 1u);

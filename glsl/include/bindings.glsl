@@ -38,7 +38,16 @@
 // Environment map: vec4(width, height, cos, sin of its rotation), then the lat-long texels
 // row by row (rgb, 0), row 0 = zenith. Bound to a one-texel dummy without a map.
 #define BINDING_ENVIRONMENT 15
-#define BINDING_COUNT 16
+// Height maps for displacement: float[0] = map count, then per map k at 1 + 3k: width,
+// height, first value; values row by row (row 0 = v 0). A dummy 0 without any.
+#define BINDING_HEIGHT_MAPS 16
+// Preview renderer: per pixel, the nearest depth's bit pattern (reversed Z: larger is nearer).
+#define BINDING_RENDER_DEPTH 17
+// Preview renderer: per pixel, vec4(linear radiance, 1 where a surface was drawn).
+#define BINDING_RENDER_COLOR 18
+// Preview renderer: every light map's texels (vec4(E / pi, coverage)), in scene order.
+#define BINDING_LIGHTMAP_TEXELS 19
+#define BINDING_COUNT 20
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
@@ -50,6 +59,10 @@
 #define LIGHT_AREA_SAMPLE 0
 #define LIGHT_POINT 1
 #define LIGHT_DIRECTIONAL 2
+// Tessellation modes (SurfacePush.tessellation.x).
+#define TESS_FLAT 0
+#define TESS_PHONG 1
+#define TESS_PN 2
 // Shadow-map pixels that no surface reached.
 #define SHADOW_EMPTY 0xffffffffu
 

@@ -30,6 +30,10 @@ struct Light {
 layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights { Light lights[]; };
 layout(std430, set = 0, binding = BINDING_SHADOW_MAPS) buffer ShadowMaps { uint shadow_maps[]; };
 layout(std430, set = 0, binding = BINDING_ENVIRONMENT) readonly buffer EnvironmentMap { vec4 environment_map[]; };
+layout(std430, set = 0, binding = BINDING_HEIGHT_MAPS) readonly buffer HeightMaps { float height_maps[]; };
+layout(std430, set = 0, binding = BINDING_RENDER_DEPTH) buffer RenderDepth { uint render_depth[]; };
+layout(std430, set = 0, binding = BINDING_RENDER_COLOR) buffer RenderColor { vec4 render_color[]; };
+layout(std430, set = 0, binding = BINDING_LIGHTMAP_TEXELS) readonly buffer LightmapTexels { vec4 lightmap_texels[]; };
 
 // Radiance of the environment map from world direction d (unit), bilinear between texel
 // centres, wrapping in u and clamping in v; the convention of `scene::environment`:

@@ -150,7 +150,7 @@ pub fn raster_pipeline(
         layout,
         &RasterPipelineDesc {
             name: "bundle raster",
-            vertex: shaders::BUNDLE_VERT,
+            vertex: shaders::SURFACE_VERT,
             tess_control: None,
             tess_evaluation: None,
             fragment: shaders::BUNDLE_FRAG,

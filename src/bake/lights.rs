@@ -236,6 +236,7 @@ mod tests {
                 albedo: Vec3::ZERO,
                 emission: Vec3::from(emission),
                 double_sided: false,
+                tessellation: None,
             }],
             instances: vec![Instance {
                 node: "light".into(),
@@ -243,6 +244,7 @@ mod tests {
                 positions: corners.to_vec(),
                 normals: vec![Vec3::Y; 4],
                 lightmap_uvs: vec![glam::Vec2::ZERO; 4],
+                uv0: vec![glam::Vec2::ZERO; 4],
                 indices: vec![0, 1, 2, 0, 2, 3],
                 material: 0,
                 lightmap: 0,
@@ -257,6 +259,7 @@ mod tests {
             environment: Vec3::ZERO,
             environment_map: None,
             lights: Vec::new(),
+            height_maps: Vec::new(),
             bounds,
         }
     }

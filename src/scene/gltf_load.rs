@@ -12,6 +12,7 @@ use glam::{Mat3, Mat4, Vec2, Vec3};
 use serde_json::Value;
 
 use super::environment::{load_environment_map, EnvironmentMap};
+use super::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use super::{
     sanitize_name, Aabb, Instance, LightKind, LightmapDesc, Material, PunctualLight, Scene,
 };
@@ -123,6 +124,18 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         None => (Vec3::ZERO, None),
     };
 
+    let mut height_maps: Vec<HeightMap> = Vec::new();
+    let mut height_map_of = |texture_index: usize| -> Result<usize> {
+        if let Some(k) = height_maps.iter().position(|h| h.texture == texture_index) {
+            return Ok(k);
+        }
+        let texture = doc
+            .textures()
+            .nth(texture_index)
+            .ok_or_else(|| anyhow!("texture {texture_index} does not exist"))?;
+        height_maps.push(height_map(&texture, base, &buffers)?);
+        Ok(height_maps.len() - 1)
+    };
     let mut materials: Vec<Material> = doc
         .materials()
         .map(|m| {
@@ -137,11 +150,22 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
             if !albedo.is_finite() || !emission.is_finite() || emission.min_element() < 0.0 {
                 bail!("'{display}': material '{name}' has a non-finite or negative colour");
             }
+            let tessellation = match bundlebake_extras(m.extras())
+                .with_context(|| format!("'{display}': material '{name}' extras"))?
+                .and_then(|e| e.get("tessellation").cloned())
+            {
+                Some(v) => Some(
+                    tessellation::parse(&v, &mut height_map_of)
+                        .with_context(|| format!("'{display}': material '{name}'"))?,
+                ),
+                None => None,
+            };
             Ok(Material {
                 name,
                 albedo: albedo.clamp(Vec3::ZERO, Vec3::ONE),
                 emission,
                 double_sided: m.double_sided(),
+                tessellation,
             })
         })
         .collect::<Result<_>>()?;
@@ -152,6 +176,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         albedo: Vec3::ONE,
         emission: Vec3::ZERO,
         double_sided: false,
+        tessellation: None,
     });
 
     let scene = doc
@@ -228,8 +253,16 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     }
 
     let mut bounds = Aabb::empty();
-    for p in instances.iter().flat_map(|i| &i.positions) {
-        bounds.extend(*p);
+    for instance in &instances {
+        // Tessellated surfaces may leave their control mesh: by the displacement, and by
+        // Phong/PN bulges, which stay within a quarter of the longest edge.
+        let reach = materials[instance.material]
+            .tessellation
+            .map_or(0.0, |t| tessellation_reach(instance, &t));
+        for p in &instance.positions {
+            bounds.extend(*p - Vec3::splat(reach));
+            bounds.extend(*p + Vec3::splat(reach));
+        }
     }
 
     Ok(Scene {
@@ -240,6 +273,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         environment,
         environment_map,
         lights,
+        height_maps,
         bounds,
     })
 }
@@ -300,6 +334,65 @@ fn punctual_light(
         position: world.transform_point3(Vec3::ZERO),
         direction: direction.normalize(),
         range,
+    })
+}
+
+/// How far a tessellated instance's surface may stray from its control mesh.
+fn tessellation_reach(instance: &Instance, t: &Tessellation) -> f32 {
+    let longest = instance
+        .indices
+        .chunks_exact(3)
+        .flat_map(|tri| {
+            let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+            [p[0].distance(p[1]), p[1].distance(p[2]), p[2].distance(p[0])]
+        })
+        .fold(0.0f32, f32::max);
+    let bulge = if t.mode == TessellationMode::Flat {
+        0.0
+    } else {
+        0.25 * longest
+    };
+    bulge + t.displacement.map_or(0.0, |d| d.scale.abs() + d.bias.abs())
+}
+
+/// A glTF texture's first channel as a height map in [0, 1].
+fn height_map(texture: &gltf::Texture, base: &Path, buffers: &[gltf::buffer::Data]) -> Result<HeightMap> {
+    use gltf::image::Format;
+    let index = texture.index();
+    let data = gltf::image::Data::from_source(texture.source().source(), Some(base), buffers)
+        .map_err(|e| anyhow!("texture {index}: cannot load its image: {e}"))?;
+    let channels = match data.format {
+        Format::R8 | Format::R16 => 1,
+        Format::R8G8 | Format::R16G16 => 2,
+        Format::R8G8B8 | Format::R16G16B16 | Format::R32G32B32FLOAT => 3,
+        Format::R8G8B8A8 | Format::R16G16B16A16 | Format::R32G32B32A32FLOAT => 4,
+    };
+    let texels = (data.width * data.height) as usize;
+    let values: Vec<f32> = match data.format {
+        Format::R8 | Format::R8G8 | Format::R8G8B8 | Format::R8G8B8A8 => (0..texels)
+            .map(|i| data.pixels[i * channels] as f32 / 255.0)
+            .collect(),
+        Format::R16 | Format::R16G16 | Format::R16G16B16 | Format::R16G16B16A16 => (0..texels)
+            .map(|i| {
+                let o = 2 * i * channels;
+                u16::from_le_bytes([data.pixels[o], data.pixels[o + 1]]) as f32 / 65535.0
+            })
+            .collect(),
+        Format::R32G32B32FLOAT | Format::R32G32B32A32FLOAT => (0..texels)
+            .map(|i| {
+                let o = 4 * i * channels;
+                f32::from_le_bytes(data.pixels[o..o + 4].try_into().unwrap())
+            })
+            .collect(),
+    };
+    if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
+        bail!("texture {index}: the height image is empty or not finite");
+    }
+    Ok(HeightMap {
+        texture: index,
+        width: data.width,
+        height: data.height,
+        values,
     })
 }
 
@@ -425,6 +518,16 @@ impl Walk<'_> {
             if let Some(bad) = uvs.iter().position(|p| !p.is_finite()) {
                 bail!("{} has a non-finite TEXCOORD_1 at vertex {bad}", what(k));
             }
+            let uv0: Vec<Vec2> = match reader.read_tex_coords(0) {
+                Some(t) => t.into_f32().map(Vec2::from).collect(),
+                None => vec![Vec2::ZERO; positions.len()],
+            };
+            if uv0.len() != positions.len() || uv0.iter().any(|p| !p.is_finite()) {
+                bail!(
+                    "{} has a TEXCOORD_0 of the wrong length or with non-finite values",
+                    what(k)
+                );
+            }
             let raw_indices: Vec<u32> = match reader.read_indices() {
                 Some(ix) => ix.into_u32().collect(),
                 None => (0..positions.len() as u32).collect(),
@@ -482,6 +585,7 @@ impl Walk<'_> {
                 positions: world_positions,
                 normals: world_normals,
                 lightmap_uvs: uvs,
+                uv0,
                 indices,
                 material,
                 lightmap: 0,

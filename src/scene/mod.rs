@@ -11,12 +11,14 @@ pub mod environment;
 mod gltf_load;
 pub mod library;
 pub mod lightmap;
+pub mod tessellation;
 
 use std::path::PathBuf;
 
 use glam::{Vec2, Vec3};
 
 use environment::EnvironmentMap;
+use tessellation::{HeightMap, Tessellation};
 
 pub use gltf_load::{load, LoadOptions, MAX_LIGHTMAP_RES};
 
@@ -30,6 +32,8 @@ pub struct Material {
     pub emission: Vec3,
     /// A double-sided emissive surface emits from its back face too.
     pub double_sided: bool,
+    /// Hardware tessellation the material asks for (its extras).
+    pub tessellation: Option<Tessellation>,
 }
 
 /// One triangle primitive of one node, transformed to world space.
@@ -41,6 +45,8 @@ pub struct Instance {
     pub normals: Vec<Vec3>,
     /// TEXCOORD_1: where each vertex lands in its light map (glTF v = 0 is the top row).
     pub lightmap_uvs: Vec<Vec2>,
+    /// TEXCOORD_0 (zeros when absent): where height maps are read.
+    pub uv0: Vec<Vec2>,
     /// Triangle list; wound counter-clockwise seen from the front (mirroring transforms are
     /// already undone by the loader).
     pub indices: Vec<u32>,
@@ -138,6 +144,8 @@ pub struct Scene {
     pub environment_map: Option<EnvironmentMap>,
     /// Punctual lights (`KHR_lights_punctual`).
     pub lights: Vec<PunctualLight>,
+    /// Height maps that tessellated materials displace by.
+    pub height_maps: Vec<HeightMap>,
     pub bounds: Aabb,
 }
 
@@ -177,6 +185,16 @@ impl Scene {
 
     pub fn has_environment(&self) -> bool {
         self.max_environment_radiance() > 0.0
+    }
+
+    /// Instances whose material asks for tessellation.
+    pub fn tessellated_instances(&self) -> impl Iterator<Item = (&Instance, &Tessellation)> {
+        self.instances.iter().filter_map(|i| {
+            self.materials[i.material]
+                .tessellation
+                .as_ref()
+                .map(|t| (i, t))
+        })
     }
 
     pub fn has_lights(&self) -> bool {

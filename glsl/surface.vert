@@ -1,0 +1,19 @@
+#version 460
+// Vertex stage of untessellated draws, shared by the bundle raster and the preview renderer:
+// world-space vertices through sp.view_projection (the bundle's orthographic window with its
+// sub-pixel jitter, or a camera). Bundle depth is left to gl_FragCoord.z, which is linear
+// under an orthographic projection, so tessellated and plain meshes sort on the same key.
+#include "surface.glsl"
+
+layout(location = 0) in vec3 in_position;
+layout(location = 1) in vec2 in_lightmap_uv;
+layout(location = 2) in vec3 in_normal;
+
+layout(location = 0) out vec2 out_lightmap_uv;
+layout(location = 1) out vec3 out_normal;
+
+void main() {
+    gl_Position = sp.view_projection * vec4(in_position, 1.0);
+    out_lightmap_uv = in_lightmap_uv;
+    out_normal = in_normal;
+}

@@ -1,0 +1,31 @@
+#version 460
+// Tessellation evaluation stage shared by the bake and the runtime preview: evaluates the
+// material's surface (flat, Phong or PN, displaced) and projects it with sp.view_projection,
+// which is the bundle's orthographic window in the bake and the camera in the preview.
+// Outputs the light-map UV (location 0) and the surface normal (location 1), the interface
+// of the plain vertex stage (glsl/surface.vert).
+#include "surface.glsl"
+#include "tessellation.glsl"
+
+layout(triangles, equal_spacing, ccw) in;
+
+layout(location = 0) in vec3 in_position[];
+layout(location = 1) in vec2 in_lightmap_uv[];
+layout(location = 2) in vec3 in_normal[];
+layout(location = 3) in vec2 in_uv0[];
+
+layout(location = 0) out vec2 out_lightmap_uv;
+layout(location = 1) out vec3 out_normal;
+
+void main() {
+    vec3 b = gl_TessCoord;
+    vec3 p[3] = vec3[3](in_position[0], in_position[1], in_position[2]);
+    vec3 n[3] = vec3[3](in_normal[0], in_normal[1], in_normal[2]);
+    vec2 uv0[3] = vec2[3](in_uv0[0], in_uv0[1], in_uv0[2]);
+    vec3 position;
+    vec3 normal;
+    tess_surface(p, n, uv0, b, position, normal);
+    out_lightmap_uv = b.x * in_lightmap_uv[0] + b.y * in_lightmap_uv[1] + b.z * in_lightmap_uv[2];
+    out_normal = normal;
+    gl_Position = sp.view_projection * vec4(position, 1.0);
+}
