@@ -3,13 +3,13 @@
 // (Yang et al. 2010). The counter keeps counting past the capacity so the host learns how
 // much room the direction needed; nodes past the capacity are not written, and the
 // exchange pass refuses to run on an overflowed tile (the host then retries). The same
-// stage follows the plain vertex stage and the shared tessellation stages.
+// stage follows the plain vertex stage and the shared tessellation stages: facing is the
+// winding of the (displaced) micro-triangle as rasterized, and the cosine term comes from
+// how many bundle pixels that micro-triangle covers, so the light map describes the
+// tessellated surface itself.
 #include "surface.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
-// The surface normal (facing comes from the rasterized winding, which the tessellated
-// surface keeps; the cosine term from fragment counts): part of the shared interface.
-layout(location = 1) in vec3 surface_normal;
 
 void main() {
     uint slot = atomicAdd(counters[sp.target.z], 1u);

@@ -7,13 +7,10 @@
 
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec2 in_lightmap_uv;
-layout(location = 2) in vec3 in_normal;
 
 layout(location = 0) out vec2 out_lightmap_uv;
-layout(location = 1) out vec3 out_normal;
 
 void main() {
     gl_Position = sp.view_projection * vec4(in_position, 1.0);
     out_lightmap_uv = in_lightmap_uv;
-    out_normal = in_normal;
 }

@@ -2,12 +2,17 @@
 // Tessellation evaluation stage shared by the bake and the runtime preview: evaluates the
 // material's surface (flat, Phong or PN, displaced) and projects it with sp.view_projection,
 // which is the bundle's orthographic window in the bake and the camera in the preview.
-// Outputs the light-map UV (location 0) and the surface normal (location 1), the interface
-// of the plain vertex stage (glsl/surface.vert).
+// Outputs the light-map UV (location 0), the interface of the plain vertex stage
+// (glsl/surface.vert); an engine's copy would add its own varyings (the evaluated normal is
+// at hand in `normal`).
 #include "surface.glsl"
 #include "tessellation.glsl"
 
-layout(triangles, equal_spacing, ccw) in;
+// `cw`: Vulkan's default tessellation domain origin is upper-left, which reverses the
+// winding the GL convention gives `ccw`; with `cw` the generated triangles keep the control
+// triangle's counter-clockwise front face (tests/tessellation.rs pins it). An OpenGL port,
+// or a pipeline with VK_TESSELLATION_DOMAIN_ORIGIN_LOWER_LEFT, would say `ccw` here.
+layout(triangles, equal_spacing, cw) in;
 
 layout(location = 0) in vec3 in_position[];
 layout(location = 1) in vec2 in_lightmap_uv[];
@@ -15,7 +20,6 @@ layout(location = 2) in vec3 in_normal[];
 layout(location = 3) in vec2 in_uv0[];
 
 layout(location = 0) out vec2 out_lightmap_uv;
-layout(location = 1) out vec3 out_normal;
 
 void main() {
     vec3 b = gl_TessCoord;
@@ -26,6 +30,5 @@ void main() {
     vec3 normal;
     tess_surface(p, n, uv0, b, position, normal);
     out_lightmap_uv = b.x * in_lightmap_uv[0] + b.y * in_lightmap_uv[1] + b.z * in_lightmap_uv[2];
-    out_normal = normal;
     gl_Position = sp.view_projection * vec4(position, 1.0);
 }

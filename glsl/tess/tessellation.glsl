@@ -20,8 +20,9 @@
 
 #ifndef TESS_HEIGHT
 float tess_height_texel(int offset, int w, int h, int x, int y) {
-    int xx = ((x % w) + w) % w;
-    int yy = ((y % h) + h) % h;
+    // Wrap with float mod: GLSL leaves % undefined for negative operands.
+    int xx = int(mod(float(x), float(w)));
+    int yy = int(mod(float(y), float(h)));
     return height_maps[offset + yy * w + xx];
 }
 

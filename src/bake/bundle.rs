@@ -10,16 +10,13 @@
 use std::sync::Arc;
 
 use anyhow::Result;
-use ash::vk;
 use glam::{Mat4, Vec3, Vec4};
 
 use super::directions::Direction;
 use super::push::Push;
+use super::surface::SurfacePipelines;
 use crate::vk::shaders;
-use crate::vk::{BindingLayout, Context, RasterPipeline, RasterPipelineDesc, VertexLayout};
-
-/// Vertex format of the bundle pass: world position and light-map UV, interleaved.
-pub const VERTEX_FLOATS: usize = 5;
+use crate::vk::{BindingLayout, Context};
 
 /// Where the bundle window sits in the world for one direction.
 #[derive(Clone, Copy, Debug)]
@@ -139,43 +136,21 @@ impl Tiling {
     }
 }
 
-/// The plain (untessellated) bundle pipeline.
-pub fn raster_pipeline(
+/// The bundle raster's pipelines: plain, and tessellated when the scene needs it.
+pub fn raster_pipelines(
     ctx: &Arc<Context>,
     layout: &BindingLayout,
     extent: [u32; 2],
-) -> Result<RasterPipeline> {
-    RasterPipeline::new(
+    tessellated: bool,
+) -> Result<SurfacePipelines> {
+    SurfacePipelines::new(
         ctx,
         layout,
-        &RasterPipelineDesc {
-            name: "bundle raster",
-            vertex: shaders::SURFACE_VERT,
-            tess_control: None,
-            tess_evaluation: None,
-            fragment: shaders::BUNDLE_FRAG,
-            vertex_layout: scene_vertex_layout(),
-            extent,
-        },
+        "bundle raster",
+        shaders::BUNDLE_FRAG,
+        extent,
+        tessellated,
     )
-}
-
-/// The scene's vertex buffer as the bundle pass reads it: position, then light-map UV.
-pub fn scene_vertex_layout() -> VertexLayout {
-    VertexLayout {
-        stride: (VERTEX_FLOATS * 4) as u32,
-        attributes: vec![
-            (0, vk::Format::R32G32B32_SFLOAT, 0),
-            (1, vk::Format::R32G32_SFLOAT, 12),
-        ],
-    }
-}
-
-/// The same vertex buffer read for positions only (shadow maps need no UV).
-pub fn position_vertex_layout() -> VertexLayout {
-    let mut layout = scene_vertex_layout();
-    layout.attributes.truncate(1);
-    layout
 }
 
 #[cfg(test)]

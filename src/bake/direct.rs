@@ -8,10 +8,10 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::bundle::position_vertex_layout;
 use super::exchange::groups_for;
 use super::gpu_scene::GpuScene;
 use super::lights::{GpuLight, CUBE_FACES};
+use super::surface::vertex_layout;
 use crate::vk::shaders::{self, shared};
 use crate::vk::{
     BindingLayout, Buffer, BufferDesc, Commands, ComputePipeline, Context, RasterPipeline,
@@ -74,7 +74,7 @@ impl DirectPass {
                 tess_control: None,
                 tess_evaluation: None,
                 fragment: shaders::SHADOW_FRAG,
-                vertex_layout: position_vertex_layout(),
+                vertex_layout: vertex_layout(1),
                 extent: [resolution; 2],
             },
         )?;

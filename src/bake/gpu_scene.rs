@@ -5,7 +5,8 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use ash::vk;
 
-use super::bundle::VERTEX_FLOATS;
+use super::surface::VERTEX_FLOATS;
+use crate::scene::tessellation::Tessellation;
 use crate::scene::Scene;
 use crate::vk::{Buffer, Context};
 
@@ -18,6 +19,8 @@ pub struct Draw {
     pub lightmap_width: u32,
     pub lightmap_height: u32,
     pub material: u32,
+    /// The material's tessellation, when it asks for one.
+    pub tessellation: Option<Tessellation>,
 }
 
 pub struct GpuScene {
@@ -25,6 +28,7 @@ pub struct GpuScene {
     pub indices: Buffer,
     pub materials: Buffer,
     pub environment: Buffer,
+    pub height_maps: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
 }
@@ -51,8 +55,15 @@ impl GpuScene {
         let mut draws = Vec::new();
         for instance in &scene.instances {
             let base = (vertices.len() / VERTEX_FLOATS) as u32;
-            for (p, uv) in instance.positions.iter().zip(&instance.lightmap_uvs) {
-                vertices.extend_from_slice(&[p.x, p.y, p.z, uv.x, uv.y]);
+            for v in 0..instance.positions.len() {
+                let (p, uv, n, uv0) = (
+                    instance.positions[v],
+                    instance.lightmap_uvs[v],
+                    instance.normals[v],
+                    instance.uv0[v],
+                );
+                vertices
+                    .extend_from_slice(&[p.x, p.y, p.z, uv.x, uv.y, n.x, n.y, n.z, uv0.x, uv0.y]);
             }
             let first_index = indices.len() as u32;
             indices.extend(instance.indices.iter().map(|&i| base + i));
@@ -64,6 +75,7 @@ impl GpuScene {
                 lightmap_width: lm.width,
                 lightmap_height: lm.height,
                 material: instance.material as u32,
+                tessellation: scene.materials[instance.material].tessellation,
             });
         }
         let materials: Vec<[f32; 4]> = scene
@@ -102,10 +114,35 @@ impl GpuScene {
                 &materials,
             )?,
             environment: environment_buffer(ctx, scene)?,
+            height_maps: height_map_buffer(ctx, scene)?,
             draws,
             texel_count: texel_count as u32,
         })
     }
+}
+
+/// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first
+/// value) header per map, then the values.
+fn height_map_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
+    let maps = &scene.height_maps;
+    let mut data: Vec<f32> = vec![maps.len() as f32];
+    let mut offset = 1 + 3 * maps.len();
+    for m in maps {
+        data.extend([m.width as f32, m.height as f32, offset as f32]);
+        offset += m.values.len();
+    }
+    for m in maps {
+        data.extend_from_slice(&m.values);
+    }
+    if (data.len() as u64) * 4 > ctx.info.max_storage_buffer_range || offset >= 1 << 24 {
+        bail!("the height maps hold {offset} values, more than one storage buffer (or an f32 index) addresses; use smaller textures");
+    }
+    Buffer::with_data(
+        ctx,
+        "height maps",
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        &data,
+    )
 }
 
 /// The environment map in the layout of `BINDING_ENVIRONMENT`: a header vec4(width,

@@ -27,6 +27,7 @@ mod gpu_scene;
 pub mod lights;
 pub mod post;
 mod push;
+pub mod surface;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -34,6 +35,7 @@ use std::time::Instant;
 use anyhow::{bail, Context as _, Result};
 
 use crate::scene::lightmap::{self, TexelGbuffer};
+use crate::scene::tessellation;
 use crate::scene::Scene;
 use crate::vk::shaders::shared;
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, TimestampPool};
@@ -76,6 +78,9 @@ pub struct BakeSettings {
     pub env_importance: bool,
     /// The offset Lo of p(ω) ∝ Le(ω) + Le(−ω) + 2 Lo; default: the map's mean luminance.
     pub env_offset: Option<f32>,
+    /// Highest tessellation level (the device's maxTessellationGenerationLevel, at most 64;
+    /// `bake` lowers it to the device's limit).
+    pub tessellation_cap: u32,
 }
 
 impl Default for BakeSettings {
@@ -95,6 +100,7 @@ impl Default for BakeSettings {
             shadow_bias: ShadowBias::default(),
             env_importance: true,
             env_offset: None,
+            tessellation_cap: 64,
         }
     }
 }
@@ -253,11 +259,7 @@ impl BakePlan {
                 "all albedos are zero: no reflected light, no burn-in".into()
             },
         });
-        passes.push(PlannedPass {
-            name: pass::TESSELLATION,
-            runs: false,
-            why: "no material asks for tessellation".into(),
-        });
+        passes.push(tessellation_plan(scene, bundles, settings.tessellation_cap));
         let wanted = if bounces {
             burn_in_for(max_albedo, settings.lookup_window)
         } else {
@@ -287,6 +289,47 @@ impl BakePlan {
             .filter(|p| p.runs)
             .map(|p| p.name)
             .collect()
+    }
+}
+
+/// Which meshes go through the tessellation stages, and what they become.
+fn tessellation_plan(scene: &Scene, bundles: bool, cap: u32) -> PlannedPass {
+    let mut lines = Vec::new();
+    let mut capped_edges = 0u64;
+    for (instance, t) in scene.tessellated_instances() {
+        let (triangles, capped) = tessellation::tessellated_counts(instance, t, cap);
+        capped_edges += capped;
+        lines.push(format!(
+            "mesh '{}' (node '{}'): {:?}, {} -> {} triangles{}",
+            instance.mesh,
+            instance.node,
+            t.mode,
+            instance.indices.len() / 3,
+            triangles,
+            if capped > 0 {
+                format!(", {capped} edges capped at level {cap}")
+            } else {
+                String::new()
+            }
+        ));
+    }
+    let why = if lines.is_empty() {
+        "no material asks for tessellation".to_string()
+    } else if !bundles {
+        format!("no bundles run; would tessellate {}", lines.join("; "))
+    } else {
+        let mut why = lines.join("; ");
+        if capped_edges > 0 {
+            why.push_str(&format!(
+                "; WARNING: {capped_edges} edges need a level above this device's limit {cap}, so those surfaces are coarser than their edge_length asks (the runtime has the same limit only if its device does)"
+            ));
+        }
+        why
+    };
+    PlannedPass {
+        name: pass::TESSELLATION,
+        runs: bundles && !lines.is_empty(),
+        why,
     }
 }
 
@@ -509,10 +552,14 @@ pub fn bake(
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<BakeOutput> {
     validate(ctx, settings)?;
+    let settings = &BakeSettings {
+        tessellation_cap: settings.tessellation_cap.min(surface::level_cap(ctx)),
+        ..settings.clone()
+    };
     let started = Instant::now();
     let plan = BakePlan::new(scene, settings);
     let coverage = lightmap::coverage(scene)?;
-    let gbuffer = lightmap::texel_gbuffer(scene);
+    let gbuffer = lightmap::texel_gbuffer(&surface_scene(scene, settings.tessellation_cap));
     let mut stats = BakeStats {
         directions: settings.directions,
         burn_in: plan.burn_in,
@@ -557,6 +604,43 @@ pub fn bake(
         plan,
         stats,
     })
+}
+
+/// Triangles the CPU refinement of one tessellated instance may produce for the G-buffer.
+const GBUFFER_TRIANGLE_BUDGET: f64 = 4e6;
+
+/// The scene as per-texel passes (the texel G-buffer, hence direct light) see it: tessellated
+/// instances refined on the CPU with the shared formulas, uniformly at the largest level
+/// their edges get, so texels sit on the displaced surface the bundles rasterize.
+fn surface_scene(scene: &Scene, cap: u32) -> std::borrow::Cow<'_, Scene> {
+    if scene.tessellated_instances().next().is_none() {
+        return std::borrow::Cow::Borrowed(scene);
+    }
+    let mut refined = scene.clone();
+    for instance in &mut refined.instances {
+        let Some(t) = scene.materials[instance.material].tessellation else {
+            continue;
+        };
+        let level = instance
+            .indices
+            .chunks_exact(3)
+            .flat_map(|tri| {
+                let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+                [
+                    t.wanted_level(p[0], p[1]),
+                    t.wanted_level(p[1], p[2]),
+                    t.wanted_level(p[2], p[0]),
+                ]
+            })
+            .fold(1.0f32, f32::max)
+            .min(cap as f32);
+        // Keep the CPU copy to a few million triangles; texels then sample a coarser (but
+        // still displaced) version of very dense surfaces.
+        let budget = (GBUFFER_TRIANGLE_BUDGET / (instance.indices.len() / 3).max(1) as f64).sqrt();
+        let level = level.min(budget.max(1.0) as f32) as u32;
+        *instance = tessellation::tessellate_on_cpu(instance, &t, &scene.height_maps, level.max(1));
+    }
+    std::borrow::Cow::Owned(refined)
 }
 
 fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
@@ -632,6 +716,7 @@ fn run_gpu(
     let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
     layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
     layout.bind(shared::BINDING_ENVIRONMENT, &gpu_scene.environment);
+    layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
     texels.bind(&layout);
     let mut gpu = GpuBake {
         scene: gpu_scene,
@@ -733,7 +818,9 @@ fn run_directions(
 ) -> Result<Vec<[f64; 4]>> {
     let mut lists = ListBuffers::new(ctx, settings)?;
     lists.bind(&gpu.layout);
-    let raster = bundle::raster_pipeline(ctx, &gpu.layout, [settings.bundle_res; 2])?;
+    let tessellated = gpu.scene.draws.iter().any(|d| d.tessellation.is_some());
+    let raster = bundle::raster_pipelines(ctx, &gpu.layout, [settings.bundle_res; 2], tessellated)?;
+    let cap = surface::level_cap(ctx).min(settings.tessellation_cap.max(1));
     let passes = ExchangePasses::new(ctx, &gpu.layout)?;
     let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES + 2)?;
 
@@ -817,7 +904,7 @@ fn run_directions(
                     shared::LIST_END,
                 );
                 gpu.commands.transfer_to_shaders();
-                let mut surface = SurfacePush {
+                let mut surface_push = SurfacePush {
                     view_projection: window.view_projection().to_cols_array(),
                     target: [
                         size[0],
@@ -827,25 +914,43 @@ fn run_directions(
                     ],
                     ..Default::default()
                 };
-                gpu.commands
-                    .begin_raster(&raster, &gpu.layout, origin, size);
-                gpu.commands
-                    .bind_geometry(&gpu.scene.vertices, &gpu.scene.indices);
-                for draw in &gpu.scene.draws {
-                    surface.draw = [
-                        draw.lightmap_first_texel,
-                        draw.lightmap_width,
-                        draw.lightmap_height,
-                        draw.material,
-                    ];
-                    gpu.commands.draw_indexed(
+                // Plain draws, then tessellated ones (one render pass per pipeline).
+                for tessellated_pass in [false, true] {
+                    let draws: Vec<_> = gpu
+                        .scene
+                        .draws
+                        .iter()
+                        .filter(|d| d.tessellation.is_some() == tessellated_pass)
+                        .collect();
+                    if draws.is_empty() {
+                        continue;
+                    }
+                    gpu.commands.begin_raster(
+                        raster.for_draw(tessellated_pass),
                         &gpu.layout,
-                        surface.bytes(),
-                        draw.first_index,
-                        draw.index_count,
+                        origin,
+                        size,
                     );
+                    gpu.commands
+                        .bind_geometry(&gpu.scene.vertices, &gpu.scene.indices);
+                    for draw in draws {
+                        surface_push.draw = [
+                            draw.lightmap_first_texel,
+                            draw.lightmap_width,
+                            draw.lightmap_height,
+                            draw.material,
+                        ];
+                        (surface_push.tessellation, surface_push.displacement) =
+                            surface::tessellation_push(draw.tessellation.as_ref(), cap);
+                        gpu.commands.draw_indexed(
+                            &gpu.layout,
+                            surface_push.bytes(),
+                            draw.first_index,
+                            draw.index_count,
+                        );
+                    }
+                    gpu.commands.end_raster();
                 }
-                gpu.commands.end_raster();
                 if let Some(ts) = &timestamps {
                     gpu.commands.timestamp(ts, 1 + 2 * tile);
                 }

@@ -221,6 +221,8 @@ pub struct SceneBuilder {
     cameras: Vec<CameraDesc>,
     node_light: Vec<Option<usize>>,
     lights: Vec<LightDesc>,
+    /// PNG images (embedded as data URIs), one glTF texture each.
+    textures: Vec<Vec<u8>>,
     root_extras: Map<String, Value>,
 }
 
@@ -299,6 +301,22 @@ impl SceneBuilder {
         self.node_camera.push(None);
         self.node_light.push(None);
         self.nodes.len() - 1
+    }
+
+    /// Adds an 8-bit greyscale texture (`values` row by row, row 0 at v = 0), embedded as a
+    /// PNG data URI; returns its glTF texture index.
+    pub fn grey_texture(&mut self, width: u32, height: u32, values: &[u8]) -> usize {
+        assert_eq!(values.len(), (width * height) as usize, "texture size");
+        let mut bytes = Vec::new();
+        {
+            let mut encoder = png::Encoder::new(&mut bytes, width, height);
+            encoder.set_color(png::ColorType::Grayscale);
+            encoder.set_depth(png::BitDepth::Eight);
+            let mut writer = encoder.write_header().expect("PNG header");
+            writer.write_image_data(values).expect("PNG data");
+        }
+        self.textures.push(bytes);
+        self.textures.len() - 1
     }
 
     /// Adds a node carrying a punctual light and returns the node index. Lights shine along
@@ -532,6 +550,21 @@ impl SceneBuilder {
         put("accessors", accessors);
         put("bufferViews", views);
         put("cameras", self.cameras.iter().map(camera_json).collect());
+        put(
+            "images",
+            self.textures
+                .iter()
+                .map(
+                    |png| json!({ "uri": format!("data:image/png;base64,{}", base64_encode(png)) }),
+                )
+                .collect(),
+        );
+        put(
+            "textures",
+            (0..self.textures.len())
+                .map(|i| json!({ "source": i }))
+                .collect(),
+        );
         if !extensions_used.is_empty() {
             doc["extensionsUsed"] = json!(extensions_used);
         }

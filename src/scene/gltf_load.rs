@@ -344,7 +344,11 @@ fn tessellation_reach(instance: &Instance, t: &Tessellation) -> f32 {
         .chunks_exact(3)
         .flat_map(|tri| {
             let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
-            [p[0].distance(p[1]), p[1].distance(p[2]), p[2].distance(p[0])]
+            [
+                p[0].distance(p[1]),
+                p[1].distance(p[2]),
+                p[2].distance(p[0]),
+            ]
         })
         .fold(0.0f32, f32::max);
     let bulge = if t.mode == TessellationMode::Flat {
@@ -356,7 +360,11 @@ fn tessellation_reach(instance: &Instance, t: &Tessellation) -> f32 {
 }
 
 /// A glTF texture's first channel as a height map in [0, 1].
-fn height_map(texture: &gltf::Texture, base: &Path, buffers: &[gltf::buffer::Data]) -> Result<HeightMap> {
+fn height_map(
+    texture: &gltf::Texture,
+    base: &Path,
+    buffers: &[gltf::buffer::Data],
+) -> Result<HeightMap> {
     use gltf::image::Format;
     let index = texture.index();
     let data = gltf::image::Data::from_source(texture.source().source(), Some(base), buffers)

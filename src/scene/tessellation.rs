@@ -86,13 +86,24 @@ impl HeightMap {
 
 /// Parses `extras.bundlebake.tessellation`; `texture_slot` maps a glTF texture index to a
 /// height-map index (registering it). Errors say which key is wrong.
-pub fn parse(value: &Value, mut texture_slot: impl FnMut(usize) -> Result<usize>) -> Result<Tessellation> {
+pub fn parse(
+    value: &Value,
+    mut texture_slot: impl FnMut(usize) -> Result<usize>,
+) -> Result<Tessellation> {
     const WHAT: &str = "extras.bundlebake.tessellation";
     let Some(o) = value.as_object() else {
         bail!("{WHAT} must be an object");
     };
     for key in o.keys() {
-        if !["mode", "edge_length", "level", "phong_alpha", "displacement"].contains(&key.as_str()) {
+        if ![
+            "mode",
+            "edge_length",
+            "level",
+            "phong_alpha",
+            "displacement",
+        ]
+        .contains(&key.as_str())
+        {
             bail!("{WHAT}: unknown key '{key}'");
         }
     }
@@ -130,7 +141,11 @@ pub fn parse(value: &Value, mut texture_slot: impl FnMut(usize) -> Result<usize>
                         .as_f64()
                         .filter(|x| x.is_finite())
                         .map(|x| x as f32)
-                        .ok_or_else(|| anyhow::anyhow!("{WHAT}.displacement.{key} must be a finite number, got {v}")),
+                        .ok_or_else(|| {
+                            anyhow::anyhow!(
+                                "{WHAT}.displacement.{key} must be a finite number, got {v}"
+                            )
+                        }),
                     (None, Some(x)) => Ok(x as f32),
                     (None, None) => bail!("{WHAT}.displacement needs '{key}'"),
                 }
@@ -165,7 +180,14 @@ impl Tessellation {
 
     /// The surface at barycentrics `b` of a triangle: position and normal, the formulas of
     /// `tess_surface` in `glsl/tess/tessellation.glsl`.
-    pub fn evaluate(&self, p: [Vec3; 3], n: [Vec3; 3], uv0: [Vec2; 3], b: Vec3, heights: &[HeightMap]) -> (Vec3, Vec3) {
+    pub fn evaluate(
+        &self,
+        p: [Vec3; 3],
+        n: [Vec3; 3],
+        uv0: [Vec2; 3],
+        b: Vec3,
+        heights: &[HeightMap],
+    ) -> (Vec3, Vec3) {
         let smooth = (n[0] * b.x + n[1] * b.y + n[2] * b.z).normalize();
         let (mut position, normal) = match self.mode {
             TessellationMode::Pn => pn(p, n, b),
@@ -182,19 +204,36 @@ impl Tessellation {
 
 fn phong(p: [Vec3; 3], n: [Vec3; 3], b: Vec3, alpha: f32) -> Vec3 {
     let flat = p[0] * b.x + p[1] * b.y + p[2] * b.z;
-    let projected: Vec3 = (0..3).map(|i| (flat - (flat - p[i]).dot(n[i]) * n[i]) * b[i]).sum();
+    let projected: Vec3 = (0..3)
+        .map(|i| (flat - (flat - p[i]).dot(n[i]) * n[i]) * b[i])
+        .sum();
     flat.lerp(projected, alpha)
 }
 
 fn pn(p: [Vec3; 3], n: [Vec3; 3], b: Vec3) -> (Vec3, Vec3) {
     let edge = |i: usize, j: usize| (2.0 * p[i] + p[j] - (p[j] - p[i]).dot(n[i]) * n[i]) / 3.0;
-    let (b210, b120, b021, b012, b102, b201) = (edge(0, 1), edge(1, 0), edge(1, 2), edge(2, 1), edge(2, 0), edge(0, 2));
+    let (b210, b120, b021, b012, b102, b201) = (
+        edge(0, 1),
+        edge(1, 0),
+        edge(1, 2),
+        edge(2, 1),
+        edge(2, 0),
+        edge(0, 2),
+    );
     let e = (b210 + b120 + b021 + b012 + b102 + b201) / 6.0;
     let v = (p[0] + p[1] + p[2]) / 3.0;
     let b111 = e + (e - v) * 0.5;
     let (u, w, t) = (b.x, b.y, b.z);
-    let position = p[0] * u * u * u + p[1] * w * w * w + p[2] * t * t * t
-        + 3.0 * (b210 * u * u * w + b120 * u * w * w + b201 * u * u * t + b021 * w * w * t + b102 * u * t * t + b012 * w * t * t)
+    let position = p[0] * u * u * u
+        + p[1] * w * w * w
+        + p[2] * t * t * t
+        + 3.0
+            * (b210 * u * u * w
+                + b120 * u * w * w
+                + b201 * u * u * t
+                + b021 * w * w * t
+                + b102 * u * t * t
+                + b012 * w * t * t)
         + 6.0 * b111 * u * w * t;
     let mid = |i: usize, j: usize| {
         let d = p[j] - p[i];
@@ -202,7 +241,9 @@ fn pn(p: [Vec3; 3], n: [Vec3; 3], b: Vec3) -> (Vec3, Vec3) {
         (n[i] + n[j] - vij * d).normalize()
     };
     let (n110, n011, n101) = (mid(0, 1), mid(1, 2), mid(2, 0));
-    let normal = (n[0] * u * u + n[1] * w * w + n[2] * t * t + n110 * u * w + n011 * w * t + n101 * u * t).normalize();
+    let normal =
+        (n[0] * u * u + n[1] * w * w + n[2] * t * t + n110 * u * w + n011 * w * t + n101 * u * t)
+            .normalize();
     (position, normal)
 }
 
@@ -267,7 +308,12 @@ pub fn tessellated_counts(instance: &Instance, t: &Tessellation, cap: u32) -> (u
 
 /// The oracle: `instance` refined uniformly into `n²` triangles per triangle on the CPU,
 /// every new vertex evaluated with [`Tessellation::evaluate`] (a plain mesh, for tests).
-pub fn tessellate_on_cpu(instance: &Instance, t: &Tessellation, heights: &[HeightMap], n: u32) -> Instance {
+pub fn tessellate_on_cpu(
+    instance: &Instance,
+    t: &Tessellation,
+    heights: &[HeightMap],
+    n: u32,
+) -> Instance {
     let mut out = Instance {
         positions: Vec::new(),
         normals: Vec::new(),
@@ -292,7 +338,8 @@ pub fn tessellate_on_cpu(instance: &Instance, t: &Tessellation, heights: &[Heigh
                 let (pos, normal) = t.evaluate(p, nn, uv0, b, heights);
                 out.positions.push(pos);
                 out.normals.push(normal);
-                out.lightmap_uvs.push(uv1[0] * b.x + uv1[1] * b.y + uv1[2] * b.z);
+                out.lightmap_uvs
+                    .push(uv1[0] * b.x + uv1[1] * b.y + uv1[2] * b.z);
                 out.uv0.push(uv0[0] * b.x + uv0[1] * b.y + uv0[2] * b.z);
                 index_of[k] = base + k as u32;
                 k += 1;
@@ -307,7 +354,8 @@ pub fn tessellate_on_cpu(instance: &Instance, t: &Tessellation, heights: &[Heigh
             for j in 0..(n - i) {
                 out.indices.extend([at(i, j), at(i + 1, j), at(i, j + 1)]);
                 if i + j + 1 < n {
-                    out.indices.extend([at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)]);
+                    out.indices
+                        .extend([at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)]);
                 }
             }
         }
@@ -333,10 +381,20 @@ mod tests {
         let p = [Vec3::ZERO, Vec3::X, Vec3::Z];
         let n = [Vec3::NEG_Y; 3];
         let uv = [Vec2::ZERO; 3];
-        for mode in [TessellationMode::Phong, TessellationMode::Pn, TessellationMode::Flat] {
-            let t = Tessellation { mode, ..phong_tessellation() };
+        for mode in [
+            TessellationMode::Phong,
+            TessellationMode::Pn,
+            TessellationMode::Flat,
+        ] {
+            let t = Tessellation {
+                mode,
+                ..phong_tessellation()
+            };
             let (q, normal) = t.evaluate(p, n, uv, Vec3::new(0.2, 0.3, 0.5), &[]);
-            assert!((q - Vec3::new(0.3, 0.0, 0.5)).length() < 1e-6, "{mode:?}: {q}");
+            assert!(
+                (q - Vec3::new(0.3, 0.0, 0.5)).length() < 1e-6,
+                "{mode:?}: {q}"
+            );
             assert!((normal - Vec3::NEG_Y).length() < 1e-6);
         }
     }
@@ -345,9 +403,16 @@ mod tests {
     fn corners_stay_put_and_curved_normals_bulge() {
         // A triangle whose normals lean outwards bulges towards them at its centre.
         let p = [Vec3::ZERO, Vec3::X, Vec3::Z];
-        let n = [Vec3::new(-1.0, 1.0, -1.0).normalize(), Vec3::new(1.0, 1.0, -0.2).normalize(), Vec3::new(-0.2, 1.0, 1.0).normalize()];
+        let n = [
+            Vec3::new(-1.0, 1.0, -1.0).normalize(),
+            Vec3::new(1.0, 1.0, -0.2).normalize(),
+            Vec3::new(-0.2, 1.0, 1.0).normalize(),
+        ];
         for mode in [TessellationMode::Phong, TessellationMode::Pn] {
-            let t = Tessellation { mode, ..phong_tessellation() };
+            let t = Tessellation {
+                mode,
+                ..phong_tessellation()
+            };
             for (k, b) in [Vec3::X, Vec3::Y, Vec3::Z].into_iter().enumerate() {
                 let (q, _) = t.evaluate(p, n, [Vec2::ZERO; 3], b, &[]);
                 assert!((q - p[k]).length() < 1e-6, "{mode:?} corner {k}: {q}");
@@ -359,7 +424,12 @@ mod tests {
 
     #[test]
     fn height_maps_wrap_and_interpolate() {
-        let map = HeightMap { texture: 0, width: 2, height: 1, values: vec![0.0, 1.0] };
+        let map = HeightMap {
+            texture: 0,
+            width: 2,
+            height: 1,
+            values: vec![0.0, 1.0],
+        };
         assert!((map.sample(Vec2::new(0.25, 0.5)) - 0.0).abs() < 1e-6);
         assert!((map.sample(Vec2::new(0.5, 0.5)) - 0.5).abs() < 1e-6);
         assert!((map.sample(Vec2::new(0.75, 0.5)) - 1.0).abs() < 1e-6);
@@ -373,7 +443,11 @@ mod tests {
         // centre triangle (odd n), i.e. (3n² - (n mod 2)) / 2 triangles: 1, 6, 13, 24, 37...
         for level in [1u64, 2, 3, 4, 5, 8, 16, 63, 64] {
             let expected = (3 * level * level - level % 2) / 2;
-            assert_eq!(patch_triangles([level as u32; 3], level as u32), expected, "level {level}");
+            assert_eq!(
+                patch_triangles([level as u32; 3], level as u32),
+                expected,
+                "level {level}"
+            );
         }
     }
 
@@ -383,15 +457,28 @@ mod tests {
         let t = parse(&ok, |tex| Ok(tex + 10)).unwrap();
         assert_eq!(t.mode, TessellationMode::Phong);
         assert_eq!(t.density, TessellationDensity::EdgeLength(0.05));
-        assert_eq!(t.displacement, Some(Displacement { height_map: 13, scale: 0.1, bias: 0.0 }));
+        assert_eq!(
+            t.displacement,
+            Some(Displacement {
+                height_map: 13,
+                scale: 0.1,
+                bias: 0.0
+            })
+        );
         for (bad, needle) in [
             (serde_json::json!({"mode": "cubic", "level": 4}), "mode"),
             (serde_json::json!({"mode": "pn"}), "edge_length"),
             (serde_json::json!({"mode": "pn", "level": 65}), "level"),
-            (serde_json::json!({"mode": "pn", "level": 4, "colour": 1}), "colour"),
-            (serde_json::json!({"mode": "pn", "level": 4, "displacement": {"scale": 1}}), "texture"),
+            (
+                serde_json::json!({"mode": "pn", "level": 4, "colour": 1}),
+                "colour",
+            ),
+            (
+                serde_json::json!({"mode": "pn", "level": 4, "displacement": {"scale": 1}}),
+                "texture",
+            ),
         ] {
-            let e = parse(&bad, |t| Ok(t)).unwrap_err().to_string();
+            let e = parse(&bad, Ok).unwrap_err().to_string();
             assert!(e.contains(needle), "{e}");
         }
     }
@@ -415,7 +502,10 @@ mod tests {
         for tri in fine.indices.chunks_exact(3) {
             let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| fine.positions[i as usize]);
             assert!((b - a).cross(c - a).y < 0.0 || (b - a).cross(c - a).y > 0.0);
-            assert_eq!((b - a).cross(c - a).y.signum(), (Vec3::X).cross(Vec3::Z).y.signum());
+            assert_eq!(
+                (b - a).cross(c - a).y.signum(),
+                (Vec3::X).cross(Vec3::Z).y.signum()
+            );
         }
     }
 }

@@ -1,0 +1,129 @@
+//! The scene's surfaces as raster passes draw them, plain or through the shared
+//! tessellation stages: vertex format, pipelines and per-draw tessellation parameters.
+//! The bundle raster and the preview renderer both build their pipelines here, so the
+//! tessellation stages they run are one and the same SPIR-V.
+
+use std::sync::Arc;
+
+use anyhow::{bail, Result};
+use ash::vk;
+
+use crate::scene::tessellation::{Tessellation, TessellationDensity};
+use crate::vk::shaders;
+use crate::vk::{BindingLayout, Context, RasterPipeline, RasterPipelineDesc, VertexLayout};
+
+/// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
+pub const VERTEX_FLOATS: usize = 10;
+
+/// The first `attributes` of the scene's vertex format (1: position; 2: position and
+/// light-map UV, what plain draws read; 4: everything, for tessellated draws).
+pub fn vertex_layout(attributes: usize) -> VertexLayout {
+    let all = [
+        (0, vk::Format::R32G32B32_SFLOAT, 0),
+        (1, vk::Format::R32G32_SFLOAT, 12),
+        (2, vk::Format::R32G32B32_SFLOAT, 20),
+        (3, vk::Format::R32G32_SFLOAT, 32),
+    ];
+    VertexLayout {
+        stride: (VERTEX_FLOATS * 4) as u32,
+        attributes: all[..attributes].to_vec(),
+    }
+}
+
+/// The shared stages of tessellated draws: vertex, control, evaluation. Every pipeline
+/// that draws tessellated surfaces takes them from here.
+pub fn tessellation_stages() -> [&'static [u32]; 3] {
+    [
+        shaders::TESS_SURFACE_VERT,
+        shaders::TESS_SURFACE_TESC,
+        shaders::TESS_SURFACE_TESE,
+    ]
+}
+
+/// Highest tessellation level the shaders may use on this device.
+pub fn level_cap(ctx: &Context) -> u32 {
+    ctx.info.max_tessellation_level.clamp(1, 64)
+}
+
+/// `SurfacePush.tessellation` and `.displacement` for a draw (zeros for a plain one).
+pub fn tessellation_push(t: Option<&Tessellation>, cap: u32) -> ([f32; 4], [f32; 4]) {
+    let Some(t) = t else {
+        return ([0.0, 0.0, 1.0, 1.0], [0.0, 0.0, -1.0, 0.0]);
+    };
+    let (edge, level) = match t.density {
+        TessellationDensity::EdgeLength(e) => (e, 1.0),
+        TessellationDensity::Level(l) => (0.0, l as f32),
+    };
+    let displacement = match t.displacement {
+        Some(d) => [d.scale, d.bias, d.height_map as f32, t.phong_alpha],
+        None => [0.0, 0.0, -1.0, t.phong_alpha],
+    };
+    (
+        [t.mode as u32 as f32, edge, level, cap as f32],
+        displacement,
+    )
+}
+
+/// A pass's surface pipelines: the plain one, and the tessellated one when some draw needs it.
+pub struct SurfacePipelines {
+    pub plain: RasterPipeline,
+    pub tessellated: Option<RasterPipeline>,
+}
+
+impl SurfacePipelines {
+    pub fn new(
+        ctx: &Arc<Context>,
+        layout: &BindingLayout,
+        name: &str,
+        fragment: &[u32],
+        extent: [u32; 2],
+        tessellated: bool,
+    ) -> Result<Self> {
+        let plain = RasterPipeline::new(
+            ctx,
+            layout,
+            &RasterPipelineDesc {
+                name,
+                vertex: shaders::SURFACE_VERT,
+                tess_control: None,
+                tess_evaluation: None,
+                fragment,
+                vertex_layout: vertex_layout(2),
+                extent,
+            },
+        )?;
+        let tessellated = if tessellated {
+            if !ctx.info.tessellation {
+                bail!(
+                    "a material asks for tessellation, but device '{}' has no tessellation shaders",
+                    ctx.info.name
+                );
+            }
+            let [vertex, control, evaluation] = tessellation_stages();
+            Some(RasterPipeline::new(
+                ctx,
+                layout,
+                &RasterPipelineDesc {
+                    name: &format!("{name} (tessellated)"),
+                    vertex,
+                    tess_control: Some(control),
+                    tess_evaluation: Some(evaluation),
+                    fragment,
+                    vertex_layout: vertex_layout(4),
+                    extent,
+                },
+            )?)
+        } else {
+            None
+        };
+        Ok(Self { plain, tessellated })
+    }
+
+    /// The pipeline for a draw.
+    pub fn for_draw(&self, tessellated: bool) -> &RasterPipeline {
+        match (&self.tessellated, tessellated) {
+            (Some(t), true) => t,
+            _ => &self.plain,
+        }
+    }
+}
