@@ -2,9 +2,11 @@
 //!
 //! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing) and [`scene`]
 //! (glTF, materials, light-map layout) → [`bake`] (the passes) → [`io`] (EXR, PNG, manifest)
-//! → the command line in `main.rs`.
+//! → [`render`] (the runtime preview of baked maps) → the command line in `main.rs`.
+//! [`reference`] is an independent CPU estimator for tests and benchmarks.
 pub mod bake;
 pub mod io;
 pub mod reference;
+pub mod render;
 pub mod scene;
 pub mod vk;

@@ -1,4 +1,4 @@
-//! The `bundlebake` command line: `bake`, `bench` and `make-scenes`.
+//! The `bundlebake` command line: `bake`, `render`, `bench` and `make-scenes`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use bundlebake::bake::{self, directions::Sampler, BakeOutput, BakeSettings};
 use bundlebake::scene::{self, LoadOptions, Scene};
 use bundlebake::vk::{Context, ContextDesc};
-use bundlebake::{io, scene::library};
+use bundlebake::{io, render, scene::library};
 
 #[derive(Parser)]
 #[command(
@@ -111,6 +111,36 @@ enum Command {
         /// (bakes a 4096-direction reference first: minutes).
         #[arg(long)]
         compare_direct: bool,
+        /// Instead, time directions with tessellation off and at levels 4, 16 and 64, on a
+        /// displaced plane and on the Cornell box with tessellated blocks.
+        #[arg(long)]
+        tessellation: bool,
+        #[arg(long)]
+        device: Option<String>,
+    },
+    /// Draw the scene with its baked light maps through a perspective camera (the runtime's
+    /// view, through the same tessellation stages as the bake) into a tone-mapped PNG.
+    Render {
+        /// Scene file (.gltf or .glb).
+        scene: PathBuf,
+        /// Directory of a bake of this scene (its <lightmap>.exr files).
+        #[arg(long)]
+        lightmaps: PathBuf,
+        /// glTF camera to look through (default: the first one, else an automatic view).
+        #[arg(long)]
+        camera: Option<String>,
+        /// Image size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "960x720")]
+        size: String,
+        /// Output PNG.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also write the linear radiance (before tone mapping) as an EXR.
+        #[arg(long)]
+        exr: Option<PathBuf>,
+        /// Light-map resolution the bake used for nodes without lightmap_res.
+        #[arg(long, default_value_t = 256)]
+        lightmap_res: u32,
         #[arg(long)]
         device: Option<String>,
     },
@@ -197,6 +227,10 @@ fn bake_command(scene_path: &Path, out_dir: &Path, args: &BakeArgs) -> Result<()
     let settings = settings_from(args);
     let scene = load_scene(scene_path, args.lightmap_res)?;
     let ctx = open_context(args.device.clone())?;
+    let settings = BakeSettings {
+        tessellation_cap: bake::surface::level_cap(&ctx),
+        ..settings
+    };
     for pass in bake::BakePlan::new(&scene, &settings).passes {
         eprintln!(
             "  {} {}: {}",
@@ -250,6 +284,80 @@ fn bake_command(scene_path: &Path, out_dir: &Path, args: &BakeArgs) -> Result<()
             s.bundle_seconds
         );
     }
+    Ok(())
+}
+
+fn parse_size(size: &str) -> Result<[u32; 2]> {
+    let parsed = size
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some([w.trim().parse().ok()?, h.trim().parse().ok()?]));
+    match parsed {
+        Some([w, h]) if w > 0 && h > 0 => Ok([w, h]),
+        _ => bail!("--size must be WIDTHxHEIGHT with positive integers, got '{size}'"),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_command(
+    scene_path: &Path,
+    lightmap_dir: &Path,
+    camera: Option<&str>,
+    size: &str,
+    output: &Path,
+    exr: Option<&Path>,
+    lightmap_res: u32,
+    device: Option<String>,
+) -> Result<()> {
+    let size = parse_size(size)?;
+    let scene = load_scene(scene_path, lightmap_res)?;
+    let view = match camera {
+        Some(name) => {
+            let c = scene
+                .cameras
+                .iter()
+                .find(|c| c.name == name)
+                .ok_or_else(|| {
+                    let names: Vec<_> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
+                    anyhow::anyhow!(
+                        "--camera '{name}': '{}' has no such camera (it has: {})",
+                        scene_path.display(),
+                        if names.is_empty() {
+                            "none".to_string()
+                        } else {
+                            names.join(", ")
+                        }
+                    )
+                })?;
+            render::View::from_camera(c)
+        }
+        None => scene
+            .cameras
+            .first()
+            .map(render::View::from_camera)
+            .unwrap_or_else(|| render::View::automatic(&scene)),
+    };
+    let lightmaps = render::read_lightmaps(&scene, lightmap_dir)?;
+    let ctx = open_context(device)?;
+    let picture = render::render(&ctx, &scene, &lightmaps, &view, size)?;
+    let messages = ctx.validation_messages();
+    if !messages.is_empty() {
+        bail!(
+            "the Vulkan validation layer reported {} message(s); nothing was written",
+            messages.len()
+        );
+    }
+    let image = picture.to_image();
+    io::write_preview_png(output, &image)?;
+    if let Some(exr) = exr {
+        io::write_exr(exr, &image)?;
+    }
+    println!(
+        "rendered '{}' at {}x{} -> {}",
+        scene_path.display(),
+        size[0],
+        size[1],
+        output.display()
+    );
     Ok(())
 }
 
@@ -321,6 +429,76 @@ fn bench_command(
     Ok(())
 }
 
+/// Time per direction with tessellation off and at levels 4, 16, 64 (the tessellation issue's
+/// benchmark), on a displaced Phong plane and on the Cornell box with flat-tessellated blocks.
+fn bench_tessellation(bundle_res: u32, directions: u32, device: Option<String>) -> Result<()> {
+    use serde_json::json;
+    let ctx = open_context(device)?;
+    let dir = std::env::temp_dir().join(format!("bundlebake-bench-tess-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    println!("{directions} directions per row at {bundle_res}² bundles");
+    println!("| scene | tessellation | triangles drawn | ms/direction (wall) | raster+list ms | exchange ms | fragments/direction |");
+    println!("|---|---|---|---|---|---|---|");
+    let levels: [Option<u32>; 4] = [None, Some(4), Some(16), Some(64)];
+    for (name, scene_of) in [
+        (
+            "displaced plane",
+            &(|level: Option<u32>| {
+                library::displaced_ground(
+                    level.map(|l| json!({"mode": "phong", "level": l, "displacement": {"scale": 0.15, "bias": -0.05}})),
+                    4,
+                    1.5,
+                    64,
+                )
+            }) as &dyn Fn(Option<u32>) -> scene::builder::SceneBuilder,
+        ),
+        (
+            "Cornell box, tessellated blocks",
+            &(|level: Option<u32>| {
+                library::cornell_box_with(level.map(|l| json!({"mode": "flat", "level": l})))
+            }),
+        ),
+    ] {
+        for level in levels {
+            let path = dir.join("scene.gltf");
+            scene_of(level).write_gltf(&path)?;
+            let scene = load_scene(&path, 256)?;
+            let settings = BakeSettings {
+                directions,
+                bundle_res,
+                burn_in: Some(0),
+                ..Default::default()
+            };
+            let out = run_bake(&ctx, &scene, &settings)?;
+            let cap = bake::surface::level_cap(&ctx);
+            let triangles: u64 = scene
+                .instances
+                .iter()
+                .map(|i| match &scene.materials[i.material].tessellation {
+                    Some(t) => scene::tessellation::tessellated_counts(i, t, cap).0,
+                    None => (i.indices.len() / 3) as u64,
+                })
+                .sum();
+            let s = &out.stats;
+            let n = directions as f64;
+            let label = match level {
+                None => "off".to_string(),
+                Some(l) if l > cap => format!("level {l} (capped at {cap})"),
+                Some(l) => format!("level {l}"),
+            };
+            println!(
+                "| {name} | {label} | {triangles} | {:.1} | {:.1} | {:.1} | {:.3e} |",
+                s.bundle_seconds * 1e3 / n,
+                s.raster_ns * 1e-6 / n,
+                s.exchange_ns * 1e-6 / n,
+                s.fragments as f64 / n
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
 /// Relative RMSE against a converged bake at equal bake time, with and without the direct
 /// pass (the light-sampling issue's benchmark).
 fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Result<()> {
@@ -367,12 +545,38 @@ fn main() -> ExitCode {
             bundle_res,
             directions,
             compare_direct,
+            tessellation,
             device,
-        } => bench_command(
-            scene.clone(),
-            bundle_res,
-            *directions,
-            *compare_direct,
+        } => {
+            if *tessellation {
+                bench_tessellation(bundle_res[0], *directions, device.clone())
+            } else {
+                bench_command(
+                    scene.clone(),
+                    bundle_res,
+                    *directions,
+                    *compare_direct,
+                    device.clone(),
+                )
+            }
+        }
+        Command::Render {
+            scene,
+            lightmaps,
+            camera,
+            size,
+            output,
+            exr,
+            lightmap_res,
+            device,
+        } => render_command(
+            scene,
+            lightmaps,
+            camera.as_deref(),
+            size,
+            output,
+            exr.as_deref(),
+            *lightmap_res,
             device.clone(),
         ),
         Command::MakeScenes { dir } => library::write_bundled(dir).map(|paths| {

@@ -4,93 +4,14 @@
 mod common;
 
 use bundlebake::bake::{pass, BakeOutput};
-use bundlebake::scene::builder::{chart_quads, MaterialDesc, MeshDesc, NodeDesc, SceneBuilder};
+use bundlebake::scene::builder::SceneBuilder;
 use bundlebake::scene::library;
 use bundlebake::scene::tessellation::tessellate_on_cpu;
 use bundlebake::scene::Scene;
 use serde_json::{json, Value};
 
-/// An `n` × `n` grid over [-1, 1]² at y = 0, facing up, with normals leaning out like a
-/// dome of radius `dome` (flat for `dome` = inf), light-map UVs inset in [0.05, 0.95] and
-/// TEXCOORD_0 over [0, 1].
-fn grid(n: u32, dome: f32, material: usize) -> MeshDesc {
-    let mut positions = Vec::new();
-    let mut normals = Vec::new();
-    let mut uv0 = Vec::new();
-    let mut uv1 = Vec::new();
-    for j in 0..=n {
-        for i in 0..=n {
-            let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
-            let (x, z) = (2.0 * u - 1.0, 2.0 * v - 1.0);
-            positions.push([x, 0.0, z]);
-            let normal = glam::Vec3::new(x / dome, 1.0, z / dome).normalize();
-            normals.push(normal.to_array());
-            uv0.push([u, v]);
-            uv1.push([0.05 + 0.9 * u, 0.05 + 0.9 * v]);
-        }
-    }
-    let mut indices = Vec::new();
-    let at = |i: u32, j: u32| j * (n + 1) + i;
-    for j in 0..n {
-        for i in 0..n {
-            // Counter-clockwise seen from +y: (i, j) -> (i, j+1) -> (i+1, j+1).
-            indices.extend([at(i, j), at(i, j + 1), at(i + 1, j + 1)]);
-            indices.extend([at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
-        }
-    }
-    MeshDesc {
-        name: "ground".into(),
-        positions,
-        normals: Some(normals),
-        uv0: Some(uv0),
-        uv1: Some(uv1),
-        indices,
-        material,
-    }
-}
-
-/// A bumpy height map: `k` × `k` smooth bumps in [0, 1].
-fn bumps(size: u32, k: f32) -> Vec<u8> {
-    let mut v = Vec::new();
-    for y in 0..size {
-        for x in 0..size {
-            let (u, w) = (x as f32 / size as f32, y as f32 / size as f32);
-            let h = 0.5
-                + 0.25 * (std::f32::consts::TAU * k * u).sin()
-                + 0.25 * (std::f32::consts::TAU * k * w).cos();
-            v.push((h.clamp(0.0, 1.0) * 255.0).round() as u8);
-        }
-    }
-    v
-}
-
-/// A coarse grid under a white sky with `tessellation` extras (a `texture` key inside
-/// `displacement` is filled in with the bump map's index).
 fn tessellated_ground(tessellation: Value, grid_n: u32, dome: f32) -> SceneBuilder {
-    let mut s = SceneBuilder::new();
-    s.environment([1.0; 3]);
-    let texture = s.grey_texture(64, 64, &bumps(64, 3.0));
-    let mut tessellation = tessellation;
-    if let Some(d) = tessellation.get_mut("displacement") {
-        d["texture"] = json!(texture);
-    }
-    let m = s.material(MaterialDesc {
-        extras: Some(json!({ "bundlebake": { "tessellation": tessellation } })),
-        ..MaterialDesc::diffuse("ground", [0.5; 3])
-    });
-    let mesh = s.mesh(grid(grid_n, dome, m));
-    s.node(NodeDesc::new("ground", Some(mesh)).with_lightmap("ground", 32));
-    // A black, double-sided slab under the ground: a texel that gathered from its back side
-    // (a flipped winding) would see it instead of the sky.
-    let black = s.material(MaterialDesc {
-        double_sided: true,
-        ..MaterialDesc::diffuse("black", [0.0; 3])
-    });
-    let slab = library::horizontal_square(6.0, -0.3, glam::Vec3::Y);
-    let g = chart_quads(&[vec![slab]], 8, library::GUTTER_TEXELS).unwrap();
-    let slab = s.mesh(g[0].to_mesh("slab", black));
-    s.node(NodeDesc::new("slab", Some(slab)).with_lightmap("slab", 8));
-    s
+    library::displaced_ground(Some(tessellation), grid_n, dome, 32)
 }
 
 /// The same scene with every tessellated instance refined on the CPU (`n` × `n` per
@@ -189,4 +110,114 @@ fn hardware_tessellation_matches_the_cpu_refined_surface() {
     );
     assert!(mean <= 0.02, "mean relative difference {mean}");
     assert!(p95 <= 0.05, "95th percentile {p95}");
+}
+
+/// A sphere of radius 0.5 m resting on a floor under a white sky, as `segments` × `rings`
+/// control mesh with `tessellation` extras (or none).
+fn sphere_on_floor(segments: u32, rings: u32, tessellation: Option<Value>) -> SceneBuilder {
+    use bundlebake::scene::builder::{chart_quads, MaterialDesc, NodeDesc};
+    let mut s = SceneBuilder::new();
+    s.environment([1.0; 3]);
+    let floor = s.material(MaterialDesc::diffuse("floor", [0.5; 3]));
+    let ball = s.material(MaterialDesc {
+        extras: tessellation.map(|t| json!({ "bundlebake": { "tessellation": t } })),
+        ..MaterialDesc::diffuse("ball", [0.5; 3])
+    });
+    let g = chart_quads(
+        &[vec![library::horizontal_square(3.0, 0.0, glam::Vec3::Y)]],
+        64,
+        library::GUTTER_TEXELS,
+    )
+    .unwrap();
+    let floor_mesh = s.mesh(g[0].to_mesh("floor", floor));
+    s.node(NodeDesc::new("floor", Some(floor_mesh)).with_lightmap("floor", 64));
+    let sphere = s.mesh(library::uv_sphere(
+        glam::Vec3::new(0.0, 0.5, 0.0),
+        0.5,
+        segments,
+        rings,
+        ball,
+    ));
+    s.node(NodeDesc::new("ball", Some(sphere)).with_lightmap("ball", 64));
+    s
+}
+
+/// Mean absolute difference over the mean reference value, over texels covered in both maps
+/// (red channel); for the floor only within `radius` of the contact point (the contact
+/// shadow). Normalising by the mean keeps the nearly black texels under the sphere from
+/// dominating.
+fn map_difference(
+    scene: &Scene,
+    a: &BakeOutput,
+    b: &BakeOutput,
+    map: usize,
+    radius: Option<f32>,
+) -> f64 {
+    let (la, lb) = (&a.lightmaps[map], &b.lightmaps[map]);
+    let (mut sum, mut reference, mut n) = (0.0f64, 0.0f64, 0usize);
+    for y in 0..la.height {
+        for x in 0..la.width {
+            let (ta, tb) = (la.texel(x, y), lb.texel(x, y));
+            if ta[3] == 0.0 || tb[3] == 0.0 || tb[0] <= 0.0 {
+                continue;
+            }
+            if let Some(r) = radius {
+                match common::texel_world_position(scene, map, x, y) {
+                    Some(p) if p.x.hypot(p.z) <= r => {}
+                    _ => continue,
+                }
+            }
+            sum += (ta[0] - tb[0]).abs() as f64;
+            reference += tb[0] as f64;
+            n += 1;
+        }
+    }
+    assert!(n > 50, "only {n} texels compared");
+    sum / reference
+}
+
+/// A coarse (8 × 4) sphere, Phong- or PN-tessellated (level 16), on a floor under a white
+/// sky comes closer to a finely triangulated (96 × 48) sphere than the coarse mesh alone: in
+/// the sphere's own light map and in the floor's contact shadow (within 0.6 m).
+#[test]
+fn tessellated_coarse_sphere_approaches_a_fine_one() {
+    let settings = common::small(384, 256);
+    let bake = |name: &str, builder: SceneBuilder| {
+        let scene = common::scene(&builder, name);
+        let out = common::bake_checked(&scene, &settings);
+        (scene, out)
+    };
+    let (fine_scene, fine) = bake("sphere_fine", sphere_on_floor(96, 48, None));
+    let (_, coarse) = bake("sphere_coarse", sphere_on_floor(8, 4, None));
+    let (_, phong) = bake(
+        "sphere_phong",
+        sphere_on_floor(8, 4, Some(json!({"mode": "phong", "level": 16}))),
+    );
+    let (_, pn) = bake(
+        "sphere_pn",
+        sphere_on_floor(8, 4, Some(json!({"mode": "pn", "level": 16}))),
+    );
+    let floor_of = |o: &BakeOutput| map_difference(&fine_scene, o, &fine, 0, Some(0.6));
+    let ball_of = |o: &BakeOutput| map_difference(&fine_scene, o, &fine, 1, None);
+    let (c_floor, c_ball) = (floor_of(&coarse), ball_of(&coarse));
+    let (p_floor, p_ball) = (floor_of(&phong), ball_of(&phong));
+    let (n_floor, n_ball) = (floor_of(&pn), ball_of(&pn));
+    eprintln!(
+        "sphere vs fine, mean relative difference: coarse floor {c_floor:.4} ball {c_ball:.4}; phong floor {p_floor:.4} ball {p_ball:.4}; pn floor {n_floor:.4} ball {n_ball:.4}"
+    );
+    // Measured: coarse 9.6 % (floor) / 5.0 % (ball); Phong 3.2 % / 3.9 %; PN 1.7 % / 1.1 %.
+    // PN reproduces a sphere closely; Phong (alpha 0.75) on 45° patches less so.
+    for (name, floor, ball, bound) in [
+        ("phong", p_floor, p_ball, 0.05),
+        ("pn", n_floor, n_ball, 0.025),
+    ] {
+        assert!(
+            floor < c_floor && ball < c_ball,
+            "{name} is not closer than the coarse mesh"
+        );
+        assert!(
+            floor < bound && ball < bound,
+            "{name}: floor {floor}, ball {ball} (bound {bound})"
+        );
+    }
 }

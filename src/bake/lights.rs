@@ -260,6 +260,7 @@ mod tests {
             environment_map: None,
             lights: Vec::new(),
             height_maps: Vec::new(),
+            cameras: Vec::new(),
             bounds,
         }
     }

@@ -24,9 +24,11 @@ pub mod directions;
 pub mod env_sampling;
 mod exchange;
 mod gpu_scene;
+pub use gpu_scene::GpuScene;
 pub mod lights;
 pub mod post;
 mod push;
+pub use push::SurfacePush;
 pub mod surface;
 
 use std::sync::Arc;
@@ -43,8 +45,7 @@ use bundle::{Tiling, Window};
 use direct::{DirectPass, DirectStats, ShadowBias};
 use env_sampling::LineDistribution;
 use exchange::{groups_for, ExchangePasses};
-use gpu_scene::GpuScene;
-use push::{Push, SurfacePush, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
+use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]

@@ -40,9 +40,21 @@ pub fn tessellation_stages() -> [&'static [u32]; 3] {
     ]
 }
 
-/// Highest tessellation level the shaders may use on this device.
+/// Highest level lavapipe is trusted with. Measured on Mesa 22.3.6 (llvmpipe), displaced
+/// Phong plane, 256² bundles: levels up to 48 give the same fragments per direction as the
+/// untessellated mesh (2.30e4); from about 56 on, stray fragments appear (2.4e4-4.8e4) and
+/// raster time grows 30-50x. Not narrowed down further; the plan reports the cap.
+pub const LAVAPIPE_LEVEL_CAP: u32 = 48;
+
+/// Highest tessellation level the shaders may use on this device: its
+/// maxTessellationGenerationLevel (at most 64), or [`LAVAPIPE_LEVEL_CAP`] on lavapipe.
 pub fn level_cap(ctx: &Context) -> u32 {
-    ctx.info.max_tessellation_level.clamp(1, 64)
+    let cap = ctx.info.max_tessellation_level.clamp(1, 64);
+    if ctx.info.name.contains("llvmpipe") {
+        cap.min(LAVAPIPE_LEVEL_CAP)
+    } else {
+        cap
+    }
 }
 
 /// `SurfacePush.tessellation` and `.displacement` for a draw (zeros for a plain one).

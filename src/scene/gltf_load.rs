@@ -14,7 +14,7 @@ use serde_json::Value;
 use super::environment::{load_environment_map, EnvironmentMap};
 use super::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use super::{
-    sanitize_name, Aabb, Instance, LightKind, LightmapDesc, Material, PunctualLight, Scene,
+    sanitize_name, Aabb, Camera, Instance, LightKind, LightmapDesc, Material, PunctualLight, Scene,
 };
 
 /// Options that come from the command line rather than the file.
@@ -190,6 +190,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         default_material,
         instances: Vec::new(),
         lights: Vec::new(),
+        cameras: Vec::new(),
         lightmap_keys: Vec::new(),
     };
     for node in scene.nodes() {
@@ -198,6 +199,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     let mut instances = walk.instances;
     let lightmap_keys = walk.lightmap_keys;
     let lights = walk.lights;
+    let cameras = walk.cameras;
     if instances.is_empty() {
         bail!("'{display}' has no triangle meshes to bake");
     }
@@ -274,6 +276,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         environment_map,
         lights,
         height_maps,
+        cameras,
         bounds,
     })
 }
@@ -418,6 +421,7 @@ struct Walk<'a> {
     default_material: usize,
     instances: Vec<Instance>,
     lights: Vec<PunctualLight>,
+    cameras: Vec<Camera>,
     lightmap_keys: Vec<LightmapKey>,
 }
 
@@ -437,6 +441,28 @@ impl Walk<'_> {
         }
         if let Some(mesh) = node.mesh() {
             self.mesh(&mesh, &node_name, node, world, options)?;
+        }
+        if let Some(camera) = node.camera() {
+            if let gltf::camera::Projection::Perspective(p) = camera.projection() {
+                let forward = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+                let up = world.transform_vector3(Vec3::Y).normalize_or_zero();
+                if forward == Vec3::ZERO || up == Vec3::ZERO || !(p.yfov() > 0.0 && p.yfov() < 3.1)
+                {
+                    bail!("'{}': node '{node_name}': camera has a degenerate transform or field of view", self.display);
+                }
+                self.cameras.push(Camera {
+                    name: camera
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| node_name.clone()),
+                    position: world.transform_point3(Vec3::ZERO),
+                    forward,
+                    up,
+                    yfov: p.yfov(),
+                    znear: p.znear(),
+                    aspect_ratio: p.aspect_ratio(),
+                });
+            }
         }
         if let Some(light) = node.light() {
             let light = punctual_light(&light, &node_name, world)

@@ -81,6 +81,20 @@ pub struct PunctualLight {
     pub range: Option<f32>,
 }
 
+/// A glTF perspective camera, placed in world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub name: String,
+    pub position: Vec3,
+    /// Unit view direction (the node's local -Z) and up (local +Y).
+    pub forward: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, radians.
+    pub yfov: f32,
+    pub znear: f32,
+    pub aspect_ratio: Option<f32>,
+}
+
 /// One output light map: a node's own, or an atlas shared by several nodes.
 #[derive(Clone, Debug)]
 pub struct LightmapDesc {
@@ -146,6 +160,8 @@ pub struct Scene {
     pub lights: Vec<PunctualLight>,
     /// Height maps that tessellated materials displace by.
     pub height_maps: Vec<HeightMap>,
+    /// Perspective cameras of the glTF (for the preview renderer).
+    pub cameras: Vec<Camera>,
     pub bounds: Aabb,
 }
 

@@ -1,0 +1,48 @@
+#version 460
+// Preview renderer, fragment stage: the runtime's view of the baked lighting. Drawn twice
+// with identical state, so gl_FragCoord.z is bit-identical between the passes:
+//   pass 0 keeps the nearest depth per pixel (reversed Z: larger is nearer) with atomicMax
+//          on the bit patterns (positive floats order like their bits);
+//   pass 1 shades the fragment that won: albedo x light map (E / pi, bilinear) + emission
+//          on front faces; back faces are black (emission only if double-sided).
+#include "surface.glsl"
+
+layout(location = 0) in vec2 lightmap_uv;
+
+vec3 lightmap_lookup(vec2 uv) {
+    uint first = sp.draw.x;
+    int w = int(sp.draw.y);
+    int h = int(sp.draw.z);
+    vec2 p = uv * vec2(w, h) - 0.5;
+    vec2 f = fract(p);
+    ivec2 i = ivec2(floor(p));
+    ivec2 i0 = clamp(i, ivec2(0), ivec2(w - 1, h - 1));
+    ivec2 i1 = clamp(i + 1, ivec2(0), ivec2(w - 1, h - 1));
+    vec3 a = mix(lightmap_texels[first + uint(i0.y * w + i0.x)].rgb, lightmap_texels[first + uint(i0.y * w + i1.x)].rgb, f.x);
+    vec3 b = mix(lightmap_texels[first + uint(i1.y * w + i0.x)].rgb, lightmap_texels[first + uint(i1.y * w + i1.x)].rgb, f.x);
+    return mix(a, b, f.y);
+}
+
+void main() {
+    uint width = sp.target.x;
+    uvec2 pixel = uvec2(gl_FragCoord.xy);
+    uint index = pixel.y * width + pixel.x;
+    uint depth = floatBitsToUint(gl_FragCoord.z);
+    if (sp.target.z == 0u) {
+        atomicMax(render_depth[index], depth);
+        return;
+    }
+    if (render_depth[index] != depth) {
+        return;
+    }
+    uint material = sp.draw.w;
+    vec4 albedo = materials[2u * material];
+    vec3 emission = materials[2u * material + 1u].rgb;
+    vec3 radiance;
+    if (gl_FrontFacing) {
+        radiance = albedo.rgb * lightmap_lookup(lightmap_uv) + emission;
+    } else {
+        radiance = albedo.w != 0.0 ? emission : vec3(0.0);
+    }
+    render_color[index] = vec4(radiance, 1.0);
+}
