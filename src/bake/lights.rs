@@ -258,6 +258,7 @@ mod tests {
             environment_map: None,
             lights: Vec::new(),
             bounds,
+            expected: None,
         }
     }
 

@@ -113,13 +113,11 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         .map_err(|e| anyhow!("'{display}': cannot load buffers: {e}"))?;
     let doc = &gltf.document;
 
-    let (environment, environment_map) = match bundlebake_extras(&doc.as_json().extras)
+    let root_extras = bundlebake_extras(&doc.as_json().extras)
         .with_context(|| format!("'{display}': root extras"))?
-    {
-        Some(map) => match map.get("environment") {
-            Some(v) => environment(v, base).with_context(|| format!("'{display}'"))?,
-            None => (Vec3::ZERO, None),
-        },
+        .unwrap_or_default();
+    let (environment, environment_map) = match root_extras.get("environment") {
+        Some(v) => environment(v, base).with_context(|| format!("'{display}'"))?,
         None => (Vec3::ZERO, None),
     };
 
@@ -231,6 +229,10 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     for p in instances.iter().flat_map(|i| &i.positions) {
         bounds.extend(*p);
     }
+    let expected = match root_extras.get("expected") {
+        Some(v) => Some(expected(v, &lightmaps).with_context(|| format!("'{display}'"))?),
+        None => None,
+    };
 
     Ok(Scene {
         source: path.to_path_buf(),
@@ -241,7 +243,38 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         environment_map,
         lights,
         bounds,
+        expected,
     })
+}
+
+/// `extras.bundlebake.expected`: the analytic E/π of every light map, as one number for all
+/// maps or `{"<light map name>": number}` naming each map once. Returns one value per map.
+fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<f32>> {
+    const WHAT: &str = "extras.bundlebake.expected";
+    let number = |v: &Value, what: &str| -> Result<f32> {
+        v.as_f64()
+            .map(|x| x as f32)
+            .filter(|x| x.is_finite() && *x >= 0.0)
+            .ok_or_else(|| anyhow!("{what} must be a finite non-negative number, got {v}"))
+    };
+    let Some(object) = value.as_object() else {
+        let e = number(value, WHAT)?;
+        return Ok(vec![e; lightmaps.len()]);
+    };
+    let names: Vec<&str> = lightmaps.iter().map(|lm| lm.name.as_str()).collect();
+    if let Some(key) = object.keys().find(|k| !names.contains(&k.as_str())) {
+        bail!(
+            "{WHAT}: '{key}' is not a light map of this scene (light maps: {})",
+            names.join(", ")
+        );
+    }
+    names
+        .iter()
+        .map(|name| match object.get(*name) {
+            Some(v) => number(v, &format!("{WHAT}.{name}")),
+            None => bail!("{WHAT}: light map '{name}' has no value (name every light map, or give one number for all)"),
+        })
+        .collect()
 }
 
 /// A `KHR_lights_punctual` light on node `node_name`, placed by the node's world transform
@@ -549,6 +582,46 @@ mod tests {
             vec![0, 1, 2, 0, 2, 3]
         );
         assert_eq!(triangulate(Mode::Triangles, &[0, 1, 2, 3]), vec![0, 1, 2]);
+    }
+
+    /// Writes `builder` with root `extras.bundlebake.expected = value` and loads it.
+    fn load_with_expected(tag: &str, value: Option<Value>) -> Result<Scene> {
+        let dir = std::env::temp_dir().join(format!(
+            "bundlebake-expected-{}-{tag}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut builder = crate::scene::library::furnace(0.5, 1.0, 16);
+        if let Some(v) = value {
+            builder.root_extra("expected", v);
+        }
+        let path = dir.join("scene.gltf");
+        builder.write_gltf(&path).unwrap();
+        let scene = load(&path, &LoadOptions::default());
+        let _ = std::fs::remove_dir_all(&dir);
+        scene
+    }
+
+    #[test]
+    fn expected_values_are_read_per_light_map_or_for_all() {
+        let furnace = load_with_expected("default", None).unwrap();
+        assert_eq!(furnace.expected, Some(vec![2.0]), "the furnace declares 1/(1-0.5)");
+        let all = load_with_expected("all", Some(serde_json::json!(3.5))).unwrap();
+        assert_eq!(all.expected, Some(vec![3.5]));
+        let named = load_with_expected("named", Some(serde_json::json!({"furnace": 0.25})));
+        assert_eq!(named.unwrap().expected, Some(vec![0.25]));
+        for (tag, bad, words) in [
+            ("unknown", serde_json::json!({"floor": 1.0}), "'floor' is not a light map"),
+            ("missing", serde_json::json!({}), "light map 'furnace' has no value"),
+            ("negative", serde_json::json!(-1.0), "non-negative number"),
+            ("string", serde_json::json!({"furnace": "2"}), "expected.furnace"),
+        ] {
+            let message = format!("{:#}", load_with_expected(tag, Some(bad)).unwrap_err());
+            assert!(
+                message.contains(words) && message.contains("extras.bundlebake.expected"),
+                "{tag}: {message}"
+            );
+        }
     }
 
     #[test]

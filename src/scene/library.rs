@@ -261,11 +261,12 @@ pub fn horizontal_square(side: f32, y: f32, facing: Vec3) -> [Vec3; 4] {
 /// constant white environment of radiance [1, 1, 1]; light map `"open_sky"` of `res` texels.
 ///
 /// Analytic expectation: nothing occludes the sky, so E/π = 1 everywhere on the plane (and the
-/// plane's outgoing radiance is 0.5).
+/// plane's outgoing radiance is 0.5); declared as root `extras.bundlebake.expected = 1`.
 pub fn open_sky(res: u32) -> SceneBuilder {
     let plane = horizontal_square(1.0, 0.0, Vec3::Y);
     let mut s = SceneBuilder::new();
     s.environment([1.0, 1.0, 1.0]);
+    s.root_extra("expected", serde_json::json!(1.0));
     let m = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
     let g = chart_quads(&[vec![plane]], res, GUTTER_TEXELS).expect("one chart fits");
     let mesh = s.mesh(g[0].to_mesh("plane", m));
@@ -279,13 +280,15 @@ pub fn open_sky(res: u32) -> SceneBuilder {
 ///
 /// Analytic expectation: in the closed, uniform enclosure the radiance is the same everywhere,
 /// L = emission + albedo·L, so E/π = L = emission / (1 - albedo) on every face (outgoing
-/// radiance too). Requires `albedo < 1`.
+/// radiance too), declared as root `extras.bundlebake.expected`. Requires `albedo < 1`.
 pub fn furnace(albedo: f32, emission: f32, res: u32) -> SceneBuilder {
     let faces: Vec<[Vec3; 4]> = box_faces(Vec3::ZERO, Vec3::splat(0.5))
         .into_iter()
         .map(reverse_quad)
         .collect();
     let mut s = SceneBuilder::new();
+    let expected = f64::from(emission) / (1.0 - f64::from(albedo));
+    s.root_extra("expected", serde_json::json!(expected));
     let m = s.material(MaterialDesc::emissive(
         "furnace",
         [albedo; 3],
@@ -700,10 +703,13 @@ mod tests {
     fn furnace_reads_back() {
         for (doc, meshes) in write_both("furnace", &furnace(0.5, 1.0, 64)) {
             assert_eq!(doc.nodes().count(), 1);
+            let extras: serde_json::Value =
+                serde_json::from_str(doc.as_json().extras.as_ref().unwrap().get()).unwrap();
             assert!(
-                doc.as_json().extras.is_none(),
+                extras["bundlebake"].get("environment").is_none(),
                 "furnace environment is black"
             );
+            assert_eq!(extras["bundlebake"]["expected"], 2.0, "E/π = 1 / (1 - 0.5)");
             check_winding(&meshes);
             assert_eq!(check_charts(&meshes)["furnace"], 6);
             check_uniform_density(&meshes);

@@ -139,6 +139,10 @@ pub struct Scene {
     /// Punctual lights (`KHR_lights_punctual`).
     pub lights: Vec<PunctualLight>,
     pub bounds: Aabb,
+    /// The analytic E/π of each light map (in [`Scene::lightmaps`] order, the same for every
+    /// covered texel and channel), when the file declares one in root
+    /// `extras.bundlebake.expected`; what `bundlebake sweep` measures error against.
+    pub expected: Option<Vec<f32>>,
 }
 
 impl Scene {
