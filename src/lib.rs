@@ -2,9 +2,11 @@
 //!
 //! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing) and [`scene`]
 //! (glTF, materials, light-map layout) → [`bake`] (the passes) → [`io`] (EXR, PNG, manifest)
-//! → the command line in `main.rs`.
+//! → [`sweep`] (accuracy against time, judged by the CPU [`reference`]) → the command line in
+//! `main.rs`.
 pub mod bake;
 pub mod io;
 pub mod reference;
 pub mod scene;
+pub mod sweep;
 pub mod vk;

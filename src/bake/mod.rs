@@ -559,7 +559,8 @@ pub fn bake(
     })
 }
 
-fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
+/// Checks `settings` against the device before any work; errors name the command-line option.
+pub fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
     if settings.directions == 0 {
         bail!("--directions must be at least 1");
     }

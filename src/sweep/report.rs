@@ -1,0 +1,399 @@
+//! The sweep's numbers as text: the CSV (one row per bake, full precision, for tools), the
+//! markdown report (rounded, for people) and the time to reach an error target.
+//!
+//! Time to reach a target is read off the measured curve, not extrapolated: error against time
+//! is close to a power law between neighbouring bakes, so the crossing is interpolated
+//! linearly in (log time, log error) between the last bake above the target and the first at
+//! or below it. A target the first bake already meets is reported as "≤ its time"; one no
+//! bake meets as "not reached".
+
+use std::fmt::Write as _;
+
+/// One bake of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub bundle_res: u32,
+    pub directions: u32,
+    /// Wall time of the whole bake (`BakeStats::seconds`).
+    pub wall_seconds: f64,
+    /// GPU timestamp time of the bundle passes plus the direct pass's wall time.
+    pub device_seconds: f64,
+    /// Relative RMSE against the reference (`reference::compare`).
+    pub rel_rmse: f64,
+    /// The reference's own noise on the same scale (0 for an analytic reference).
+    pub noise_floor: f64,
+}
+
+impl Row {
+    /// The bake's error with the reference's noise taken out: since the reference's errors
+    /// are independent of the bake's, rel RMSE² ≈ bake error² + noise floor².
+    pub fn denoised_rel_rmse(&self) -> f64 {
+        (self.rel_rmse.powi(2) - self.noise_floor.powi(2))
+            .max(0.0)
+            .sqrt()
+    }
+}
+
+/// Relative RMSE targets of the report.
+pub const TARGETS: [f64; 3] = [0.05, 0.025, 0.01];
+
+/// When a curve first reaches an error target.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reach {
+    /// Interpolated between the neighbouring bakes, seconds.
+    At(f64),
+    /// The fastest bake already meets the target: at most its time, seconds.
+    ByFirst(f64),
+    NotReached,
+}
+
+/// Errors below this count as this for the logarithm (an exact bake has error 0).
+const LOG_FLOOR: f64 = 1e-12;
+
+/// When the curve `(seconds, error)` (any order) first gets to `target` or below.
+pub fn time_to_reach(points: &[(f64, f64)], target: f64) -> Reach {
+    let mut points: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(t, e)| t.is_finite() && *t > 0.0 && e.is_finite())
+        .collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let Some(&(t0, e0)) = points.first() else {
+        return Reach::NotReached;
+    };
+    if e0 <= target {
+        return Reach::ByFirst(t0);
+    }
+    for pair in points.windows(2) {
+        let [(ta, ea), (tb, eb)] = [pair[0], pair[1]];
+        if ea > target && eb <= target {
+            let (la, lb) = (ea.max(LOG_FLOOR).ln(), eb.max(LOG_FLOOR).ln());
+            let f = (target.ln() - la) / (lb - la);
+            return Reach::At((ta.ln() + f * (tb.ln() - ta.ln())).exp());
+        }
+    }
+    Reach::NotReached
+}
+
+/// The CSV: a header and one line per row, errors as fractions (not percent).
+pub fn csv(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{}",
+            r.bundle_res, r.directions, r.wall_seconds, r.device_seconds, r.rel_rmse, r.noise_floor
+        );
+    }
+    out
+}
+
+/// What the markdown report says about the run besides its rows.
+#[derive(Clone, Debug)]
+pub struct Header {
+    /// The scene file, as given.
+    pub scene: String,
+    pub device: String,
+    pub seed: u64,
+    /// One sentence naming the reference (analytic or CPU, with its samples).
+    pub reference: String,
+    /// The reference's noise floor (relative RMSE); 0 for an analytic reference.
+    pub noise_floor: f64,
+    /// Covered texels the error is measured over, all light maps together.
+    pub texels: usize,
+    /// Light maps as "name W×H".
+    pub lightmaps: Vec<String>,
+}
+
+/// Three significant digits (two decimals at least below 1).
+pub fn format_seconds(s: f64) -> String {
+    if s >= 100.0 {
+        format!("{s:.0}")
+    } else if s >= 10.0 {
+        format!("{s:.1}")
+    } else if s >= 1.0 {
+        format!("{s:.2}")
+    } else {
+        format!("{s:.3}")
+    }
+}
+
+/// A fraction as a percentage with three significant digits (scientific when tiny).
+pub fn format_percent(fraction: f64) -> String {
+    let p = fraction * 100.0;
+    if !p.is_finite() {
+        format!("{p}")
+    } else if p == 0.0 {
+        "0 %".into()
+    } else if p >= 10.0 {
+        format!("{p:.1} %")
+    } else if p >= 1.0 {
+        format!("{p:.2} %")
+    } else if p >= 0.01 {
+        format!("{p:.3} %")
+    } else {
+        format!("{p:.1e} %")
+    }
+}
+
+fn format_reach(reach: Reach) -> String {
+    match reach {
+        Reach::At(t) => format!("{} s", format_seconds(t)),
+        Reach::ByFirst(t) => format!("≤ {} s", format_seconds(t)),
+        Reach::NotReached => "not reached".into(),
+    }
+}
+
+/// Distinct bundle resolutions of `rows`, in the order they first appear.
+pub fn bundle_resolutions(rows: &[Row]) -> Vec<u32> {
+    let mut out: Vec<u32> = Vec::new();
+    for r in rows {
+        if !out.contains(&r.bundle_res) {
+            out.push(r.bundle_res);
+        }
+    }
+    out
+}
+
+/// Per bundle resolution, the wall time to reach each of [`TARGETS`] by `error`.
+fn reach_table(out: &mut String, rows: &[Row], error: impl Fn(&Row) -> f64) {
+    out.push_str("| bundle |");
+    for t in TARGETS {
+        let _ = write!(out, " {} % |", t * 100.0);
+    }
+    out.push_str("\n|---|");
+    out.push_str(&"---|".repeat(TARGETS.len()));
+    out.push('\n');
+    for res in bundle_resolutions(rows) {
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.bundle_res == res)
+            .map(|r| (r.wall_seconds, error(r)))
+            .collect();
+        let _ = write!(out, "| {res}² |");
+        for target in TARGETS {
+            let _ = write!(out, " {} |", format_reach(time_to_reach(&points, target)));
+        }
+        out.push('\n');
+    }
+}
+
+/// The markdown report: what was measured, the table of bakes, and per bundle resolution
+/// the wall time to reach each target.
+pub fn markdown(header: &Header, rows: &[Row]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Sweep of `{}`\n", header.scene);
+    if header.noise_floor > 0.0 {
+        let _ = writeln!(
+            out,
+            "Reference: {}; its noise floor is {} relative RMSE.\n",
+            header.reference,
+            format_percent(header.noise_floor)
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "Reference: {}; exact, so its noise floor is 0.\n",
+            header.reference
+        );
+    }
+    let _ = writeln!(
+        out,
+        "Light maps: {} ({} covered texels compared). Device: {}. Seed {}.\n",
+        header.lightmaps.join(", "),
+        header.texels,
+        header.device,
+        header.seed
+    );
+    let cpu = header.noise_floor > 0.0;
+    out.push_str("| bundle | directions | wall s | device s | rel. RMSE | noise floor |");
+    if cpu {
+        out.push_str(" rel. RMSE, noise removed |");
+    }
+    out.push_str("\n|---|---|---|---|---|---|");
+    if cpu {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    for r in rows {
+        let _ = write!(
+            out,
+            "| {}² | {} | {} | {} | {} | {} |",
+            r.bundle_res,
+            r.directions,
+            format_seconds(r.wall_seconds),
+            format_seconds(r.device_seconds),
+            format_percent(r.rel_rmse),
+            format_percent(r.noise_floor)
+        );
+        if cpu {
+            let _ = write!(out, " {} |", format_percent(r.denoised_rel_rmse()));
+        }
+        out.push('\n');
+    }
+    out.push_str(
+        "\nWall time to reach a relative RMSE (log-log interpolation between neighbouring bakes):\n\n",
+    );
+    reach_table(&mut out, rows, |r| r.rel_rmse);
+    if cpu {
+        out.push_str(
+            "\nThe same with the reference's noise removed (√(rel. RMSE² − noise floor²)):\n\n",
+        );
+        reach_table(&mut out, rows, Row::denoised_rel_rmse);
+    }
+    out.push_str(
+        "\nRel. RMSE = √(mean over covered texels and RGB of (bake − reference)²) / mean(reference) \
+         (`reference::compare`). Wall s = the whole bake (`BakeStats::seconds`); device s = GPU \
+         timestamps of bundle raster, exchange and resolve plus the direct pass's wall time.\n",
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(bundle_res: u32, directions: u32, wall: f64, err: f64) -> Row {
+        Row {
+            bundle_res,
+            directions,
+            wall_seconds: wall,
+            device_seconds: wall * 0.8,
+            rel_rmse: err,
+            noise_floor: 0.003,
+        }
+    }
+
+    #[test]
+    fn a_power_law_is_interpolated_exactly() {
+        // e = 0.1 · t^-0.5: 5 % at t = 4, 1 % at t = 100.
+        let curve: Vec<(f64, f64)> = [1.0f64, 3.0, 10.0, 30.0, 300.0]
+            .iter()
+            .map(|&t| (t, 0.1 * t.powf(-0.5)))
+            .collect();
+        for (target, t) in [(0.05, 4.0), (0.01, 100.0), (0.025, 16.0)] {
+            match time_to_reach(&curve, target) {
+                Reach::At(got) => assert!((got - t).abs() < 1e-9 * t, "{target}: {got} vs {t}"),
+                other => panic!("{target}: {other:?}"),
+            }
+        }
+        assert_eq!(time_to_reach(&curve, 0.001), Reach::NotReached);
+        assert_eq!(time_to_reach(&curve, 0.2), Reach::ByFirst(1.0));
+        assert_eq!(time_to_reach(&[], 0.2), Reach::NotReached);
+    }
+
+    #[test]
+    fn the_first_crossing_counts_and_order_does_not_matter() {
+        // Unsorted, and the error rises again after the crossing.
+        let curve = [(10.0, 0.02), (1.0, 0.08), (100.0, 0.03)];
+        let Reach::At(t) = time_to_reach(&curve, 0.04) else {
+            panic!("no crossing");
+        };
+        // Between (1, 8 %) and (10, 2 %): halfway in log error, so halfway in log time.
+        assert!((t - 10f64.sqrt()).abs() < 1e-9, "{t}");
+        // An exact bake (error 0) is not a NaN: the crossing lands just after the point before.
+        let Reach::At(t) = time_to_reach(&[(1.0, 0.1), (2.0, 0.0)], 0.05) else {
+            panic!("no crossing");
+        };
+        assert!(t > 1.0 && t < 1.1, "{t}");
+    }
+
+    #[test]
+    fn csv_has_a_header_and_one_line_per_bake() {
+        let rows = [row(256, 64, 1.5, 0.12), row(256, 256, 4.25, 0.06)];
+        let text = csv(&rows);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        assert_eq!(
+            lines[0],
+            "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse"
+        );
+        assert_eq!(lines[2], "256,256,4.25,3.4000000000000004,0.06,0.003");
+        for line in &lines[1..] {
+            let fields: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
+            assert_eq!(fields.len(), 6);
+        }
+    }
+
+    #[test]
+    fn markdown_has_the_rows_the_reach_table_and_the_reference() {
+        let rows = [
+            row(256, 64, 1.0, 0.10),
+            row(256, 256, 4.0, 0.05),
+            row(512, 64, 2.0, 0.04),
+            row(512, 256, 8.0, 0.02),
+        ];
+        let header = Header {
+            scene: "scenes/cornell_box.gltf".into(),
+            device: "llvmpipe".into(),
+            seed: 1,
+            reference: "CPU path tracer, 1024 paths per texel (seed 0)".into(),
+            noise_floor: 0.003,
+            texels: 1000,
+            lightmaps: vec!["cornell 256×256".into()],
+        };
+        let md = markdown(&header, &rows);
+        assert!(md.contains("CPU path tracer, 1024 paths per texel"), "{md}");
+        assert!(md.contains("noise floor is 0.300 %"), "{md}");
+        assert!(
+            md.contains("| 256² | 64 | 1.00 | 0.800 | 10.0 % | 0.300 % |"),
+            "{md}"
+        );
+        // 256²: 5 % reached exactly by the second bake (interpolation ends on it).
+        assert!(
+            md.contains("| 256² | 4.00 s | not reached | not reached |"),
+            "{md}"
+        );
+        // 512²: its first bake is already below 5 %; 2.5 % between 2 s and 8 s.
+        let t = (2f64.ln() + (0.025f64 / 0.04).ln() / 0.5f64.ln() * 4f64.ln()).exp();
+        let expected = format!(
+            "| 512² | ≤ 2.00 s | {} s | not reached |",
+            format_seconds(t)
+        );
+        assert!(md.contains(&expected), "{expected}\n{md}");
+        assert!(md.contains("noise removed"), "{md}");
+    }
+
+    #[test]
+    fn analytic_reports_have_no_noise_column() {
+        let mut r = row(64, 16, 1.0, 0.01);
+        r.noise_floor = 0.0;
+        let header = Header {
+            scene: "furnace.gltf".into(),
+            device: "d".into(),
+            seed: 1,
+            reference: "analytic".into(),
+            noise_floor: 0.0,
+            texels: 10,
+            lightmaps: vec![],
+        };
+        let md = markdown(&header, &[r]);
+        assert!(!md.contains("noise removed"), "{md}");
+        assert!(md.contains("noise floor is 0."), "{md}");
+        assert!(md.contains("| bundle | 5 % | 2.5 % | 1 % |"), "{md}");
+    }
+
+    #[test]
+    fn numbers_keep_three_significant_digits() {
+        assert_eq!(format_seconds(123.4), "123");
+        assert_eq!(format_seconds(12.34), "12.3");
+        assert_eq!(format_seconds(1.234), "1.23");
+        assert_eq!(format_seconds(0.1234), "0.123");
+        assert_eq!(format_percent(0.1234), "12.3 %");
+        assert_eq!(format_percent(0.01234), "1.23 %");
+        assert_eq!(format_percent(0.001234), "0.123 %");
+        assert_eq!(format_percent(1.5e-8), "1.5e-6 %");
+        assert_eq!(format_percent(0.0), "0 %");
+    }
+
+    #[test]
+    fn denoising_takes_the_floor_out_in_quadrature() {
+        let mut r = row(1, 1, 1.0, 0.005);
+        r.noise_floor = 0.003;
+        assert!((r.denoised_rel_rmse() - 0.004).abs() < 1e-12);
+        r.rel_rmse = 0.002;
+        assert_eq!(r.denoised_rel_rmse(), 0.0);
+    }
+}
