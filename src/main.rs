@@ -1,4 +1,4 @@
-//! The `bundlebake` command line: `bake`, `bench` and `make-scenes`.
+//! The `bundlebake` command line: `bake`, `bench`, `sweep` and `make-scenes`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use bundlebake::bake::{self, directions::Sampler, BakeOutput, BakeSettings};
 use bundlebake::scene::{self, LoadOptions, Scene};
 use bundlebake::vk::{Context, ContextDesc};
-use bundlebake::{io, scene::library};
+use bundlebake::{io, reference::ReferenceSettings, scene::library, sweep};
 
 #[derive(Parser)]
 #[command(
@@ -111,6 +111,37 @@ enum Command {
         /// (bakes a 4096-direction reference first: minutes).
         #[arg(long)]
         compare_direct: bool,
+        #[arg(long)]
+        device: Option<String>,
+    },
+    /// Bake over a grid of direction counts × bundle resolutions and chart relative RMSE
+    /// against time (sweep.csv, sweep.md, sweep.png).
+    Sweep {
+        /// Scene file (.gltf or .glb).
+        scene: PathBuf,
+        /// Output directory (also caches the CPU reference).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Direction counts to bake, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [64u32, 256, 1024, 4096])]
+        directions: Vec<u32>,
+        /// Bundle resolutions to bake, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [256u32, 512, 1024])]
+        bundle_res: Vec<u32>,
+        /// Light-map resolution for nodes whose extras don't set lightmap_res.
+        #[arg(long, default_value_t = 256)]
+        lightmap_res: u32,
+        /// Paths per texel of the CPU reference (scenes without extras.bundlebake.expected);
+        /// its noise falls as 1/sqrt(N): the Cornell box's floor is 0.5 % at 32768 (about
+        /// 17 min on 2 cores, once: it is cached in the output directory).
+        #[arg(long, default_value_t = 32768)]
+        reference_samples: u32,
+        /// Seed of the CPU reference.
+        #[arg(long, default_value_t = 0)]
+        reference_seed: u64,
+        /// Seed of every bake.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
         #[arg(long)]
         device: Option<String>,
     },
@@ -354,6 +385,32 @@ fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Re
     Ok(())
 }
 
+fn sweep_command(
+    scene_path: &Path,
+    out_dir: &Path,
+    lightmap_res: u32,
+    settings: &sweep::SweepSettings,
+    device: Option<String>,
+) -> Result<()> {
+    let scene = load_scene(scene_path, lightmap_res)?;
+    let ctx = open_context(device)?;
+    let report = sweep::run(&ctx, &scene, settings, out_dir, &mut |s| {
+        run_bake(&ctx, &scene, s)
+    })?;
+    println!(
+        "swept '{}': {} bakes -> {}",
+        scene_path.display(),
+        report.rows.len(),
+        report
+            .files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -375,6 +432,32 @@ fn main() -> ExitCode {
             *compare_direct,
             device.clone(),
         ),
+        Command::Sweep {
+            scene,
+            output,
+            directions,
+            bundle_res,
+            lightmap_res,
+            reference_samples,
+            reference_seed,
+            seed,
+            device,
+        } => {
+            let settings = sweep::SweepSettings {
+                directions: directions.clone(),
+                bundle_res: bundle_res.clone(),
+                bake: BakeSettings {
+                    seed: *seed,
+                    ..Default::default()
+                },
+                reference: ReferenceSettings {
+                    samples_per_texel: *reference_samples,
+                    seed: *reference_seed,
+                    ..Default::default()
+                },
+            };
+            sweep_command(scene, output, *lightmap_res, &settings, device.clone())
+        }
         Command::MakeScenes { dir } => library::write_bundled(dir).map(|paths| {
             for p in paths {
                 println!("wrote {}", p.display());

@@ -149,3 +149,144 @@ fn bake_writes_exr_png_and_manifest() {
         .to_string_lossy()
         .ends_with(".tmp")));
 }
+
+fn sweep(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
+    let mut args = vec![
+        "sweep",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    bundlebake(&args)
+}
+
+/// (bundle_res, directions, rel_rmse, noise floor) per CSV row, after checking the header.
+fn sweep_csv(out: &Path) -> Vec<(u32, u32, f64, f64)> {
+    let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse")
+    );
+    lines
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            assert_eq!(f.len(), 6, "{line}");
+            let seconds: [f64; 2] = [f[2].parse().unwrap(), f[3].parse().unwrap()];
+            assert!(seconds.iter().all(|s| s.is_finite() && *s > 0.0), "{line}");
+            (
+                f[0].parse().unwrap(),
+                f[1].parse().unwrap(),
+                f[4].parse().unwrap(),
+                f[5].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn assert_sweep_files(out: &Path) {
+    for f in ["sweep.csv", "sweep.md", "sweep.png"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let decoder = png::Decoder::new(std::fs::File::open(out.join("sweep.png")).unwrap());
+    let info = decoder.read_info().unwrap().info().clone();
+    assert!(info.width >= 400 && info.height >= 300);
+    assert!(std::fs::read_dir(out).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
+
+#[test]
+fn sweep_measures_analytic_scenes_and_writes_table_and_chart() {
+    let dir = common::temp_dir("cli-sweep");
+    let grid = ["--directions", "16,64", "--bundle-res", "64"];
+
+    let furnace = dir.join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&furnace).unwrap();
+    let out = dir.join("furnace");
+    let (ok, text) = sweep(&furnace, &out, &grid);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains("[1/2]") && text.contains("[2/2]"),
+        "one line per bake:\n{text}"
+    );
+    assert_sweep_files(&out);
+    let rows = sweep_csv(&out);
+    assert_eq!(
+        rows.iter().map(|r| (r.0, r.1)).collect::<Vec<_>>(),
+        [(64, 16), (64, 64)]
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r.2.is_finite() && r.2 > 0.0 && r.3 == 0.0),
+        "{rows:?}"
+    );
+    assert!(
+        rows[1].2 < rows[0].2,
+        "error must fall with directions: {rows:?}"
+    );
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(
+        md.contains("analytic") && md.contains("| 64² | 16 |"),
+        "{md}"
+    );
+
+    let sky = dir.join("open_sky.gltf");
+    library::open_sky(16).write_gltf(&sky).unwrap();
+    let out = dir.join("open_sky");
+    let (ok, text) = sweep(&sky, &out, &grid);
+    assert!(ok, "{text}");
+    assert_sweep_files(&out);
+    let rows = sweep_csv(&out);
+    assert_eq!(rows.len(), 2);
+    assert!(
+        rows.iter().all(|r| r.2 < 1e-4),
+        "open sky is exact: {rows:?}"
+    );
+}
+
+#[test]
+fn bad_sweep_options_name_the_option_and_write_nothing() {
+    let dir = common::temp_dir("cli-sweep-bad");
+    let scene = dir.join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    let no_expected = dir.join("triangle.gltf");
+    triangle_scene(true, 0.0).write_gltf(&no_expected).unwrap();
+    let out = dir.join("out");
+    for (path, args, words) in [
+        (&scene, &["--directions", ""][..], "--directions"),
+        (
+            &scene,
+            &["--directions", "0,16"],
+            "--directions values must be at least 1",
+        ),
+        (
+            &scene,
+            &["--bundle-res", "64,8"],
+            "--bundle-res must be at least 16",
+        ),
+        (
+            &scene,
+            &["--bundle-res", "64,1000000"],
+            "--bundle-res 1000000 exceeds",
+        ),
+        (&scene, &["--lightmap-res", "0"], "--lightmap-res"),
+        (
+            &no_expected,
+            &["--reference-samples", "1"],
+            "--reference-samples",
+        ),
+    ] {
+        let (ok, text) = sweep(path, &out, args);
+        assert!(!ok, "{args:?} succeeded:\n{text}");
+        assert!(
+            text.contains(words),
+            "{args:?}: message lacks '{words}':\n{text}"
+        );
+        assert!(!text.contains("panicked"), "panic:\n{text}");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+}
