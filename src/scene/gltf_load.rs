@@ -586,10 +586,8 @@ mod tests {
 
     /// Writes `builder` with root `extras.bundlebake.expected = value` and loads it.
     fn load_with_expected(tag: &str, value: Option<Value>) -> Result<Scene> {
-        let dir = std::env::temp_dir().join(format!(
-            "bundlebake-expected-{}-{tag}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("bundlebake-expected-{}-{tag}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut builder = crate::scene::library::furnace(0.5, 1.0, 16);
         if let Some(v) = value {
@@ -605,16 +603,32 @@ mod tests {
     #[test]
     fn expected_values_are_read_per_light_map_or_for_all() {
         let furnace = load_with_expected("default", None).unwrap();
-        assert_eq!(furnace.expected, Some(vec![2.0]), "the furnace declares 1/(1-0.5)");
+        assert_eq!(
+            furnace.expected,
+            Some(vec![2.0]),
+            "the furnace declares 1/(1-0.5)"
+        );
         let all = load_with_expected("all", Some(serde_json::json!(3.5))).unwrap();
         assert_eq!(all.expected, Some(vec![3.5]));
         let named = load_with_expected("named", Some(serde_json::json!({"furnace": 0.25})));
         assert_eq!(named.unwrap().expected, Some(vec![0.25]));
         for (tag, bad, words) in [
-            ("unknown", serde_json::json!({"floor": 1.0}), "'floor' is not a light map"),
-            ("missing", serde_json::json!({}), "light map 'furnace' has no value"),
+            (
+                "unknown",
+                serde_json::json!({"floor": 1.0}),
+                "'floor' is not a light map",
+            ),
+            (
+                "missing",
+                serde_json::json!({}),
+                "light map 'furnace' has no value",
+            ),
             ("negative", serde_json::json!(-1.0), "non-negative number"),
-            ("string", serde_json::json!({"furnace": "2"}), "expected.furnace"),
+            (
+                "string",
+                serde_json::json!({"furnace": "2"}),
+                "expected.furnace",
+            ),
         ] {
             let message = format!("{:#}", load_with_expected(tag, Some(bad)).unwrap_err());
             assert!(

@@ -145,7 +145,6 @@ fn batch_seed(seed: u64, batch: usize) -> u64 {
 
 fn trace(scene: &Scene, settings: &ReferenceSettings) -> Result<Vec<ReferenceMap>> {
     let started = Instant::now();
-    let texels: usize = scene.lightmaps.iter().map(|lm| lm.texel_count()).sum();
     let mut pooled: Option<(Vec<ReferenceMap>, u32)> = None;
     for (k, n) in batch_sizes(settings.samples_per_texel)
         .into_iter()
@@ -169,12 +168,14 @@ fn trace(scene: &Scene, settings: &ReferenceSettings) -> Result<Vec<ReferenceMap
                 done + n,
             ),
         };
-        let noise = reference::compare(&mean_rgb(&concatenate(&maps)), &concatenate(&maps))
+        let all = concatenate(&maps);
+        let noise = reference::compare(&mean_rgb(&all), &all)
             .map(|c| c.reference_noise_rel_rmse)
             .unwrap_or(f64::NAN);
         eprintln!(
-            "reference: {done}/{} paths per texel, noise floor {:.3} %, {:.0} s ({texels} texels)",
+            "reference: {done}/{} paths per texel over {} covered texels, noise floor {:.3} %, {:.0} s",
             settings.samples_per_texel,
+            all.covered.iter().filter(|&&c| c).count(),
             100.0 * noise,
             started.elapsed().as_secs_f64()
         );
