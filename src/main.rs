@@ -398,7 +398,7 @@ fn sweep_command(
         run_bake(&ctx, &scene, s)
     })?;
     println!(
-        "swept '{}': {} bakes -> {}",
+        "swept '{}': {} bake(s) -> {}",
         scene_path.display(),
         report.rows.len(),
         report
