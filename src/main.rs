@@ -132,8 +132,8 @@ enum Command {
         #[arg(long, default_value_t = 256)]
         lightmap_res: u32,
         /// Paths per texel of the CPU reference (scenes without extras.bundlebake.expected);
-        /// its noise falls as 1/sqrt(N): the Cornell box's floor is 0.5 % at 32768 (about
-        /// 17 min on 2 cores, once: it is cached in the output directory).
+        /// its noise falls as 1/sqrt(N): the Cornell box's floor is 0.5 % at 32768 (26 min on
+        /// 2 shared cores, once: it is cached in the output directory).
         #[arg(long, default_value_t = 32768)]
         reference_samples: u32,
         /// Seed of the CPU reference.
