@@ -2,11 +2,13 @@
 //!
 //! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing) and [`scene`]
 //! (glTF, materials, light-map layout) → [`bake`] (the passes) → [`io`] (EXR, PNG, manifest)
-//! → [`render`] (the runtime preview of baked maps) → the command line in `main.rs`.
-//! [`reference`] is an independent CPU estimator for tests and benchmarks.
+//! → [`render`] (the runtime preview of baked maps) and [`sweep`] (accuracy against time,
+//! judged by the CPU [`reference`], an independent estimator for tests and benchmarks) → the
+//! command line in `main.rs`.
 pub mod bake;
 pub mod io;
 pub mod reference;
 pub mod render;
 pub mod scene;
+pub mod sweep;
 pub mod vk;

@@ -262,6 +262,7 @@ mod tests {
             height_maps: Vec::new(),
             cameras: Vec::new(),
             bounds,
+            expected: None,
         }
     }
 

@@ -644,7 +644,8 @@ fn surface_scene(scene: &Scene, cap: u32) -> std::borrow::Cow<'_, Scene> {
     std::borrow::Cow::Owned(refined)
 }
 
-fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
+/// Checks `settings` against the device before any work; errors name the command-line option.
+pub fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
     if settings.directions == 0 {
         bail!("--directions must be at least 1");
     }

@@ -163,6 +163,10 @@ pub struct Scene {
     /// Perspective cameras of the glTF (for the preview renderer).
     pub cameras: Vec<Camera>,
     pub bounds: Aabb,
+    /// The analytic E/π of each light map (in [`Scene::lightmaps`] order, the same for every
+    /// covered texel and channel), when the file declares one in root
+    /// `extras.bundlebake.expected`; what `bundlebake sweep` measures error against.
+    pub expected: Option<Vec<f32>>,
 }
 
 impl Scene {
