@@ -40,5 +40,8 @@ void main() {
         precise vec4 c = (t - s) - y;
         accum_comp[texel] = c;
         accum_sum[texel] = t;
+        if ((pc.pass_info.y & PASS_ODD_HALF) != 0u) {
+            accum_half[texel] += direction_sample;
+        }
     }
 }

@@ -74,6 +74,13 @@ struct BakeArgs {
     /// keeps half the directions uniform and every weight <= 2).
     #[arg(long)]
     env_offset: Option<f32>,
+    /// Stop early once the self-estimated relative RMSE (two half-bakes) is below this
+    /// fraction, e.g. 0.02; --directions is then the most it runs.
+    #[arg(long)]
+    target_error: Option<f64>,
+    /// Stop the direction loop after this many seconds of bake time.
+    #[arg(long)]
+    time_budget: Option<f64>,
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
@@ -197,6 +204,8 @@ fn settings_from(args: &BakeArgs) -> BakeSettings {
         shadow_res: args.shadow_res,
         env_importance: args.env_importance == Switch::On,
         env_offset: args.env_offset,
+        target_error: args.target_error,
+        time_budget: args.time_budget,
         ..BakeSettings::default()
     }
 }
@@ -304,6 +313,12 @@ fn bake_command(scene_path: &Path, out_dir: &Path, args: &BakeArgs) -> Result<()
         s.fragment_pairs as f64 / s.seconds.max(1e-9),
         s.seconds,
         out_dir.display()
+    );
+    println!(
+        "  stopped by {}; self-estimated relative RMSE (bundles): {}",
+        s.stopped_by,
+        s.estimated_rel_rmse
+            .map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e))
     );
     if s.direct.lights > 0 {
         println!(

@@ -21,5 +21,7 @@ layout(push_constant) uniform Push {
 #define PASS_DIRECT_EMITTERS 2u
 // Lines that leave the scene look up the environment map (else the constant radiance).
 #define PASS_ENVIRONMENT_MAP 4u
+// This accumulated direction belongs to the odd half (self-estimated error).
+#define PASS_ODD_HALF 8u
 
 #endif

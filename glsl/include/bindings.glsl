@@ -47,7 +47,11 @@
 #define BINDING_RENDER_COLOR 18
 // Preview renderer: every light map's texels (vec4(E / pi, coverage)), in scene order.
 #define BINDING_LIGHTMAP_TEXELS 19
-#define BINDING_COUNT 20
+// Per texel: vec4(sum of gathered radiance, sum of counts) over the odd accumulated
+// directions only; against the whole sum it gives two half-bakes whose spread estimates
+// the bake's own error.
+#define BINDING_ACCUM_HALF 20
+#define BINDING_COUNT 21
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.

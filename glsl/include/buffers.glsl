@@ -13,6 +13,7 @@ layout(std430, set = 0, binding = BINDING_DIRECTION_LO) buffer DirectionLo { uin
 layout(std430, set = 0, binding = BINDING_DIRECTION_HI) buffer DirectionHi { uint direction_hi[]; };
 layout(std430, set = 0, binding = BINDING_ACCUM_SUM) buffer AccumSum { vec4 accum_sum[]; };
 layout(std430, set = 0, binding = BINDING_ACCUM_COMPENSATION) buffer AccumComp { vec4 accum_comp[]; };
+layout(std430, set = 0, binding = BINDING_ACCUM_HALF) buffer AccumHalf { vec4 accum_half[]; };
 layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_POSITION) readonly buffer TexelPosition { vec4 texel_position[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_NORMAL) readonly buffer TexelNormal { vec4 texel_normal[]; };

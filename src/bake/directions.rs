@@ -111,12 +111,29 @@ fn set_rotation(seed: u64) -> Quat {
 /// The stratified sampler maps it to the hemisphere; environment importance sampling feeds
 /// it to its inverse CDF.
 pub fn stratified_point(seed: u64, index: u64) -> [f64; 2] {
-    let mut rng = set_rng(seed);
+    let (replicate, k) = replicate_of(seed, index);
+    let mut rng = set_rng(replicate);
     let shift = (rng.next_f64(), rng.next_f64());
     [
-        (radical_inverse(index, 2) + shift.0).fract(),
-        (radical_inverse(index, 3) + shift.1).fract(),
+        (radical_inverse(k, 2) + shift.0).fract(),
+        (radical_inverse(k, 3) + shift.1).fract(),
     ]
+}
+
+/// Directions alternate between two independently randomized copies of the stratified set
+/// (randomized quasi-Monte Carlo replicates): even indices are point k = index/2 of one,
+/// odd indices point k of the other. Each half is then a complete stratified set of its own,
+/// so the spread between the two half-bakes is an honest estimate of the error of the whole
+/// (`bake`'s self-estimated error), which a split of one Halton set by index parity would
+/// not be (its halves cover different bands). Returns the replicate's seed and k.
+fn replicate_of(seed: u64, index: u64) -> (u64, u64) {
+    let half = index & 1;
+    (seed ^ half.wrapping_mul(0x6a09_e667_f3bc_c909), index >> 1)
+}
+
+/// Which half-bake (replicate) direction `index` belongs to.
+pub fn in_odd_half(index: u64) -> bool {
+    index & 1 == 1
 }
 
 /// Direction `index` of the stratified sequence for `seed`.
@@ -132,7 +149,7 @@ pub fn direction_with(sampler: Sampler, seed: u64, index: u64) -> Direction {
         Sampler::Random => hemisphere(rng.next_f64(), rng.next_f64()),
         Sampler::Stratified => {
             let [u, v] = stratified_point(seed, index);
-            (set_rotation(seed) * hemisphere(u, v)).normalize()
+            (set_rotation(replicate_of(seed, index).0) * hemisphere(u, v)).normalize()
         }
     };
     let roll = (std::f64::consts::TAU * rng.next_f64()) as f32;

@@ -45,7 +45,7 @@ use bundle::{Tiling, Window};
 use direct::{DirectPass, DirectStats, ShadowBias};
 use env_sampling::LineDistribution;
 use exchange::{groups_for, ExchangePasses};
-use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP};
+use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP, PASS_ODD_HALF};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]
@@ -82,6 +82,10 @@ pub struct BakeSettings {
     /// Highest tessellation level (the device's maxTessellationGenerationLevel, at most 64;
     /// `bake` lowers it to the device's limit).
     pub tessellation_cap: u32,
+    /// Stop once the self-estimated relative RMSE of the bundles' part is below this.
+    pub target_error: Option<f64>,
+    /// Stop the direction loop once the bake has run this many seconds.
+    pub time_budget: Option<f64>,
 }
 
 impl Default for BakeSettings {
@@ -102,6 +106,8 @@ impl Default for BakeSettings {
             env_importance: true,
             env_offset: None,
             tessellation_cap: 64,
+            target_error: None,
+            time_budget: None,
         }
     }
 }
@@ -356,6 +362,11 @@ pub struct BakeStats {
     pub direct_seconds: f64,
     /// Wall time of the bundle direction loop.
     pub bundle_seconds: f64,
+    /// What ended the direction loop: "direction count", "target error" or "time budget".
+    pub stopped_by: &'static str,
+    /// Self-estimated relative RMSE of the light maps' bundle part (from two half-bakes),
+    /// when at least two directions were accumulated.
+    pub estimated_rel_rmse: Option<f64>,
     pub direct: DirectStats,
     pub peak_device_bytes: u64,
 }
@@ -497,6 +508,7 @@ struct TexelBuffers {
     direction_hi: Buffer,
     accum_sum: Buffer,
     accum_compensation: Buffer,
+    accum_half: Buffer,
     direct: Buffer,
     position: Buffer,
     normal: Buffer,
@@ -514,6 +526,7 @@ impl TexelBuffers {
             direction_hi: storage("direction sums (high words)")?,
             accum_sum: storage("accumulated sums")?,
             accum_compensation: storage("accumulated sums (compensation)")?,
+            accum_half: storage("accumulated sums (odd half)")?,
             direct: storage("direct light")?,
             position: upload("texel positions", &gbuffer.positions)?,
             normal: upload("texel normals", &gbuffer.normals)?,
@@ -526,6 +539,7 @@ impl TexelBuffers {
         layout.bind(shared::BINDING_DIRECTION_HI, &self.direction_hi);
         layout.bind(shared::BINDING_ACCUM_SUM, &self.accum_sum);
         layout.bind(shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation);
+        layout.bind(shared::BINDING_ACCUM_HALF, &self.accum_half);
         layout.bind(shared::BINDING_DIRECT, &self.direct);
         layout.bind(shared::BINDING_TEXEL_POSITION, &self.position);
         layout.bind(shared::BINDING_TEXEL_NORMAL, &self.normal);
@@ -565,6 +579,7 @@ pub fn bake(
         directions: settings.directions,
         burn_in: plan.burn_in,
         tiles_per_side: 1,
+        stopped_by: "direction count",
         ..Default::default()
     };
 
@@ -675,6 +690,16 @@ pub fn validate(ctx: &Context, settings: &BakeSettings) -> Result<()> {
             bail!("--env-offset must be finite and non-negative, got {offset}");
         }
     }
+    if let Some(e) = settings.target_error {
+        if !(e > 0.0 && e.is_finite()) {
+            bail!("--target-error must be a positive fraction (e.g. 0.02 for 2 %), got {e}");
+        }
+    }
+    if let Some(t) = settings.time_budget {
+        if !(t > 0.0 && t.is_finite()) {
+            bail!("--time-budget must be a positive number of seconds, got {t}");
+        }
+    }
     if settings.light_samples == 0 {
         bail!("--light-samples must be at least 1");
     }
@@ -733,6 +758,7 @@ fn run_gpu(
         &gpu.texels.estimate,
         &gpu.texels.accum_sum,
         &gpu.texels.accum_compensation,
+        &gpu.texels.accum_half,
         &gpu.texels.direct,
     ] {
         gpu.commands.fill(b, 0);
@@ -782,11 +808,58 @@ fn run_gpu(
         let bits = fixed_point_bits(max_source, scene.max_albedo(), settings.bundle_res);
         let started = Instant::now();
         results.bundles = Some(run_directions(
-            ctx, &mut gpu, scene, settings, plan, bits, stats, progress,
+            ctx,
+            &mut gpu,
+            scene,
+            settings,
+            plan,
+            bits,
+            results.direct.as_deref(),
+            stats,
+            progress,
         )?);
         stats.bundle_seconds = started.elapsed().as_secs_f64();
     }
     Ok(results)
+}
+
+/// Accumulated directions between self-estimated error checks under `--target-error`.
+const ERROR_CHECK_EVERY: u32 = 64;
+
+/// The bake's own estimate of its relative RMSE: the accumulated directions of the two
+/// independently randomized replicates (`directions::in_odd_half`) make two half-bakes; per
+/// texel, their difference estimates the error of their mean (for independent halves of
+/// equal weight, Var(mean) = Var(half)/2 = Var(difference)/4). The RMS over
+/// texels that both halves reached, over the mean output (bundles + direct), is the
+/// relative RMSE of the bundles' part; the direct pass's own (fixed-sample) error is not in
+/// it.
+fn estimate_error(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    direct: Option<&[[f32; 4]]>,
+) -> Result<Option<f64>> {
+    let sums: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_sum)?;
+    let comps: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_compensation)?;
+    let halves: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_half)?;
+    let (mut squares, mut total, mut n) = (0.0f64, 0.0f64, 0usize);
+    for i in 0..sums.len() {
+        let all: [f64; 4] = std::array::from_fn(|k| sums[i][k] as f64 - comps[i][k] as f64);
+        let odd: [f64; 4] = std::array::from_fn(|k| halves[i][k] as f64);
+        let even: [f64; 4] = std::array::from_fn(|k| all[k] - odd[k]);
+        if odd[3] <= 0.0 || even[3] <= 0.5 {
+            continue;
+        }
+        let d = direct.map_or([0.0; 4], |d| d[i]);
+        // Var(mean of all) = Var(difference) · n₁n₂/(n₁+n₂)², with the halves' weights as n.
+        let share = odd[3] * even[3] / (all[3] * all[3]);
+        for k in 0..3 {
+            let difference = even[k] / even[3] - odd[k] / odd[3];
+            squares += share * difference * difference;
+            total += all[k] / all[3] + d[k] as f64;
+            n += 1;
+        }
+    }
+    Ok((n > 0 && total > 0.0).then(|| (squares / n as f64).sqrt() / (total / n as f64)))
 }
 
 /// Copies a device-local buffer into a host-visible one and reads it.
@@ -815,9 +888,14 @@ fn run_directions(
     settings: &BakeSettings,
     plan: &BakePlan,
     fixed_point_bits: u32,
+    direct: Option<&[[f32; 4]]>,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<Vec<[f64; 4]>> {
+    let loop_started = Instant::now();
+    // What the bake spent before the loop (the direct pass) counts against the budget.
+    let bake_elapsed = stats.direct_seconds;
+    let time_left = |elapsed: f64| settings.time_budget.map_or(true, |b| elapsed < b);
     let mut lists = ListBuffers::new(ctx, settings)?;
     lists.bind(&gpu.layout);
     let tessellated = gpu.scene.draws.iter().any(|d| d.tessellation.is_some());
@@ -879,6 +957,9 @@ fn run_directions(
             window.apply(&mut push);
             if accumulate {
                 push.pass_info[1] |= PASS_ACCUMULATE;
+                if directions::in_odd_half(index as u64) {
+                    push.pass_info[1] |= PASS_ODD_HALF;
+                }
             }
 
             gpu.commands.begin()?;
@@ -1016,6 +1097,27 @@ fn run_directions(
             break;
         }
         progress(index + 1, settings.directions);
+        stats.directions = index + 1;
+        let accumulated = (index + 1).saturating_sub(plan.burn_in);
+        if index + 1 < settings.directions {
+            if !time_left(bake_elapsed + loop_started.elapsed().as_secs_f64()) {
+                stats.stopped_by = "time budget";
+                break;
+            }
+            if let Some(target) = settings.target_error {
+                if accumulated >= 2 * ERROR_CHECK_EVERY && accumulated % ERROR_CHECK_EVERY == 0 {
+                    let estimate = estimate_error(ctx, gpu, direct)?;
+                    if estimate.is_some_and(|e| e < target) {
+                        stats.stopped_by = "target error";
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    stats.burn_in = plan.burn_in.min(stats.directions);
+    if stats.directions.saturating_sub(plan.burn_in) >= 2 {
+        stats.estimated_rel_rmse = estimate_error(ctx, gpu, direct)?;
     }
     stats.tiles_per_side = lists.tiling.tiles_per_side;
     stats.node_capacity = lists.capacity;

@@ -27,6 +27,8 @@ pub const PASS_ACCUMULATE: u32 = 1;
 pub const PASS_DIRECT_EMITTERS: u32 = 2;
 /// `pass_info[1]`: lines leaving the scene look up the environment map.
 pub const PASS_ENVIRONMENT_MAP: u32 = 4;
+/// `pass_info[1]`: this accumulated direction is in the odd half (error estimate).
+pub const PASS_ODD_HALF: u32 = 8;
 
 const _: () = assert!(std::mem::size_of::<Push>() == crate::vk::PUSH_CONSTANT_BYTES as usize);
 

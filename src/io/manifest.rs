@@ -59,6 +59,10 @@ pub fn manifest(
                 "seconds": s.direct_seconds,
             },
             "bundle_seconds": s.bundle_seconds,
+            "stopped_by": s.stopped_by,
+            "target_error": settings.target_error,
+            "time_budget_seconds": settings.time_budget,
+            "estimated_relative_rmse": s.estimated_rel_rmse,
             "environment_map": scene.environment_map.as_ref().map(|m| json!({
                 "file": m.source.display().to_string(),
                 "resolution": [m.width, m.height],

@@ -1,0 +1,77 @@
+//! The bake's self-estimated error (two random half-bakes) against the error it really has,
+//! and the stopping rules built on it.
+
+mod common;
+
+use bundlebake::bake::post::relative_rmse;
+use bundlebake::bake::BakeSettings;
+use bundlebake::scene::library;
+
+/// Estimated relative RMSE within a factor of 2 of the measured one (against a converged
+/// bake with another seed), on the occluder (sky light) and on the Cornell box.
+#[test]
+fn self_estimated_error_tracks_the_measured_error() {
+    for (name, builder, converged_directions, direct) in [
+        ("occluder", library::occluder(32), 8192u32, true),
+        ("cornell", library::cornell_box(), 4096, false),
+    ] {
+        let scene = common::scene(&builder, &format!("estimate_{name}"));
+        let with = |directions: u32, seed: u64| BakeSettings {
+            seed,
+            direct_light: direct,
+            ..common::small(directions, 128)
+        };
+        let converged = common::bake_checked(&scene, &with(converged_directions, 99));
+        for directions in [256u32, 1024] {
+            let out = common::bake_checked(&scene, &with(directions, 1));
+            let measured = relative_rmse(&out.lightmaps, &converged.lightmaps);
+            let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
+            eprintln!("{name}, {directions} directions: estimated {estimated:.4}, measured {measured:.4} (ratio {:.2})", estimated / measured);
+            assert!(
+                estimated > 0.5 * measured && estimated < 2.0 * measured,
+                "{name}, {directions} directions: estimated {estimated}, measured {measured}"
+            );
+        }
+    }
+}
+
+/// `--target-error` stops once the estimate is below it; `--time-budget` stops on time; the
+/// statistics say which rule ended the bake.
+#[test]
+fn stopping_rules_end_the_bake_and_say_why() {
+    let scene = common::scene(&library::occluder(32), "stopping");
+    let target = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            target_error: Some(0.004),
+            ..common::small(8192, 128)
+        },
+    );
+    let s = &target.stats;
+    eprintln!(
+        "target 0.4 %: stopped by {} after {} directions, estimate {:?}",
+        s.stopped_by, s.directions, s.estimated_rel_rmse
+    );
+    assert_eq!(s.stopped_by, "target error");
+    assert!(s.directions < 8192 && s.directions >= 128);
+    assert!(s.estimated_rel_rmse.unwrap() < 0.004);
+
+    let timed = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            time_budget: Some(0.5),
+            ..common::small(100_000, 128)
+        },
+    );
+    eprintln!(
+        "budget 0.5 s: stopped by {} after {} directions in {:.2} s",
+        timed.stats.stopped_by, timed.stats.directions, timed.stats.seconds
+    );
+    assert_eq!(timed.stats.stopped_by, "time budget");
+    assert!(timed.stats.directions < 100_000);
+    assert!(timed.stats.seconds < 5.0, "{} s", timed.stats.seconds);
+
+    let full = common::bake_checked(&scene, &common::small(64, 128));
+    assert_eq!(full.stats.stopped_by, "direction count");
+    assert_eq!(full.stats.directions, 64);
+}
