@@ -50,10 +50,9 @@ vec3 irradiance_estimate(uint texel) {
 vec3 radiance_towards(Fragment receiver, Fragment source) {
     uint material = source.flags >> 1;
     vec4 albedo = materials[2u * material];
-    // With a direct pass, emitted light reaches receivers through light sampling instead.
-    vec3 emission = (pc.pass_info.y & PASS_DIRECT_EMITTERS) != 0u
-        ? vec3(0.0)
-        : materials[2u * material + 1u].xyz;
+    // Emitters the direct pass sampled (w = 1) reach receivers through light sampling.
+    vec4 emitted = materials[2u * material + 1u];
+    vec3 emission = emitted.w != 0.0 ? vec3(0.0) : emitted.xyz;
     if (faces_camera(source) != faces_camera(receiver)) {
         return emission + albedo.rgb * irradiance_estimate(source.texel);
     }

@@ -76,3 +76,100 @@ fn furnace_albedo_099_reaches_one_hundred() {
     assert!((mean - 100.0).abs() / 100.0 < 0.03, "mean {mean}");
     assert!(worst < 0.05, "worst texel {worst}");
 }
+
+/// Coplanar overlapping surfaces (z-fighting): a second square lying exactly on one wall of
+/// an albedo-0.5 furnace (same material, its own light map) creates no energy: no texel
+/// above the furnace value 2 (3 % allowed for noise), no NaN.
+#[test]
+fn coplanar_overlapping_quads_create_no_energy() {
+    use bundlebake::scene::builder::{
+        box_faces, chart_quads, reverse_quad, MaterialDesc, NodeDesc, SceneBuilder,
+    };
+    let mut s = SceneBuilder::new();
+    let m = s.material(MaterialDesc::emissive("furnace", [0.5; 3], [1.0; 3]));
+    let faces: Vec<_> = box_faces(glam::Vec3::ZERO, glam::Vec3::splat(0.5))
+        .into_iter()
+        .map(reverse_quad)
+        .collect();
+    let overlay = faces[0];
+    let g = chart_quads(&[faces, vec![overlay]], 32, library::GUTTER_TEXELS).unwrap();
+    let walls = s.mesh(g[0].to_mesh("box", m));
+    let twin = s.mesh(g[1].to_mesh("twin", m));
+    s.node(NodeDesc::new("box", Some(walls)).with_lightmap("furnace", 32));
+    s.node(NodeDesc::new("twin", Some(twin)).with_lightmap("twin", 32));
+    let scene = common::scene(&s, "coplanar");
+    let out = common::bake_checked(&scene, &common::small(512, 128));
+    let values: Vec<f32> = out
+        .lightmaps
+        .iter()
+        .flat_map(|l| {
+            l.rgba
+                .chunks_exact(4)
+                .filter(|t| t[3] > 0.0)
+                .map(|t| t[0])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert!(values.iter().all(|v| v.is_finite()));
+    let brightest = values.iter().copied().fold(0.0f32, f32::max);
+    let mean = values.iter().sum::<f32>() / values.len() as f32;
+    eprintln!("coplanar quads in a furnace: {} texels, mean {mean:.4}, brightest {brightest:.4} (bound 2)", values.len());
+    assert!(
+        brightest < 2.0 * 1.03,
+        "a texel reads {brightest}, above the furnace bound 2"
+    );
+    // Energy is lost instead (mean 1.57): where the two coincide, the one behind gathers
+    // from the one in front, which faces away from it. Stated, not asserted.
+    assert!(mean > 1.0, "mean {mean}");
+}
+
+/// Grazing geometry and slivers: a 1 m plane tilted 89° from the horizontal, triangulated
+/// as a fan of 400 long thin triangles (1 m by 2.5 mm), alone under a white sky: E/π = 1 at
+/// every texel (both hemispheres see only sky), finite everywhere.
+#[test]
+fn grazing_sliver_plane_sees_the_whole_sky() {
+    use bundlebake::scene::builder::{MaterialDesc, MeshDesc, NodeDesc, SceneBuilder};
+    let tilt = 89f32.to_radians();
+    let (axis_u, axis_v) = (glam::Vec3::X, glam::Vec3::new(0.0, tilt.sin(), tilt.cos()));
+    let slivers = 400;
+    let mut mesh = MeshDesc {
+        name: "slivers".into(),
+        positions: Vec::new(),
+        normals: None,
+        uv0: None,
+        uv1: Some(Vec::new()),
+        indices: Vec::new(),
+        material: 0,
+    };
+    // Strip of slivers: vertices along the bottom and top edges, alternating.
+    for k in 0..=slivers {
+        let u = k as f32 / slivers as f32;
+        for v in [0.0f32, 1.0] {
+            let p = axis_u * (u - 0.5) + axis_v * (v - 0.5);
+            mesh.positions.push(p.to_array());
+            mesh.uv1
+                .as_mut()
+                .unwrap()
+                .push([0.05 + 0.9 * u, 0.05 + 0.9 * v]);
+        }
+    }
+    for k in 0..slivers {
+        let (a, b, c, d) = (2 * k, 2 * k + 1, 2 * k + 2, 2 * k + 3);
+        mesh.indices.extend([a, c, b, b, c, d]);
+    }
+    let mut s = SceneBuilder::new();
+    s.environment([1.0; 3]);
+    s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
+    let m = s.mesh(mesh);
+    s.node(NodeDesc::new("slivers", Some(m)).with_lightmap("slivers", 32));
+    let scene = common::scene(&s, "grazing");
+    let out = common::bake_checked(&scene, &common::small(256, 128));
+    let (mean, worst, n) = common::deviation(&out, 1.0);
+    eprintln!("grazing sliver plane: {n} texels, mean {mean:.5}, worst {worst:.5}");
+    assert!(out.lightmaps[0].rgba.iter().all(|v| v.is_finite()));
+    assert!(n > 500);
+    assert!(
+        (mean - 1.0).abs() < 0.01 && worst < 0.05,
+        "mean {mean}, worst {worst}"
+    );
+}

@@ -26,9 +26,10 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
         running(&library::open_sky(16), "plan_open_sky", &defaults),
         vec![pass::BUNDLES, pass::ENVIRONMENT, pass::BOUNCES]
     );
+    // Every wall emits: emitters that large are left to the bundles, not light-sampled.
     assert_eq!(
         running(&library::furnace(0.5, 1.0, 16), "plan_furnace", &defaults),
-        vec![pass::DIRECT_EMITTERS, pass::BUNDLES, pass::BOUNCES]
+        vec![pass::BUNDLES, pass::BOUNCES]
     );
     // Black surfaces under a sky: one bounce of sky light, no burn-in, no direct pass.
     assert_eq!(

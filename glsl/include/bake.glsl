@@ -17,8 +17,6 @@ layout(push_constant) uniform Push {
 } pc;
 
 #define PASS_ACCUMULATE 1u
-// Emitters are handled by the direct pass: bundles carry no emitted radiance.
-#define PASS_DIRECT_EMITTERS 2u
 // Lines that leave the scene look up the environment map (else the constant radiance).
 #define PASS_ENVIRONMENT_MAP 4u
 // This accumulated direction belongs to the odd half (self-estimated error).

@@ -10,7 +10,8 @@
 #define BINDING_NODES 1
 // One fragment counter per tile; values above the node capacity mean overflow.
 #define BINDING_COUNTERS 2
-// Per material: vec4(albedo, double_sided), vec4(emitted radiance, 0).
+// Per material: vec4(albedo, double_sided), vec4(emitted radiance, 1 if the direct pass
+// samples it, else 0).
 #define BINDING_MATERIALS 3
 // Per texel: vec4(EMA of gathered radiance sums, EMA of fragment counts); lookups read it.
 #define BINDING_ESTIMATE 4

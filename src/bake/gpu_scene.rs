@@ -34,7 +34,9 @@ pub struct GpuScene {
 }
 
 impl GpuScene {
-    pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> Result<Self> {
+    /// Uploads `scene`; `sampled[m]` marks materials whose emission the direct pass samples
+    /// (the exchange then leaves it out).
+    pub fn upload(ctx: &Arc<Context>, scene: &Scene, sampled: &[bool]) -> Result<Self> {
         let mut lightmap_offsets = Vec::with_capacity(scene.lightmaps.len());
         let mut texel_count: u64 = 0;
         for lm in &scene.lightmaps {
@@ -81,7 +83,8 @@ impl GpuScene {
         let materials: Vec<[f32; 4]> = scene
             .materials
             .iter()
-            .flat_map(|m| {
+            .zip(sampled)
+            .flat_map(|(m, &sampled)| {
                 [
                     [
                         m.albedo.x,
@@ -89,7 +92,12 @@ impl GpuScene {
                         m.albedo.z,
                         if m.double_sided { 1.0 } else { 0.0 },
                     ],
-                    [m.emission.x, m.emission.y, m.emission.z, 0.0],
+                    [
+                        m.emission.x,
+                        m.emission.y,
+                        m.emission.z,
+                        if sampled { 1.0 } else { 0.0 },
+                    ],
                 ]
             })
             .collect();

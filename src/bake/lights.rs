@@ -66,11 +66,22 @@ struct EmissiveTriangle {
     double_sided: bool,
 }
 
-fn emissive_triangles(scene: &Scene) -> Vec<EmissiveTriangle> {
+/// The scene's emissive triangles, each once: an exact duplicate (same corners, same facing,
+/// e.g. a mesh instanced twice in place) is skipped, because a receiver sees only one of two
+/// coincident surfaces, and sampling both would double their light.
+fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> {
     let mut out = Vec::new();
+    let quantum = 1e-6 * scene.bounds.radius().max(f32::MIN_POSITIVE);
+    let key = |corners: &[Vec3; 3], normal: Vec3| {
+        let q = |v: Vec3| (v / quantum).round().as_ivec3().to_array();
+        let mut c = corners.map(q);
+        c.sort();
+        (c, q(normal * quantum * 1e3))
+    };
+    let mut seen = std::collections::HashSet::new();
     for instance in &scene.instances {
         let material = &scene.materials[instance.material];
-        if luminance(material.emission) <= 0.0 {
+        if luminance(material.emission) <= 0.0 || !sampled[instance.material] {
             continue;
         }
         for tri in instance.indices.chunks_exact(3) {
@@ -78,6 +89,9 @@ fn emissive_triangles(scene: &Scene) -> Vec<EmissiveTriangle> {
             let cross = (corners[1] - corners[0]).cross(corners[2] - corners[0]);
             let area = 0.5 * cross.length();
             if !(area > 0.0 && area.is_finite()) {
+                continue;
+            }
+            if !seen.insert(key(&corners, cross.normalize())) {
                 continue;
             }
             out.push(EmissiveTriangle {
@@ -92,17 +106,63 @@ fn emissive_triangles(scene: &Scene) -> Vec<EmissiveTriangle> {
     out
 }
 
+/// A material whose emitting surfaces cover more than this fraction of the scene's surface
+/// area is lit through the bundles, not sampled: large emitters (glowing walls, a furnace)
+/// subtend large solid angles, which bundle directions find often and without the 1/d²
+/// spikes point samples give next to them (a furnace of emitting walls at 32² texels: 256
+/// light samples leave a 25 % worst texel, bundles alone 0.01 %). Small emitters (a lamp)
+/// are what light sampling is for.
+pub const LARGE_EMITTER_AREA_FRACTION: f64 = 0.05;
+
+/// Per material: its emitting area as a fraction of the scene's surface area.
+pub fn emitter_area_fractions(scene: &Scene) -> Vec<f64> {
+    let mut area = vec![0.0f64; scene.materials.len()];
+    let mut total = 0.0f64;
+    for instance in &scene.instances {
+        for tri in instance.indices.chunks_exact(3) {
+            let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+            let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length() as f64;
+            if a.is_finite() {
+                total += a;
+                area[instance.material] += a;
+            }
+        }
+    }
+    scene
+        .materials
+        .iter()
+        .zip(area)
+        .map(|(m, a)| {
+            if luminance(m.emission) > 0.0 && total > 0.0 {
+                a / total
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// Per material: whether the direct pass samples its emission (it emits, covers at most
+/// [`LARGE_EMITTER_AREA_FRACTION`] of the scene, and light sampling is on).
+pub fn sampled_materials(scene: &Scene, direct_light: bool) -> Vec<bool> {
+    emitter_area_fractions(scene)
+        .into_iter()
+        .map(|f| direct_light && f > 0.0 && f <= LARGE_EMITTER_AREA_FRACTION)
+        .collect()
+}
+
 /// Total emitted power proxy Σ area × luminance(Le) (0 when nothing emits).
 pub fn emitter_weight(scene: &Scene) -> f64 {
-    emissive_triangles(scene)
+    emissive_triangles(scene, &vec![true; scene.materials.len()])
         .iter()
         .map(|t| t.area as f64 * luminance(t.emission) as f64)
         .sum()
 }
 
-/// `count` stratified light samples on the scene's emitters (empty if nothing emits).
-pub fn emitter_samples(scene: &Scene, count: u32, seed: u64) -> Vec<GpuLight> {
-    let triangles = emissive_triangles(scene);
+/// `count` stratified light samples on the emitters of the `sampled` materials (empty if
+/// none emits).
+pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -> Vec<GpuLight> {
+    let triangles = emissive_triangles(scene, sampled);
     if triangles.is_empty() || count == 0 {
         return Vec::new();
     }
@@ -277,7 +337,7 @@ mod tests {
         ];
         let scene = quad_scene([3.0, 2.0, 1.0], corners);
         let n = 64;
-        let samples = emitter_samples(&scene, n, 9);
+        let samples = emitter_samples(&scene, &[true], n, 9);
         assert_eq!(samples.len(), n as usize);
         // Σ weight = Le · area.
         let sum: Vec3 = samples
@@ -312,6 +372,6 @@ mod tests {
     #[test]
     fn nothing_emits_no_samples() {
         let corners = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, 1.0), Vec3::Z];
-        assert!(emitter_samples(&quad_scene([0.0; 3], corners), 16, 1).is_empty());
+        assert!(emitter_samples(&quad_scene([0.0; 3], corners), &[true], 16, 1).is_empty());
     }
 }

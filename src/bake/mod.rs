@@ -45,7 +45,7 @@ use bundle::{Tiling, Window};
 use direct::{DirectPass, DirectStats, ShadowBias};
 use env_sampling::LineDistribution;
 use exchange::{groups_for, ExchangePasses};
-use push::{Push, PASS_ACCUMULATE, PASS_DIRECT_EMITTERS, PASS_ENVIRONMENT_MAP, PASS_ODD_HALF};
+use push::{Push, PASS_ACCUMULATE, PASS_ENVIRONMENT_MAP, PASS_ODD_HALF};
 
 /// Bake parameters (the command line's, with its defaults).
 #[derive(Clone, Debug)]
@@ -157,6 +157,8 @@ pub struct BakePlan {
     pub burn_in: u32,
     /// Burn-in the albedo would need, when more than half the directions (then capped).
     pub burn_in_wanted: Option<u32>,
+    /// Per material: whether the direct pass samples its emission (else bundles carry it).
+    pub sampled_materials: Vec<bool>,
 }
 
 /// Names of the bake plan's entries (what tests and the manifest refer to).
@@ -172,22 +174,52 @@ pub mod pass {
 
 impl BakePlan {
     pub fn new(scene: &Scene, settings: &BakeSettings) -> Self {
-        let emitters = scene.has_emitters();
         let environment = scene.has_environment();
         let max_albedo = scene.max_albedo();
-        let direct = emitters && settings.direct_light;
+        let fractions = lights::emitter_area_fractions(scene);
+        let sampled_materials = lights::sampled_materials(scene, settings.direct_light);
+        let used = |m: usize| scene.instances.iter().any(|i| i.material == m);
+        let sampled_names: Vec<String> = (0..scene.materials.len())
+            .filter(|&m| sampled_materials[m] && used(m))
+            .map(|m| {
+                format!(
+                    "'{}' ({:.1} % of the area)",
+                    scene.materials[m].name,
+                    100.0 * fractions[m]
+                )
+            })
+            .collect();
+        let large_names: Vec<String> = (0..scene.materials.len())
+            .filter(|&m| fractions[m] > 0.0 && !sampled_materials[m] && used(m))
+            .map(|m| {
+                format!(
+                    "'{}' ({:.1} % of the area)",
+                    scene.materials[m].name,
+                    100.0 * fractions[m]
+                )
+            })
+            .collect();
+        let direct = !sampled_names.is_empty();
+        let bundle_emitters = !large_names.is_empty();
         let mut passes = vec![PlannedPass {
             name: pass::DIRECT_EMITTERS,
             runs: direct,
-            why: match (emitters, settings.direct_light) {
-                (true, true) => format!(
-                    "the scene has emitters: {} light samples with shadow maps",
-                    settings.light_samples
-                ),
-                (true, false) => {
-                    "turned off (--direct off): bundles carry the emitters' light".into()
-                }
-                (false, _) => "no emissive surfaces".into(),
+            why: if direct {
+                format!(
+                    "{} light samples with shadow maps on {}",
+                    settings.light_samples,
+                    sampled_names.join(", ")
+                )
+            } else if bundle_emitters && !settings.direct_light {
+                "turned off (--direct off): bundles carry the emitters' light".into()
+            } else if bundle_emitters {
+                format!(
+                    "every emitter is large ({}; over {:.0} %): bundles find it",
+                    large_names.join(", "),
+                    100.0 * lights::LARGE_EMITTER_AREA_FRACTION
+                )
+            } else {
+                "no emissive surfaces".into()
             },
         }];
         let punctual = scene.has_lights();
@@ -203,14 +235,14 @@ impl BakePlan {
         // Bundles carry whatever light sampling does not: the environment, emitters when
         // the direct pass is off, and every reflection.
         let sampled = direct || punctual;
-        let bundles = environment || (emitters && !direct) || (sampled && max_albedo > 0.0);
+        let bundles = environment || bundle_emitters || (sampled && max_albedo > 0.0);
         passes.push(PlannedPass {
             name: pass::BUNDLES,
             runs: bundles,
             why: if environment {
                 "the scene has an environment".into()
-            } else if emitters && !direct {
-                "emitters, without the direct pass".into()
+            } else if bundle_emitters {
+                format!("emitters carried by bundles: {}", large_names.join(", "))
             } else if bundles {
                 format!("indirect light: largest albedo {max_albedo:.3}")
             } else if sampled {
@@ -282,6 +314,7 @@ impl BakePlan {
             passes,
             burn_in,
             burn_in_wanted,
+            sampled_materials,
         }
     }
 
@@ -738,7 +771,7 @@ fn run_gpu(
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<GpuResults> {
-    let gpu_scene = GpuScene::upload(ctx, scene)?;
+    let gpu_scene = GpuScene::upload(ctx, scene, &plan.sampled_materials)?;
     let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
     let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
     layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
@@ -774,7 +807,12 @@ fn run_gpu(
             .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
         let mut samples = Vec::new();
         if plan.runs(pass::DIRECT_EMITTERS) {
-            samples = lights::emitter_samples(scene, settings.light_samples, settings.seed);
+            samples = lights::emitter_samples(
+                scene,
+                &plan.sampled_materials,
+                settings.light_samples,
+                settings.seed,
+            );
         }
         if plan.runs(pass::PUNCTUAL) {
             samples.extend(lights::punctual_lights(scene));
@@ -797,11 +835,12 @@ fn run_gpu(
         stats.direct_seconds = started.elapsed().as_secs_f64();
     }
     if plan.runs(pass::BUNDLES) {
-        let carried_emission = if plan.runs(pass::DIRECT_EMITTERS) {
-            0.0
-        } else {
-            scene.max_emitted_radiance()
-        };
+        let carried_emission = scene
+            .instances
+            .iter()
+            .filter(|i| !plan.sampled_materials[i.material])
+            .map(|i| scene.materials[i.material].emission.max_element())
+            .fold(0.0f32, f32::max);
         let max_source = carried_emission
             .max(scene.max_environment_radiance())
             .max(scene.max_albedo() * max_direct) as f64;
@@ -911,9 +950,6 @@ fn run_directions(
     }
     let decay = 1.0 - 1.0 / settings.lookup_window;
     let mut flags = 0;
-    if plan.runs(pass::DIRECT_EMITTERS) {
-        flags |= PASS_DIRECT_EMITTERS;
-    }
     if scene.environment_map.is_some() {
         flags |= PASS_ENVIRONMENT_MAP;
     }

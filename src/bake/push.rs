@@ -23,8 +23,6 @@ pub struct Push {
 
 /// `pass_info[1]`: add this direction to the output accumulators.
 pub const PASS_ACCUMULATE: u32 = 1;
-/// `pass_info[1]`: the direct pass sampled the emitters; bundles carry no emission.
-pub const PASS_DIRECT_EMITTERS: u32 = 2;
 /// `pass_info[1]`: lines leaving the scene look up the environment map.
 pub const PASS_ENVIRONMENT_MAP: u32 = 4;
 /// `pass_info[1]`: this accumulated direction is in the odd half (error estimate).

@@ -159,7 +159,7 @@ pub fn render(
         texels.extend(image.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2], t[3]]));
     }
 
-    let gpu_scene = GpuScene::upload(ctx, scene)?;
+    let gpu_scene = GpuScene::upload(ctx, scene, &vec![false; scene.materials.len()])?;
     let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
     let pixels = width as u64 * height as u64;
     let depth = Buffer::new(ctx, "preview depth", BufferDesc::storage(pixels * 4))?;
