@@ -179,26 +179,19 @@ impl BakePlan {
         let fractions = lights::emitter_area_fractions(scene);
         let sampled_materials = lights::sampled_materials(scene, settings.direct_light);
         let used = |m: usize| scene.instances.iter().any(|i| i.material == m);
-        let sampled_names: Vec<String> = (0..scene.materials.len())
-            .filter(|&m| sampled_materials[m] && used(m))
-            .map(|m| {
-                format!(
-                    "'{}' ({:.1} % of the area)",
-                    scene.materials[m].name,
-                    100.0 * fractions[m]
-                )
-            })
-            .collect();
-        let large_names: Vec<String> = (0..scene.materials.len())
-            .filter(|&m| fractions[m] > 0.0 && !sampled_materials[m] && used(m))
-            .map(|m| {
-                format!(
-                    "'{}' ({:.1} % of the area)",
-                    scene.materials[m].name,
-                    100.0 * fractions[m]
-                )
-            })
-            .collect();
+        let names = |sampled: bool| -> Vec<String> {
+            (0..scene.materials.len())
+                .filter(|&m| fractions[m] > 0.0 && sampled_materials[m] == sampled && used(m))
+                .map(|m| {
+                    format!(
+                        "'{}' ({:.1} % of the area)",
+                        scene.materials[m].name,
+                        100.0 * fractions[m]
+                    )
+                })
+                .collect()
+        };
+        let (sampled_names, large_names) = (names(true), names(false));
         let direct = !sampled_names.is_empty();
         let bundle_emitters = !large_names.is_empty();
         let mut passes = vec![PlannedPass {
@@ -1033,43 +1026,16 @@ fn run_directions(
                     ],
                     ..Default::default()
                 };
-                // Plain draws, then tessellated ones (one render pass per pipeline).
-                for tessellated_pass in [false, true] {
-                    let draws: Vec<_> = gpu
-                        .scene
-                        .draws
-                        .iter()
-                        .filter(|d| d.tessellation.is_some() == tessellated_pass)
-                        .collect();
-                    if draws.is_empty() {
-                        continue;
-                    }
-                    gpu.commands.begin_raster(
-                        raster.for_draw(tessellated_pass),
-                        &gpu.layout,
-                        origin,
-                        size,
-                    );
-                    gpu.commands
-                        .bind_geometry(&gpu.scene.vertices, &gpu.scene.indices);
-                    for draw in draws {
-                        surface_push.draw = [
-                            draw.lightmap_first_texel,
-                            draw.lightmap_width,
-                            draw.lightmap_height,
-                            draw.material,
-                        ];
-                        (surface_push.tessellation, surface_push.displacement) =
-                            surface::tessellation_push(draw.tessellation.as_ref(), cap);
-                        gpu.commands.draw_indexed(
-                            &gpu.layout,
-                            surface_push.bytes(),
-                            draw.first_index,
-                            draw.index_count,
-                        );
-                    }
-                    gpu.commands.end_raster();
-                }
+                surface::record_draws(
+                    &gpu.commands,
+                    &raster,
+                    &gpu.layout,
+                    &gpu.scene,
+                    &mut surface_push,
+                    cap,
+                    origin,
+                    size,
+                );
                 if let Some(ts) = &timestamps {
                     gpu.commands.timestamp(ts, 1 + 2 * tile);
                 }

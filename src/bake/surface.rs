@@ -8,9 +8,13 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use ash::vk;
 
+use super::gpu_scene::GpuScene;
+use super::push::SurfacePush;
 use crate::scene::tessellation::{Tessellation, TessellationDensity};
 use crate::vk::shaders;
-use crate::vk::{BindingLayout, Context, RasterPipeline, RasterPipelineDesc, VertexLayout};
+use crate::vk::{
+    BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc, VertexLayout,
+};
 
 /// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
 pub const VERTEX_FLOATS: usize = 10;
@@ -137,5 +141,45 @@ impl SurfacePipelines {
             (Some(t), true) => t,
             _ => &self.plain,
         }
+    }
+}
+
+/// Records every draw of `scene` into the rectangle (`origin`, `size`): plain draws, then
+/// tessellated ones (one render pass per pipeline), each with its light-map range, material
+/// and tessellation parameters in `push` (whose projection and target the caller set).
+#[allow(clippy::too_many_arguments)]
+pub fn record_draws(
+    commands: &Commands,
+    pipelines: &SurfacePipelines,
+    layout: &BindingLayout,
+    scene: &GpuScene,
+    push: &mut SurfacePush,
+    cap: u32,
+    origin: [u32; 2],
+    size: [u32; 2],
+) {
+    for tessellated in [false, true] {
+        let draws: Vec<_> = scene
+            .draws
+            .iter()
+            .filter(|d| d.tessellation.is_some() == tessellated)
+            .collect();
+        if draws.is_empty() {
+            continue;
+        }
+        commands.begin_raster(pipelines.for_draw(tessellated), layout, origin, size);
+        commands.bind_geometry(&scene.vertices, &scene.indices);
+        for draw in draws {
+            push.draw = [
+                draw.lightmap_first_texel,
+                draw.lightmap_width,
+                draw.lightmap_height,
+                draw.material,
+            ];
+            (push.tessellation, push.displacement) =
+                tessellation_push(draw.tessellation.as_ref(), cap);
+            commands.draw_indexed(layout, push.bytes(), draw.first_index, draw.index_count);
+        }
+        commands.end_raster();
     }
 }

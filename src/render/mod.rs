@@ -192,30 +192,16 @@ pub fn render(
     commands.transfer_to_shaders();
     for pass in 0..2u32 {
         push.target = [width, height, pass, 0];
-        for tessellated_pass in [false, true] {
-            let draws: Vec<_> = gpu_scene
-                .draws
-                .iter()
-                .filter(|d| d.tessellation.is_some() == tessellated_pass)
-                .collect();
-            if draws.is_empty() {
-                continue;
-            }
-            commands.begin_raster(pipelines.for_draw(tessellated_pass), &layout, [0, 0], size);
-            commands.bind_geometry(&gpu_scene.vertices, &gpu_scene.indices);
-            for draw in draws {
-                push.draw = [
-                    draw.lightmap_first_texel,
-                    draw.lightmap_width,
-                    draw.lightmap_height,
-                    draw.material,
-                ];
-                (push.tessellation, push.displacement) =
-                    surface::tessellation_push(draw.tessellation.as_ref(), cap);
-                commands.draw_indexed(&layout, push.bytes(), draw.first_index, draw.index_count);
-            }
-            commands.end_raster();
-        }
+        surface::record_draws(
+            &commands,
+            &pipelines,
+            &layout,
+            &gpu_scene,
+            &mut push,
+            cap,
+            [0, 0],
+            size,
+        );
         commands.compute_to_next_raster();
     }
     commands.submit_and_wait()?;
