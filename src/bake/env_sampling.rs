@@ -330,11 +330,7 @@ mod tests {
     }
 
     fn map(width: u32, height: u32, f: impl Fn(u32, u32) -> Vec3, rotation: f32) -> EnvironmentMap {
-        let texels = (0..height)
-            .flat_map(|y| (0..width).map(move |x| (x, y)))
-            .map(|(x, y)| f(x, y))
-            .collect();
-        EnvironmentMap::from_texels(width, height, texels, rotation, "test".into()).unwrap()
+        EnvironmentMap::from_fn(width, height, f, rotation)
     }
 
     /// A gradient sky, a dim ground with a gradient, a small very bright disc (the sun) and a

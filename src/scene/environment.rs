@@ -417,6 +417,22 @@ impl EnvironmentMap {
         Vec3::new(sum[0] as f32, sum[1] as f32, sum[2] as f32)
     }
 
+    /// A map whose texel (x, y) is `f(x, y)` (for tests and synthetic skies). Panics on
+    /// invalid values, like a test wants.
+    pub fn from_fn(
+        width: u32,
+        height: u32,
+        f: impl Fn(u32, u32) -> Vec3,
+        rotation_degrees: f32,
+    ) -> Self {
+        let texels = (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .map(|(x, y)| f(x, y))
+            .collect();
+        Self::from_texels(width, height, texels, rotation_degrees, "synthetic".into())
+            .expect("a valid synthetic map")
+    }
+
     /// Largest channel value of any texel.
     pub fn max_radiance(&self) -> f32 {
         self.texels
@@ -435,11 +451,7 @@ mod tests {
     }
 
     fn map(width: u32, height: u32, f: impl Fn(u32, u32) -> Vec3, rotation: f32) -> EnvironmentMap {
-        let texels = (0..height)
-            .flat_map(|y| (0..width).map(move |x| (x, y)))
-            .map(|(x, y)| f(x, y))
-            .collect();
-        EnvironmentMap::from_texels(width, height, texels, rotation, "test".into()).unwrap()
+        EnvironmentMap::from_fn(width, height, f, rotation)
     }
 
     #[test]
