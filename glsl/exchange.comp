@@ -92,7 +92,7 @@ Sky environment_of_bundle() {
     if ((pc.pass_info.y & PASS_ENVIRONMENT_MAP) == 0u) {
         return Sky(pc.environment.rgb, pc.environment.rgb);
     }
-    vec3 forward = pc.axis_forward.xyz;
+    vec3 forward = pc.forward.xyz;
     return Sky(environment_map_radiance(-forward), environment_map_radiance(forward));
 }
 

@@ -29,7 +29,7 @@ void main() {
     // Importance-sampled directions count by their weight (1 for uniform ones), in the
     // radiance sums and the fragment counts alike, so the ratio stays exact for constant
     // incident radiance.
-    vec4 direction_sample = vec4(sum, float(count)) * uintBitsToFloat(pc.draw.x);
+    vec4 direction_sample = vec4(sum, float(count)) * pc.forward.w;
 
     estimate[texel] = estimate[texel] * pc.environment.w + direction_sample;
 

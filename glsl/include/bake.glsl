@@ -1,18 +1,14 @@
-// Push constants and buffers shared by the bundle raster and the exchange/resolve passes.
+// Push constants of the exchange and resolve passes, and the buffers they share.
 #ifndef BAKE_GLSL
 #define BAKE_GLSL
 #include "buffers.glsl"
 
-// 128 bytes, mirrored by `bake::push::Push` on the Rust side.
+// 64 bytes, mirrored by `bake::push::Push` on the Rust side. (The raster passes push
+// `SurfacePush` instead, glsl/include/surface.glsl.)
 layout(push_constant) uniform Push {
-    vec4 center_scale;   // bundle window centre (xyz), 1 / window radius (w)
-    vec4 axis_u;         // window x axis (xyz), sub-pixel jitter in clip units (w)
-    vec4 axis_v;         // window y axis (xyz), sub-pixel jitter in clip units (w)
-    vec4 axis_forward;   // projection direction (xyz), 1 / (2 * depth radius) (w)
-    uvec4 draw;          // raster: light-map first texel, width, height, material;
-                         // resolve: x = bits of this direction's importance weight
+    vec4 forward;        // bundle direction (xyz), importance weight of this direction (w)
     uvec4 tile;          // tile width, height (pixels), counter slot, node capacity
-    uvec4 pass_info;     // texel count, flags (PASS_ACCUMULATE), fixed-point bits, tile origin (x | y << 16)
+    uvec4 pass_info;     // texel count, flags (PASS_*), fixed-point bits, unused
     vec4 environment;    // constant environment radiance (rgb), estimate EMA decay (w)
 } pc;
 

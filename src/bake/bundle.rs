@@ -87,22 +87,10 @@ impl Window {
         .transpose()
     }
 
-    /// Writes the window (centre, axes, scales) into the compute passes' push constants.
-    pub fn apply(&self, push: &mut Push) {
-        push.center_scale = [
-            self.center.x,
-            self.center.y,
-            self.center.z,
-            1.0 / self.radius,
-        ];
-        push.axis_u = [self.u.x, self.u.y, self.u.z, self.jitter_clip[0]];
-        push.axis_v = [self.v.x, self.v.y, self.v.z, self.jitter_clip[1]];
-        push.axis_forward = [
-            self.forward.x,
-            self.forward.y,
-            self.forward.z,
-            1.0 / (2.0 * self.radius),
-        ];
+    /// Writes the bundle direction and its importance weight into the compute passes' push
+    /// constants (the raster passes get the whole window as [`Window::view_projection`]).
+    pub fn apply(&self, push: &mut Push, weight: f32) {
+        push.forward = [self.forward.x, self.forward.y, self.forward.z, weight];
     }
 }
 

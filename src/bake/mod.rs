@@ -983,7 +983,7 @@ fn run_directions(
         loop {
             let tiling = lists.tiling;
             let mut push = base_push;
-            window.apply(&mut push);
+            window.apply(&mut push, weight);
             if accumulate {
                 push.pass_info[1] |= PASS_ACCUMULATE;
                 if directions::in_odd_half(index as u64) {
@@ -1009,7 +1009,6 @@ fn run_directions(
                 }
                 tiles_used = tile + 1;
                 push.tile = [size[0], size[1], tile, lists.capacity as u32];
-                push.pass_info[3] = origin[0] | (origin[1] << 16);
                 gpu.commands.fill_range(
                     &lists.heads,
                     size[0] as u64 * size[1] as u64 * 4,
@@ -1052,7 +1051,6 @@ fn run_directions(
                 gpu.commands.compute_to_next_raster();
             }
             gpu.commands.compute_to_compute();
-            push.draw = [weight.to_bits(), 0, 0, 0];
             gpu.commands.dispatch(
                 &passes.resolve,
                 &gpu.layout,

@@ -2,20 +2,16 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// 128 bytes, laid out exactly like `Push` in `glsl/include/bake.glsl`.
+/// Push constants of the exchange and resolve passes, laid out exactly like `Push` in
+/// `glsl/include/bake.glsl` (64 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct Push {
-    pub center_scale: [f32; 4],
-    pub axis_u: [f32; 4],
-    pub axis_v: [f32; 4],
-    pub axis_forward: [f32; 4],
-    /// Raster: light-map first texel, width, height, material. Resolve: x = bits of the
-    /// direction's importance weight.
-    pub draw: [u32; 4],
+    /// Bundle direction (xyz), importance weight of this direction (w).
+    pub forward: [f32; 4],
     /// Tile width, height, counter slot, node capacity.
     pub tile: [u32; 4],
-    /// Texel count, flags, fixed-point bits, tile origin (x | y << 16).
+    /// Texel count, flags, fixed-point bits, unused.
     pub pass_info: [u32; 4],
     /// Environment radiance (rgb), estimate decay (w).
     pub environment: [f32; 4],
@@ -28,7 +24,7 @@ pub const PASS_ENVIRONMENT_MAP: u32 = 4;
 /// `pass_info[1]`: this accumulated direction is in the odd half (error estimate).
 pub const PASS_ODD_HALF: u32 = 8;
 
-const _: () = assert!(std::mem::size_of::<Push>() == crate::vk::PUSH_CONSTANT_BYTES as usize);
+const _: () = assert!(std::mem::size_of::<Push>() <= crate::vk::PUSH_CONSTANT_BYTES as usize);
 
 impl Push {
     pub fn bytes(&self) -> &[u8] {
