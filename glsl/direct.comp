@@ -5,11 +5,14 @@
 //   area sample (a point on an emitter, weight = Le A / (p N)):  Le A cos_x cos_y / (p N d^2)
 //   point or spot light (weight = intensity in cd):             I cos_x / d^2 * cone * range
 //   directional light (weight = illuminance in lux):            E cos_x
-// The texel's point comes from the texel G-buffer. The shadow test compares the receiver's
-// distance from the light with the map's nearest distance, allowing a bias of a constant
-// plus a slope-scaled number of map pixels (a tilted receiver spans more depth per pixel),
-// and looks up from a point moved a fraction of a texel along the normal, so surfaces do
-// not shadow themselves; casters nearer than that margin to the receiver do not cast.
+// The texel's point comes from the texel G-buffer. The shadow test looks up from a point
+// moved a fraction of a texel along the normal, and compares the map's nearest distance
+// with the receiver's plane where the map sampled it: the distance, along the ray through
+// the centre of the map pixel, to the plane through the lookup point. Comparing with the
+// receiver point itself instead needs a slope-scaled bias (a tilted receiver spans more
+// depth across one pixel) of a pixel or more, which lets light through a zero-thickness
+// wall onto texels within that distance of it. The remaining bias (a fraction of a pixel,
+// plus an optional slope term) only covers rounding and curved receivers.
 #include "light.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
@@ -71,8 +74,14 @@ void main() {
             uvec2 pixel = map_pixel(d.xy / radius, resolution);
             float stored = stored_distance(light.shadow.x + pixel.y * resolution + pixel.x);
             float pixel_world = 2.0 * radius / float(resolution);
+            // The receiver's plane along the pixel's centre ray (parallel to the axis).
+            vec3 n_frame = to_light_frame(light, n);
+            vec2 shift = pixel_center_ndc(pixel, resolution) * radius - d.xy;
+            float along = -dot(n_frame.xy, shift) / min(n_frame.z, -1e-6);
+            float limit = MAX_SLOPE * pixel_world;
+            float receiver = d.z + radius + clamp(along, -limit, limit);
             float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
-            if (d.z + radius > stored + bias) continue;
+            if (receiver > stored + bias) continue;
             sum += light.power.rgb * cos_x;
             continue;
         }
@@ -103,8 +112,14 @@ void main() {
         vec4 clip = cube_clip(d, face, light.frame_u.w);
         uvec2 pixel = map_pixel(clip.xy / clip.w, resolution);
         float stored = stored_distance(light.shadow.x + (face * resolution + pixel.y) * resolution + pixel.x);
-        float receiver = length(d);
-        float pixel_world = receiver * 2.0 / float(resolution);
+        float lookup_distance = length(d);
+        float pixel_world = lookup_distance * 2.0 / float(resolution);
+        // The receiver's plane along the pixel's centre ray: t = n.(q - light) / n.ray.
+        vec3 ray = normalize(cube_direction(pixel_center_ndc(pixel, resolution), face));
+        float facing = dot(to_light_frame(light, n), ray);
+        float plane = facing < -1e-6 ? dot(to_light_frame(light, n), d) / facing : lookup_distance;
+        float limit = MAX_SLOPE * pixel_world;
+        float receiver = clamp(plane, lookup_distance - limit, lookup_distance + limit);
         float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
         if (receiver > stored + bias) continue;
         sum += light.power.rgb * cos_x * factor;

@@ -28,15 +28,49 @@ Fragment unpack(uvec4 node) {
     return Fragment(uintBitsToFloat(node.x), node.y, node.z);
 }
 
-// Total order: depth, then texel and flags, so coplanar fragments sort the same every time.
+bool faces_camera(Fragment f) {
+    return (f.flags & 1u) != 0u;
+}
+
+// Total order, so that coplanar fragments sort the same every time: depth; at equal depth
+// the fragment facing the camera first (see `order_zero_thickness`); then texel and flags.
 bool before(Fragment a, Fragment b) {
     if (a.depth != b.depth) return a.depth < b.depth;
+    if (faces_camera(a) != faces_camera(b)) return faces_camera(a);
     if (a.texel != b.texel) return a.texel < b.texel;
     return a.flags < b.flags;
 }
 
-bool faces_camera(Fragment f) {
-    return (f.flags & 1u) != 0u;
+// Depths closer than this (in units of the bundle's depth range) are one surface: two
+// triangles rasterized on the same plane interpolate depths that differ by a few ulps.
+const float ZERO_THICKNESS_DEPTH = 1.0 / 1048576.0;
+
+// Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
+// grazes a room's concave edge also meets an away-facing and then a camera-facing fragment
+// within the tolerance, but on surfaces at an angle; that pair must keep its order.)
+bool back_to_back(Fragment a, Fragment b) {
+    return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
+}
+
+// A zero-thickness wall is two back-to-back faces at the same depth. Read as the two sides
+// of a thin slab, the face that looks at the camera comes first and the one that looks away
+// second, so each gathers from its own side. In the other order each would gather from the
+// other one (they face each other), and light would cross the wall. After the exact sort,
+// move each camera-facing fragment in front of back-to-back away-facing ones within the
+// tolerance; the input is the uniquely sorted list, so the result is still independent of
+// list order.
+void order_zero_thickness(inout Fragment sorted[SORTED_LIST_CAPACITY], uint n) {
+    for (uint i = 1u; i < n; ++i) {
+        uint j = i;
+        while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
+                && sorted[j].depth - sorted[j - 1u].depth <= ZERO_THICKNESS_DEPTH
+                && back_to_back(sorted[j], sorted[j - 1u])) {
+            Fragment t = sorted[j];
+            sorted[j] = sorted[j - 1u];
+            sorted[j - 1u] = t;
+            j--;
+        }
+    }
 }
 
 // E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
@@ -138,6 +172,7 @@ void main() {
     }
 
     if (node == LIST_END) {
+        order_zero_thickness(sorted, n);
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
             if (faces_camera(f)) {
@@ -152,7 +187,8 @@ void main() {
         return;
     }
 
-    // Deep list: for each fragment, find its neighbour by scanning the whole list.
+    // Deep list: for each fragment, find its neighbour by scanning the whole list. Only
+    // exactly equal depths get the zero-thickness order here (through `before`).
     uint count = 0u;
     for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
         Fragment f = unpack(nodes[a]);

@@ -173,3 +173,83 @@ fn grazing_sliver_plane_sees_the_whole_sky() {
         "mean {mean}, worst {worst}"
     );
 }
+
+/// A zero-thickness wall: two rooms (1 m cubes, seen from inside) share the plane x = 0,
+/// where each room's wall is its own quad, back to back and exactly coincident. Room A has
+/// an emissive ceiling (carried by the bundles) and a point light (the direct pass); room B
+/// has no light and no path to A, so its light map should be black.
+///
+/// Bounds: B's mean below 1e-4 of A's mean, and every texel of B below 2e-3 of it. Not zero:
+/// a bundle line that passes exactly through an edge where both rooms' faces meet (the
+/// rasterizer snaps vertices to a sub-pixel grid, so a few lines per bake do) can miss B's
+/// faces there and meet A's at the same depth; each such line adds one fragment's worth,
+/// about 1e-3 of a texel's value. Before the wall fix the dark room's mean was 8.4 % of the
+/// lit room's; with black walls, the point light alone lit the dark texels next to the wall
+/// to 0.84 through the shadow maps, against a lit-room mean of 1.53.
+#[test]
+fn zero_thickness_wall_does_not_leak() {
+    use bundlebake::scene::builder::{
+        box_faces, chart_quads, reverse_quad, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
+    };
+    use glam::Vec3;
+    let room = |center_x: f32| -> Vec<[Vec3; 4]> {
+        box_faces(Vec3::new(center_x, 0.5, 0.5), Vec3::splat(0.5))
+            .into_iter()
+            .map(reverse_quad)
+            .collect()
+    };
+    // box_faces order: +x, -x, +y, -y, +z, -z. A's +x wall and B's -x wall lie on x = 0.
+    let mut a = room(-0.5);
+    let ceiling = a.remove(2);
+    let b = room(0.5);
+    let mut s = SceneBuilder::new();
+    let grey = s.material(MaterialDesc::diffuse("grey", [0.7; 3]));
+    let light = s.material(MaterialDesc::emissive("ceiling", [0.7; 3], [2.0; 3]));
+    let g = chart_quads(&[a, vec![ceiling], b], 64, library::GUTTER_TEXELS).unwrap();
+    let meshes = [
+        s.mesh(g[0].to_mesh("room_a", grey)),
+        s.mesh(g[1].to_mesh("ceiling_a", light)),
+        s.mesh(g[2].to_mesh("room_b", grey)),
+    ];
+    s.node(NodeDesc::new("room_a", Some(meshes[0])).with_lightmap("lit", 64));
+    s.node(NodeDesc::new("ceiling_a", Some(meshes[1])).with_lightmap("lit", 64));
+    s.node(NodeDesc::new("room_b", Some(meshes[2])).with_lightmap("dark", 64));
+    s.light(
+        LightDesc::point("lamp", [1.0; 3], 2.0),
+        NodeDesc {
+            translation: [-0.5, 0.6, 0.5],
+            ..NodeDesc::new("lamp", None)
+        },
+    );
+    let scene = common::scene(&s, "zero_thickness_wall");
+    let out = common::bake_checked(&scene, &common::small(512, 128));
+    let covered = |name: &str| -> Vec<f32> {
+        let index = scene.lightmaps.iter().position(|l| l.name == name).unwrap();
+        out.lightmaps[index]
+            .rgba
+            .chunks_exact(4)
+            .filter(|t| t[3] > 0.0)
+            .map(|t| t[0])
+            .collect()
+    };
+    let (lit, dark) = (covered("lit"), covered("dark"));
+    let lit_mean = lit.iter().sum::<f32>() / lit.len() as f32;
+    let dark_max = dark.iter().copied().fold(0.0f32, f32::max);
+    let dark_mean = dark.iter().sum::<f32>() / dark.len() as f32;
+    eprintln!(
+        "zero-thickness wall: lit room mean {lit_mean:.4}; dark room {} texels, mean {:.2e} and brightest {:.2e} of the lit mean",
+        dark.len(),
+        dark_mean / lit_mean,
+        dark_max / lit_mean
+    );
+    assert!(lit_mean > 1.0, "the lit room is dark: {lit_mean}");
+    assert!(dark.iter().all(|v| v.is_finite()));
+    assert!(
+        dark_mean <= 1e-4 * lit_mean,
+        "light leaks through the wall: the dark room's mean is {dark_mean}, the lit room's {lit_mean}"
+    );
+    assert!(
+        dark_max <= 2e-3 * lit_mean,
+        "light leaks through the wall: a dark-room texel reads {dark_max}, the lit room's mean is {lit_mean}"
+    );
+}

@@ -52,4 +52,17 @@ uvec2 map_pixel(vec2 ndc, uint resolution) {
     return uvec2(clamp(p, vec2(0.0), vec2(float(resolution) - 1.0)));
 }
 
+// Centre of a map pixel in clip coordinates (after the divide): where the rasterizer
+// sampled the distance that pixel stores.
+vec2 pixel_center_ndc(uvec2 pixel, uint resolution) {
+    return (vec2(pixel) + 0.5) / float(resolution) * 2.0 - 1.0;
+}
+
+// Direction (in the light's frame, not normalized) through clip point `ndc` of cube face `f`.
+vec3 cube_direction(vec2 ndc, uint f) {
+    vec3 forward, right, up;
+    cube_face(f, forward, right, up);
+    return forward + right * ndc.x + up * ndc.y;
+}
+
 #endif

@@ -38,8 +38,8 @@ pub struct ShadowBias {
 impl Default for ShadowBias {
     fn default() -> Self {
         Self {
-            constant_pixels: 1.0,
-            slope_pixels: 1.0,
+            constant_pixels: 0.25,
+            slope_pixels: 0.0,
             normal_offset_texels: 0.5,
         }
     }
