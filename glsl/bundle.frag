@@ -27,5 +27,8 @@ void main() {
 
     uint next = atomicExchange(heads[pixel_index], slot);
     // Depth along the bundle: gl_FragCoord.z, linear in world depth for an orthographic view.
-    nodes[slot] = uvec4(floatBitsToUint(gl_FragCoord.z), texel_index, (sp.draw.w << 1) | uint(gl_FrontFacing), next);
+    uint material = sp.draw.w & ~DRAW_DEPOSITS;
+    uint flags = (material << FRAGMENT_MATERIAL_SHIFT) | (gl_FrontFacing ? FRAGMENT_FACES_CAMERA : 0u)
+        | ((sp.draw.w & DRAW_DEPOSITS) != 0u ? FRAGMENT_DEPOSITS : 0u);
+    nodes[slot] = uvec4(floatBitsToUint(gl_FragCoord.z), texel_index, flags, next);
 }

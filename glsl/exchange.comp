@@ -21,7 +21,7 @@ layout(local_size_x = WORKGROUP_SIZE) in;
 struct Fragment {
     float depth;
     uint texel;
-    uint flags; // material << 1 | faces_camera
+    uint flags; // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
 };
 
 Fragment unpack(uvec4 node) {
@@ -29,7 +29,7 @@ Fragment unpack(uvec4 node) {
 }
 
 bool faces_camera(Fragment f) {
-    return (f.flags & 1u) != 0u;
+    return (f.flags & FRAGMENT_FACES_CAMERA) != 0u;
 }
 
 // Total order, so that coplanar fragments sort the same every time: depth; at equal depth
@@ -82,7 +82,7 @@ vec3 irradiance_estimate(uint texel) {
 
 // Radiance that `source` sends along the line towards `receiver`, which looks at it.
 vec3 radiance_towards(Fragment receiver, Fragment source) {
-    uint material = source.flags >> 1;
+    uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
     vec4 albedo = materials[2u * material];
     // Emitters the direct pass sampled (w = 1) reach receivers through light sampling.
     vec4 emitted = materials[2u * material + 1u];
@@ -130,7 +130,12 @@ Sky environment_of_bundle() {
     return Sky(environment_map_radiance(-forward), environment_map_radiance(forward));
 }
 
+// Only fragments of the instances this window serves deposit; the others are here as
+// sources and occluders (their texels take their estimate from another window).
 void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
+    if ((receiver.flags & FRAGMENT_DEPOSITS) == 0u) {
+        return;
+    }
     vec3 radiance;
     if (has_source) {
         radiance = radiance_towards(receiver, source);

@@ -35,7 +35,7 @@ void main() {
     if (render_depth[index] != depth) {
         return;
     }
-    uint material = sp.draw.w;
+    uint material = sp.draw.w & ~DRAW_DEPOSITS;
     vec4 albedo = materials[2u * material];
     vec3 emission = materials[2u * material + 1u].rgb;
     vec3 radiance;

@@ -70,6 +70,10 @@ struct BakeArgs {
     /// Draw bundle directions by the environment map (paper eq. 2) when it varies.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     env_importance: Switch,
+    /// Give light maps whose texels are much finer than the bundle's pixels (a small object
+    /// in a vast scene) their own bundle window each direction.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    focus_windows: Switch,
     /// Offset Lo in p(w) ~ Le(w) + Le(-w) + 2 Lo (default: the map's mean luminance, which
     /// keeps half the directions uniform and every weight <= 2).
     #[arg(long)]
@@ -203,6 +207,7 @@ fn settings_from(args: &BakeArgs) -> BakeSettings {
         light_samples: args.light_samples,
         shadow_res: args.shadow_res,
         env_importance: args.env_importance == Switch::On,
+        focus_windows: args.focus_windows == Switch::On,
         env_offset: args.env_offset,
         target_error: args.target_error,
         time_budget: args.time_budget,

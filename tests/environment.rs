@@ -3,57 +3,15 @@
 
 mod common;
 
-use bundlebake::bake::{pass, BakeOutput, BakeSettings, LightmapImage};
-use bundlebake::io;
-use bundlebake::scene::builder::SceneBuilder;
+use bundlebake::bake::{pass, BakeOutput, BakeSettings};
 use bundlebake::scene::environment::EnvironmentMap;
-use bundlebake::scene::{library, load, LoadOptions, Scene};
+use bundlebake::scene::library;
 use glam::Vec3;
-use serde_json::json;
-
-/// Writes a `width` × `height` lat-long map with radiance `f(direction)` at texel centres.
-fn write_map(path: &std::path::Path, width: u32, height: u32, f: impl Fn(Vec3) -> f32) {
-    let mut rgba = Vec::with_capacity((4 * width * height) as usize);
-    for y in 0..height {
-        for x in 0..width {
-            let d = EnvironmentMap::direction_of(
-                (x as f32 + 0.5) / width as f32,
-                (y as f32 + 0.5) / height as f32,
-                0.0,
-            );
-            let l = f(d);
-            rgba.extend_from_slice(&[l, l, l, 1.0]);
-        }
-    }
-    let image = LightmapImage {
-        width,
-        height,
-        rgba,
-        covered_texels: 0,
-        filled_texels: 0,
-    };
-    io::write_exr(path, &image).unwrap();
-}
-
-/// `builder` under the map `f`, written next to the glTF and loaded through the real loader.
-fn scene_with_map(
-    mut builder: SceneBuilder,
-    name: &str,
-    size: (u32, u32),
-    f: impl Fn(Vec3) -> f32,
-) -> Scene {
-    let dir = common::temp_dir(name);
-    write_map(&dir.join("sky.exr"), size.0, size.1, f);
-    builder.root_extra("environment", json!({ "map": "sky.exr", "intensity": 1.0 }));
-    let path = dir.join(format!("{name}.gltf"));
-    builder.write_gltf(&path).unwrap();
-    load(&path, &LoadOptions::default()).unwrap()
-}
 
 /// A plane under a map that is 1 above the horizon and 0 below sees E/π = 1.
 #[test]
 fn plane_under_an_upper_hemisphere_map_sees_one() {
-    let scene = scene_with_map(library::open_sky(32), "half_sky", (128, 64), |d| {
+    let scene = common::scene_with_map(library::open_sky(32), "half_sky", (128, 64), |d| {
         if d.y > 0.0 {
             1.0
         } else {
@@ -111,7 +69,7 @@ fn directions(directions: u32, importance: bool, seed: u64) -> BakeSettings {
 /// converged (4096-direction) result than uniform directions, averaged over three seeds.
 #[test]
 fn sun_and_sky_importance_sampling_beats_uniform_directions() {
-    let scene = scene_with_map(
+    let scene = common::scene_with_map(
         library::occluder(32),
         "sun_and_sky",
         (256, 128),
@@ -157,7 +115,7 @@ fn plane_irradiance(map: &EnvironmentMap) -> f64 {
 /// uniform directions, too, get there within a CI-sized bake (mean of three seeds).
 #[test]
 fn importance_sampled_and_uniform_bakes_converge_to_the_same_light() {
-    let scene = scene_with_map(
+    let scene = common::scene_with_map(
         library::open_sky(16),
         "wide_sun",
         (256, 128),

@@ -253,3 +253,156 @@ fn zero_thickness_wall_does_not_leak() {
         "light leaks through the wall: a dark-room texel reads {dark_max}, the lit room's mean is {lit_mean}"
     );
 }
+
+/// A 1 m box (albedo 0.5, its own light map) 1 cm above a black `ground`-metre square.
+fn box_over_black_ground(ground: f32) -> bundlebake::scene::builder::SceneBuilder {
+    use bundlebake::scene::builder::{
+        box_faces, chart_quads, MaterialDesc, NodeDesc, SceneBuilder,
+    };
+    use glam::Vec3;
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let grey = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
+    let floor = chart_quads(
+        &[vec![library::horizontal_square(ground, 0.0, Vec3::Y)]],
+        32,
+        library::GUTTER_TEXELS,
+    )
+    .unwrap();
+    let cube = chart_quads(
+        &[box_faces(Vec3::new(0.0, 0.51, 0.0), Vec3::splat(0.5))],
+        32,
+        library::GUTTER_TEXELS,
+    )
+    .unwrap();
+    let f = s.mesh(floor[0].to_mesh("ground", black));
+    let b = s.mesh(cube[0].to_mesh("box", grey));
+    s.node(NodeDesc::new("ground", Some(f)).with_lightmap("ground", 32));
+    s.node(NodeDesc::new("box", Some(b)).with_lightmap("box", 32));
+    s
+}
+
+/// The box's texels (light map 1) by face: the top's, the four sides', the bottom's values.
+fn box_faces_of(
+    scene: &bundlebake::scene::Scene,
+    out: &bundlebake::bake::BakeOutput,
+) -> [Vec<f32>; 3] {
+    let gbuffer = bundlebake::scene::lightmap::texel_gbuffer(scene);
+    let first = scene.lightmaps[0].texel_count();
+    let lm = &out.lightmaps[1];
+    let mut faces: [Vec<f32>; 3] = Default::default();
+    for t in 0..lm.rgba.len() / 4 {
+        if !gbuffer.is_covered(first + t) || lm.rgba[4 * t + 3] == 0.0 {
+            continue;
+        }
+        let face = match gbuffer.normals[first + t][1] {
+            y if y > 0.5 => 0,
+            y if y < -0.5 => 2,
+            _ => 1,
+        };
+        faces[face].push(lm.rgba[4 * t]);
+    }
+    faces
+}
+
+/// Relative RMS of `values` against `expected`.
+fn rms_from(values: &[f32], expected: f64) -> f64 {
+    let sq: f64 = values
+        .iter()
+        .map(|&v| (v as f64 / expected - 1.0).powi(2))
+        .sum();
+    (sq / values.len() as f64).sqrt()
+}
+
+/// Huge extents: the 1 m box over a 1 km black ground, under a white sky. With one window
+/// over the scene, a bundle pixel at 128² is 11 m wide and the box's texels (0.125 m) go
+/// without fragments in most directions; the plan gives the box a focus window of 0.0625 m
+/// pixels. Analytic values: the top sees only sky (E/π = 1), each side sky above the horizon
+/// and black ground below (0.5; the ground ends 500 m out, which adds 0.0005), the bottom
+/// only ground (0). The reference, "the box alone on a small plane": the same box over a
+/// 4 m black square under a map that is 1 above the horizon and black below, so past the
+/// square's edge it sees what the vast ground shows, baked with one 256² window.
+/// Bounds: 5 % relative RMS on top and sides against both, bottom below 0.005.
+#[test]
+fn huge_ground_keeps_a_small_box_accurate() {
+    let huge = {
+        let mut s = box_over_black_ground(1000.0);
+        s.environment([1.0; 3]);
+        common::scene(&s, "huge_ground")
+    };
+    let small =
+        common::scene_with_map(box_over_black_ground(4.0), "small_ground", (128, 64), |d| {
+            if d.y > 0.0 {
+                1.0
+            } else {
+                0.0
+            }
+        });
+    let focused = common::bake_checked(&huge, &common::small(1024, 128));
+    let unfocused = common::bake_checked(
+        &huge,
+        &BakeSettings {
+            focus_windows: false,
+            ..common::small(1024, 128)
+        },
+    );
+    let reference = common::bake_checked(&small, &common::small(1024, 256));
+    let focus = focused
+        .plan
+        .passes
+        .iter()
+        .find(|p| p.name == bundlebake::bake::pass::FOCUS_WINDOWS)
+        .unwrap();
+    assert!(focus.runs, "no focus window: {}", focus.why);
+    assert!(!reference.plan.runs(bundlebake::bake::pass::FOCUS_WINDOWS));
+
+    let [top, sides, bottom] = box_faces_of(&huge, &focused);
+    let [ref_top, ref_sides, _] = box_faces_of(&small, &reference);
+    let [bad_top, bad_sides, _] = box_faces_of(&huge, &unfocused);
+    let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    // Texel by texel against the small-plane bake (both light maps have the same layout).
+    let against_reference = |a: &[f32], b: &[f32]| -> f64 {
+        let sq: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(&x, &y)| (x as f64 / y as f64 - 1.0).powi(2))
+            .sum();
+        (sq / a.len() as f64).sqrt()
+    };
+    let analytic = [rms_from(&top, 1.0), rms_from(&sides, 0.5005)];
+    let referenced = [
+        against_reference(&top, &ref_top),
+        against_reference(&sides, &ref_sides),
+    ];
+    let unfocused_rms = [rms_from(&bad_top, 1.0), rms_from(&bad_sides, 0.5005)];
+    let bottom_worst = bottom.iter().copied().fold(0.0f32, f32::max);
+    eprintln!(
+        "box over a 1 km ground ({}): top mean {:.4}, sides mean {:.4} (reference {:.4} / {:.4}); relative RMS top/sides against analytic {:.4}/{:.4}, against the 4 m plane {:.4}/{:.4}; without the focus window {:.4}/{:.4}; bottom worst {bottom_worst:.4}",
+        focus.why,
+        mean(&top),
+        mean(&sides),
+        mean(&ref_top),
+        mean(&ref_sides),
+        analytic[0],
+        analytic[1],
+        referenced[0],
+        referenced[1],
+        unfocused_rms[0],
+        unfocused_rms[1],
+    );
+    assert!(top.len() > 30 && sides.len() > 120 && bottom.len() > 30);
+    assert_eq!((top.len(), sides.len()), (ref_top.len(), ref_sides.len()));
+    for (what, rms) in [
+        ("top against analytic", analytic[0]),
+        ("sides against analytic", analytic[1]),
+        ("top against the small plane", referenced[0]),
+        ("sides against the small plane", referenced[1]),
+    ] {
+        assert!(rms < 0.05, "{what}: relative RMS {rms}");
+    }
+    assert!(bottom_worst < 0.005, "bottom reads {bottom_worst}");
+    assert!(focused
+        .lightmaps
+        .iter()
+        .all(|l| l.rgba.iter().all(|v| v.is_finite())));
+}

@@ -68,6 +68,13 @@
 #define TESS_FLAT 0
 #define TESS_PHONG 1
 #define TESS_PN 2
+// SurfacePush.draw.w of the bundle raster: the material in the low bits, and this bit when
+// the draw's fragments deposit in the window being rasterized (see src/bake/windows.rs).
+#define DRAW_DEPOSITS 0x80000000u
+// Fragment flags of the bundle lists: faces the camera, deposits, material above.
+#define FRAGMENT_FACES_CAMERA 1u
+#define FRAGMENT_DEPOSITS 2u
+#define FRAGMENT_MATERIAL_SHIFT 2
 // Shadow-map pixels that no surface reached.
 #define SHADOW_EMPTY 0xffffffffu
 

@@ -1,11 +1,12 @@
 //! The bundle pass: orthographic projection of the whole scene along one direction,
 //! rasterized into per-pixel linked lists (paper section 2.1).
 //!
-//! The window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
+//! The scene window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
 //! widened a little so jitter never pushes geometry out), `R × R` pixels. It can be cut into
 //! `T × T` tiles that are rasterized one after another into the same list buffers: every tile
 //! uses the same viewport over the whole window and a scissor rectangle, so a tiled direction
-//! produces exactly the fragments of an untiled one.
+//! produces exactly the fragments of an untiled one. Focus windows (see `windows`) are
+//! smaller squares with the scene window's depth range, rasterized the same way.
 
 use std::sync::Arc;
 
@@ -22,8 +23,12 @@ use crate::vk::{BindingLayout, Context};
 #[derive(Clone, Copy, Debug)]
 pub struct Window {
     pub center: Vec3,
-    /// Half the side of the square window (and half its depth range), world units.
+    /// Half the side of the square window, world units.
     pub radius: f32,
+    /// The depth range: the scene's bounding sphere (the same as the square's for the scene
+    /// window; a focus window covers less ground but the same depth).
+    pub depth_center: Vec3,
+    pub depth_radius: f32,
     pub u: Vec3,
     pub v: Vec3,
     pub forward: Vec3,
@@ -35,6 +40,18 @@ impl Window {
     /// The window for `direction` over a scene of bounding sphere (`center`, `radius`),
     /// rasterized at `resolution` pixels.
     pub fn new(direction: &Direction, center: Vec3, radius: f32, resolution: u32) -> Self {
+        Self::focused(direction, (center, radius), (center, radius), resolution)
+    }
+
+    /// A window whose square covers the sphere `focus` and whose depth range covers the
+    /// sphere `scene`, both (centre, radius).
+    pub fn focused(
+        direction: &Direction,
+        scene: (Vec3, f32),
+        focus: (Vec3, f32),
+        resolution: u32,
+    ) -> Self {
+        let (center, radius) = focus;
         let forward = direction.forward.normalize();
         // u × v = -forward: the window axes appear as (right, up) to a viewer looking along
         // `forward`, so a triangle wound counter-clockwise towards the viewer covers the
@@ -45,11 +62,14 @@ impl Window {
         let u = (u0 * c + v0 * s).normalize();
         let v = u.cross(forward).normalize();
         // Jitter moves the grid by up to half a pixel, i.e. the window by 1/R of its radius.
-        let radius = radius.max(f32::MIN_POSITIVE) * (1.0 + 4.0 / resolution as f32) * 1.001;
+        let margin = (1.0 + 4.0 / resolution as f32) * 1.001;
+        let radius = radius.max(f32::MIN_POSITIVE) * margin;
         let pixel_clip = 2.0 / resolution as f32;
         Self {
             center,
             radius,
+            depth_center: scene.0,
+            depth_radius: scene.1.max(f32::MIN_POSITIVE) * margin,
             u,
             v,
             forward,
@@ -69,19 +89,19 @@ impl Window {
     /// x, y = window axes over the radius, z = depth over the depth range mapped to [0, 1].
     pub fn view_projection(&self) -> Mat4 {
         let inv_r = 1.0 / self.radius;
-        let depth_scale = 1.0 / (2.0 * self.radius);
-        let row = |axis: Vec3, scale: f32, offset: f32| {
+        let depth_scale = 1.0 / (2.0 * self.depth_radius);
+        let row = |axis: Vec3, scale: f32, offset: f32, center: Vec3| {
             Vec4::new(
                 axis.x * scale,
                 axis.y * scale,
                 axis.z * scale,
-                offset - axis.dot(self.center) * scale,
+                offset - axis.dot(center) * scale,
             )
         };
         Mat4::from_cols_array_2d(&[
-            row(self.u, inv_r, self.jitter_clip[0]).to_array(),
-            row(self.v, inv_r, self.jitter_clip[1]).to_array(),
-            row(self.forward, depth_scale, 0.5).to_array(),
+            row(self.u, inv_r, self.jitter_clip[0], self.center).to_array(),
+            row(self.v, inv_r, self.jitter_clip[1], self.center).to_array(),
+            row(self.forward, depth_scale, 0.5, self.depth_center).to_array(),
             [0.0, 0.0, 0.0, 1.0],
         ])
         .transpose()
@@ -159,18 +179,27 @@ mod tests {
     #[test]
     fn view_projection_matches_the_window_axes() {
         let d = super::super::directions::direction(3, 11);
-        let w = Window::new(&d, Vec3::new(1.0, -2.0, 0.5), 2.0, 256);
-        for p in [
-            Vec3::ZERO,
-            Vec3::new(1.0, 2.0, 3.0),
-            Vec3::new(-1.5, 0.2, 0.9),
-        ] {
+        let plain = Window::new(&d, Vec3::new(1.0, -2.0, 0.5), 2.0, 256);
+        let focused = Window::focused(
+            &d,
+            (Vec3::new(1.0, -2.0, 0.5), 20.0),
+            (Vec3::new(0.5, 0.5, 0.5), 2.0),
+            256,
+        );
+        for (w, p) in [plain, focused].into_iter().flat_map(|w| {
+            [
+                Vec3::ZERO,
+                Vec3::new(1.0, 2.0, 3.0),
+                Vec3::new(-1.5, 0.2, 0.9),
+            ]
+            .map(|p| (w, p))
+        }) {
             let clip = w.view_projection() * p.extend(1.0);
             let rel = p - w.center;
             let expect = Vec3::new(
                 rel.dot(w.u) / w.radius + w.jitter_clip[0],
                 rel.dot(w.v) / w.radius + w.jitter_clip[1],
-                rel.dot(w.forward) / (2.0 * w.radius) + 0.5,
+                (p - w.depth_center).dot(w.forward) / (2.0 * w.depth_radius) + 0.5,
             );
             assert!(
                 (clip.truncate() - expect).length() < 1e-5,

@@ -13,6 +13,8 @@ use crate::vk::{Buffer, Context};
 /// One draw of the bundle pass: an instance's index range and where its texels live.
 #[derive(Clone, Copy, Debug)]
 pub struct Draw {
+    /// Index into the scene's instances.
+    pub instance: usize,
     pub first_index: u32,
     pub index_count: u32,
     pub lightmap_first_texel: u32,
@@ -55,7 +57,7 @@ impl GpuScene {
         let mut vertices: Vec<f32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
-        for instance in &scene.instances {
+        for (instance_index, instance) in scene.instances.iter().enumerate() {
             let base = (vertices.len() / VERTEX_FLOATS) as u32;
             for v in 0..instance.positions.len() {
                 let (p, uv, n, uv0) = (
@@ -71,6 +73,7 @@ impl GpuScene {
             indices.extend(instance.indices.iter().map(|&i| base + i));
             let lm = &scene.lightmaps[instance.lightmap];
             draws.push(Draw {
+                instance: instance_index,
                 first_index,
                 index_count: instance.indices.len() as u32,
                 lightmap_first_texel: lightmap_offsets[instance.lightmap],

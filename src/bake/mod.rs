@@ -30,6 +30,7 @@ pub mod post;
 mod push;
 pub use push::SurfacePush;
 pub mod surface;
+pub mod windows;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -79,6 +80,9 @@ pub struct BakeSettings {
     pub env_importance: bool,
     /// The offset Lo of p(ω) ∝ Le(ω) + Le(−ω) + 2 Lo; default: the map's mean luminance.
     pub env_offset: Option<f32>,
+    /// Give instances whose texels are much finer than the scene window's pixels focus
+    /// windows of their own (see [`windows`]).
+    pub focus_windows: bool,
     /// Highest tessellation level (the device's maxTessellationGenerationLevel, at most 64;
     /// `bake` lowers it to the device's limit).
     pub tessellation_cap: u32,
@@ -105,6 +109,7 @@ impl Default for BakeSettings {
             shadow_bias: ShadowBias::default(),
             env_importance: true,
             env_offset: None,
+            focus_windows: true,
             tessellation_cap: 64,
             target_error: None,
             time_budget: None,
@@ -159,6 +164,8 @@ pub struct BakePlan {
     pub burn_in_wanted: Option<u32>,
     /// Per material: whether the direct pass samples its emission (else bundles carry it).
     pub sampled_materials: Vec<bool>,
+    /// The windows every direction rasterizes: the scene window, then focus windows.
+    pub windows: Vec<windows::WindowPlan>,
 }
 
 /// Names of the bake plan's entries (what tests and the manifest refer to).
@@ -170,6 +177,7 @@ pub mod pass {
     pub const ENV_IMPORTANCE: &str = "environment importance sampling of directions";
     pub const BOUNCES: &str = "multiple bounces (iterative lookup update)";
     pub const TESSELLATION: &str = "tessellation stages";
+    pub const FOCUS_WINDOWS: &str = "focus windows (bundle pixels follow the texel size)";
 }
 
 impl BakePlan {
@@ -292,6 +300,12 @@ impl BakePlan {
             },
         });
         passes.push(tessellation_plan(scene, bundles, settings.tessellation_cap));
+        let windows = match bundles {
+            true if settings.focus_windows => windows::plan(scene, settings.bundle_res),
+            true => vec![windows::WindowPlan::scene(scene)],
+            false => Vec::new(),
+        };
+        passes.push(focus_plan(scene, &windows, settings.bundle_res));
         let wanted = if bounces {
             burn_in_for(max_albedo, settings.lookup_window)
         } else {
@@ -308,6 +322,7 @@ impl BakePlan {
             burn_in,
             burn_in_wanted,
             sampled_materials,
+            windows,
         }
     }
 
@@ -322,6 +337,52 @@ impl BakePlan {
             .filter(|p| p.runs)
             .map(|p| p.name)
             .collect()
+    }
+}
+
+/// Whether any instance needs a finer bundle than the scene window gives, and which.
+fn focus_plan(scene: &Scene, windows: &[windows::WindowPlan], resolution: u32) -> PlannedPass {
+    let pixel = |w: &windows::WindowPlan| 2.0 * w.radius / resolution as f32;
+    let Some((scene_window, focus)) = windows.split_first().filter(|(_, f)| !f.is_empty()) else {
+        return PlannedPass {
+            name: pass::FOCUS_WINDOWS,
+            runs: false,
+            why: match windows.first() {
+                Some(w) => format!(
+                    "the scene window's {:.3}-unit pixels are fine enough for every light map",
+                    pixel(w)
+                ),
+                None => "no bundles run".into(),
+            },
+        };
+    };
+    let described: Vec<String> = focus
+        .iter()
+        .map(|w| {
+            let nodes: Vec<&str> = (0..scene.instances.len())
+                .filter(|&i| w.serves[i])
+                .map(|i| scene.instances[i].node.as_str())
+                .collect();
+            let finest = (0..scene.instances.len())
+                .filter(|&i| w.serves[i])
+                .filter_map(|i| windows::texel_size(scene, i))
+                .fold(f32::INFINITY, f32::min);
+            format!(
+                "'{}' (texels {finest:.3}, pixels {:.3})",
+                nodes.join("', '"),
+                pixel(w)
+            )
+        })
+        .collect();
+    PlannedPass {
+        name: pass::FOCUS_WINDOWS,
+        runs: true,
+        why: format!(
+            "{} window(s) for light maps finer than the scene window's {:.3}-unit pixels: {}",
+            focus.len(),
+            pixel(scene_window),
+            described.join("; ")
+        ),
     }
 }
 
@@ -440,7 +501,8 @@ struct ListBuffers {
 const NODE_BYTES: u64 = 16;
 
 impl ListBuffers {
-    fn new(ctx: &Arc<Context>, settings: &BakeSettings) -> Result<Self> {
+    /// Room for `windows` windows of up to `MAX_TILES` tiles each (one counter per tile).
+    fn new(ctx: &Arc<Context>, settings: &BakeSettings, windows: usize) -> Result<Self> {
         let device_limit = (ctx.info.max_storage_buffer_range / NODE_BYTES)
             .min(ctx.info.device_local_bytes / 4 / NODE_BYTES)
             .max(1);
@@ -467,7 +529,7 @@ impl ListBuffers {
             counters: Buffer::new(
                 ctx,
                 "list counters",
-                BufferDesc::readback(4 * shared::MAX_TILES as u64),
+                BufferDesc::readback(4 * shared::MAX_TILES as u64 * windows.max(1) as u64),
             )?,
             status: Buffer::new(ctx, "bake status", BufferDesc::readback(16))?,
             capacity,
@@ -928,13 +990,14 @@ fn run_directions(
     // What the bake spent before the loop (the direct pass) counts against the budget.
     let bake_elapsed = stats.direct_seconds;
     let time_left = |elapsed: f64| settings.time_budget.map_or(true, |b| elapsed < b);
-    let mut lists = ListBuffers::new(ctx, settings)?;
+    let windows = &plan.windows;
+    let mut lists = ListBuffers::new(ctx, settings, windows.len())?;
     lists.bind(&gpu.layout);
     let tessellated = gpu.scene.draws.iter().any(|d| d.tessellation.is_some());
     let raster = bundle::raster_pipelines(ctx, &gpu.layout, [settings.bundle_res; 2], tessellated)?;
     let cap = surface::level_cap(ctx).min(settings.tessellation_cap.max(1));
     let passes = ExchangePasses::new(ctx, &gpu.layout)?;
-    let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES + 2)?;
+    let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES * windows.len() as u32 + 2)?;
 
     let center = scene.bounds.center();
     let radius = scene.bounds.radius();
@@ -978,12 +1041,23 @@ fn run_directions(
             }
             None => 1.0,
         };
-        let window = Window::new(&direction, center, radius, settings.bundle_res);
+        let window_list: Vec<(Window, &[bool])> = windows
+            .iter()
+            .map(|w| {
+                let window = Window::focused(
+                    &direction,
+                    (center, radius),
+                    (w.center, w.radius),
+                    settings.bundle_res,
+                );
+                (window, w.serves.as_slice())
+            })
+            .collect();
         let accumulate = index >= plan.burn_in;
         loop {
             let tiling = lists.tiling;
             let mut push = base_push;
-            window.apply(&mut push, weight);
+            window_list[0].0.apply(&mut push, weight);
             if accumulate {
                 push.pass_info[1] |= PASS_ACCUMULATE;
                 if directions::in_odd_half(index as u64) {
@@ -1001,54 +1075,59 @@ fn run_directions(
                 gpu.commands.timestamp(ts, 0);
             }
             gpu.commands.transfer_to_shaders();
-            let mut tiles_used = 0;
-            for tile in 0..tiling.tile_count() {
-                let (origin, size) = tiling.tile(tile);
-                if size[0] == 0 || size[1] == 0 {
-                    continue;
+            // One pass per (window, tile); each has its own counter slot and timestamps.
+            let mut used_passes = Vec::new();
+            for (w, (window, serves)) in window_list.iter().enumerate() {
+                for tile in 0..tiling.tile_count() {
+                    let (origin, size) = tiling.tile(tile);
+                    if size[0] == 0 || size[1] == 0 {
+                        continue;
+                    }
+                    let slot = w as u32 * tiling.tile_count() + tile;
+                    used_passes.push((slot, size));
+                    push.tile = [size[0], size[1], slot, lists.capacity as u32];
+                    gpu.commands.fill_range(
+                        &lists.heads,
+                        size[0] as u64 * size[1] as u64 * 4,
+                        shared::LIST_END,
+                    );
+                    gpu.commands.transfer_to_shaders();
+                    let mut surface_push = SurfacePush {
+                        view_projection: window.view_projection().to_cols_array(),
+                        target: [
+                            size[0],
+                            origin[0] | (origin[1] << 16),
+                            slot,
+                            lists.capacity as u32,
+                        ],
+                        ..Default::default()
+                    };
+                    surface::record_draws(
+                        &gpu.commands,
+                        &raster,
+                        &gpu.layout,
+                        &gpu.scene,
+                        &mut surface_push,
+                        cap,
+                        origin,
+                        size,
+                        Some(serves),
+                    );
+                    if let Some(ts) = &timestamps {
+                        gpu.commands.timestamp(ts, 1 + 2 * slot);
+                    }
+                    gpu.commands.raster_to_compute();
+                    gpu.commands.dispatch(
+                        &passes.exchange,
+                        &gpu.layout,
+                        push.bytes(),
+                        groups_for(size[0] * size[1]),
+                    );
+                    if let Some(ts) = &timestamps {
+                        gpu.commands.timestamp(ts, 2 + 2 * slot);
+                    }
+                    gpu.commands.compute_to_next_raster();
                 }
-                tiles_used = tile + 1;
-                push.tile = [size[0], size[1], tile, lists.capacity as u32];
-                gpu.commands.fill_range(
-                    &lists.heads,
-                    size[0] as u64 * size[1] as u64 * 4,
-                    shared::LIST_END,
-                );
-                gpu.commands.transfer_to_shaders();
-                let mut surface_push = SurfacePush {
-                    view_projection: window.view_projection().to_cols_array(),
-                    target: [
-                        size[0],
-                        origin[0] | (origin[1] << 16),
-                        tile,
-                        lists.capacity as u32,
-                    ],
-                    ..Default::default()
-                };
-                surface::record_draws(
-                    &gpu.commands,
-                    &raster,
-                    &gpu.layout,
-                    &gpu.scene,
-                    &mut surface_push,
-                    cap,
-                    origin,
-                    size,
-                );
-                if let Some(ts) = &timestamps {
-                    gpu.commands.timestamp(ts, 1 + 2 * tile);
-                }
-                gpu.commands.raster_to_compute();
-                gpu.commands.dispatch(
-                    &passes.exchange,
-                    &gpu.layout,
-                    push.bytes(),
-                    groups_for(size[0] * size[1]),
-                );
-                if let Some(ts) = &timestamps {
-                    gpu.commands.timestamp(ts, 2 + 2 * tile);
-                }
-                gpu.commands.compute_to_next_raster();
             }
             gpu.commands.compute_to_compute();
             gpu.commands.dispatch(
@@ -1057,7 +1136,8 @@ fn run_directions(
                 push.bytes(),
                 groups_for(gpu.scene.texel_count),
             );
-            let last_timestamp = 1 + 2 * tiling.tile_count();
+            let slots = windows.len() as u32 * tiling.tile_count();
+            let last_timestamp = 1 + 2 * slots;
             if let Some(ts) = &timestamps {
                 gpu.commands.timestamp(ts, last_timestamp);
             }
@@ -1065,34 +1145,35 @@ fn run_directions(
 
             let counters: Vec<u32> = lists.counters.read()?;
             let status: Vec<u32> = lists.status.read()?;
-            let counts = &counters[..tiles_used as usize];
-            let needed = counts.iter().copied().max().unwrap_or(0) as u64;
+            let needed = used_passes
+                .iter()
+                .map(|&(slot, _)| counters[slot as usize] as u64)
+                .max()
+                .unwrap_or(0);
             if status[0] != 0 || needed > lists.capacity {
                 stats.overflow_retries += 1;
                 lists.grow(ctx, needed)?;
                 lists.bind(&gpu.layout);
                 continue;
             }
-            stats.fragments += counts.iter().map(|&c| c as u64).sum::<u64>();
+            stats.fragments += used_passes
+                .iter()
+                .map(|&(slot, _)| counters[slot as usize] as u64)
+                .sum::<u64>();
             stats.fragment_pairs += status[1] as u64;
             if let Some(ts) = &timestamps {
                 let t = ts.read_ns(last_timestamp + 1)?;
-                for tile in 0..tiles_used {
-                    let (_, size) = tiling.tile(tile);
-                    if size[0] == 0 || size[1] == 0 {
-                        continue;
-                    }
-                    let before = if tile == 0 {
-                        t[0]
-                    } else {
-                        t[2 * tile as usize]
-                    };
-                    stats.raster_ns += (t[1 + 2 * tile as usize] - before).max(0.0);
-                    stats.exchange_ns +=
-                        (t[2 + 2 * tile as usize] - t[1 + 2 * tile as usize]).max(0.0);
+                // Each pass's raster runs from the previous pass's end (the start for the
+                // first) to its own mark, then its exchange to the next mark.
+                let mut previous_end = t[0];
+                for &(slot, _) in &used_passes {
+                    let (raster_end, exchange_end) =
+                        (t[1 + 2 * slot as usize], t[2 + 2 * slot as usize]);
+                    stats.raster_ns += (raster_end - previous_end).max(0.0);
+                    stats.exchange_ns += (exchange_end - raster_end).max(0.0);
+                    previous_end = exchange_end;
                 }
-                stats.resolve_ns +=
-                    (t[last_timestamp as usize] - t[2 * tiles_used as usize]).max(0.0);
+                stats.resolve_ns += (t[last_timestamp as usize] - previous_end).max(0.0);
             }
             break;
         }

@@ -12,6 +12,7 @@ use super::gpu_scene::GpuScene;
 use super::push::SurfacePush;
 use crate::scene::tessellation::{Tessellation, TessellationDensity};
 use crate::vk::shaders;
+use crate::vk::shaders::shared;
 use crate::vk::{
     BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc, VertexLayout,
 };
@@ -147,6 +148,8 @@ impl SurfacePipelines {
 /// Records every draw of `scene` into the rectangle (`origin`, `size`): plain draws, then
 /// tessellated ones (one render pass per pipeline), each with its light-map range, material
 /// and tessellation parameters in `push` (whose projection and target the caller set).
+/// `deposits` (per draw, the bundle raster's) marks the draws whose fragments deposit in
+/// this window (`DRAW_DEPOSITS`).
 #[allow(clippy::too_many_arguments)]
 pub fn record_draws(
     commands: &Commands,
@@ -157,6 +160,7 @@ pub fn record_draws(
     cap: u32,
     origin: [u32; 2],
     size: [u32; 2],
+    deposits: Option<&[bool]>,
 ) {
     for tessellated in [false, true] {
         let draws: Vec<_> = scene
@@ -170,11 +174,12 @@ pub fn record_draws(
         commands.begin_raster(pipelines.for_draw(tessellated), layout, origin, size);
         commands.bind_geometry(&scene.vertices, &scene.indices);
         for draw in draws {
+            let deposit = deposits.is_some_and(|d| d[draw.instance]);
             push.draw = [
                 draw.lightmap_first_texel,
                 draw.lightmap_width,
                 draw.lightmap_height,
-                draw.material,
+                draw.material | if deposit { shared::DRAW_DEPOSITS } else { 0 },
             ];
             (push.tessellation, push.displacement) =
                 tessellation_push(draw.tessellation.as_ref(), cap);

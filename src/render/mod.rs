@@ -201,6 +201,7 @@ pub fn render(
             cap,
             [0, 0],
             size,
+            None,
         );
         commands.compute_to_next_raster();
     }

@@ -254,15 +254,9 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
 
     let mut bounds = Aabb::empty();
     for instance in &instances {
-        // Tessellated surfaces may leave their control mesh: by the displacement, and by
-        // Phong/PN bulges, which stay within a quarter of the longest edge.
-        let reach = materials[instance.material]
-            .tessellation
-            .map_or(0.0, |t| tessellation_reach(instance, &t));
-        for p in &instance.positions {
-            bounds.extend(*p - Vec3::splat(reach));
-            bounds.extend(*p + Vec3::splat(reach));
-        }
+        let b = instance_bounds(instance, materials[instance.material].tessellation.as_ref());
+        bounds.extend(b.min);
+        bounds.extend(b.max);
     }
     let expected = match root_extras.get("expected") {
         Some(v) => Some(expected(v, &lightmaps).with_context(|| format!("'{display}'"))?),
@@ -371,6 +365,19 @@ fn punctual_light(
         direction: direction.normalize(),
         range,
     })
+}
+
+/// Bounds of everything an instance may rasterize: its vertices, and for a tessellated
+/// material as far as the surface may leave its control mesh (by the displacement, and by
+/// Phong/PN bulges, which stay within a quarter of the longest edge).
+pub(crate) fn instance_bounds(instance: &Instance, tessellation: Option<&Tessellation>) -> Aabb {
+    let reach = tessellation.map_or(0.0, |t| tessellation_reach(instance, t));
+    let mut bounds = Aabb::empty();
+    for p in &instance.positions {
+        bounds.extend(*p - Vec3::splat(reach));
+        bounds.extend(*p + Vec3::splat(reach));
+    }
+    bounds
 }
 
 /// How far a tessellated instance's surface may stray from its control mesh.

@@ -170,6 +170,13 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Bounds of what instance `index` may rasterize, tessellation included.
+    pub fn instance_bounds(&self, index: usize) -> Aabb {
+        let instance = &self.instances[index];
+        let tessellation = self.materials[instance.material].tessellation.as_ref();
+        gltf_load::instance_bounds(instance, tessellation)
+    }
+
     pub fn triangle_count(&self) -> usize {
         self.instances.iter().map(|i| i.indices.len() / 3).sum()
     }

@@ -105,3 +105,45 @@ pub fn texel_world_position(scene: &Scene, lightmap: usize, x: u32, y: u32) -> O
     }
     None
 }
+
+/// Writes a `width` × `height` lat-long map with radiance `f(direction)` at texel centres.
+pub fn write_map(path: &std::path::Path, width: u32, height: u32, f: impl Fn(glam::Vec3) -> f32) {
+    let mut rgba = Vec::with_capacity((4 * width * height) as usize);
+    for y in 0..height {
+        for x in 0..width {
+            let d = bundlebake::scene::environment::EnvironmentMap::direction_of(
+                (x as f32 + 0.5) / width as f32,
+                (y as f32 + 0.5) / height as f32,
+                0.0,
+            );
+            let l = f(d);
+            rgba.extend_from_slice(&[l, l, l, 1.0]);
+        }
+    }
+    let image = bundlebake::bake::LightmapImage {
+        width,
+        height,
+        rgba,
+        covered_texels: 0,
+        filled_texels: 0,
+    };
+    bundlebake::io::write_exr(path, &image).unwrap();
+}
+
+/// `builder` under the map `f`, written next to the glTF and loaded through the real loader.
+pub fn scene_with_map(
+    mut builder: SceneBuilder,
+    name: &str,
+    size: (u32, u32),
+    f: impl Fn(glam::Vec3) -> f32,
+) -> Scene {
+    let dir = temp_dir(name);
+    write_map(&dir.join("sky.exr"), size.0, size.1, f);
+    builder.root_extra(
+        "environment",
+        serde_json::json!({ "map": "sky.exr", "intensity": 1.0 }),
+    );
+    let path = dir.join(format!("{name}.gltf"));
+    builder.write_gltf(&path).unwrap();
+    load(&path, &LoadOptions::default()).unwrap()
+}
