@@ -183,6 +183,9 @@ enum Command {
         /// Seed of every bake.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Points the direct pass samples on the emitters, in every bake.
+        #[arg(long, default_value_t = 256)]
+        light_samples: u32,
         #[arg(long)]
         device: Option<String>,
     },
@@ -665,6 +668,7 @@ fn main() -> ExitCode {
             reference_samples,
             reference_seed,
             seed,
+            light_samples,
             device,
         } => {
             let settings = sweep::SweepSettings {
@@ -672,6 +676,7 @@ fn main() -> ExitCode {
                 bundle_res: bundle_res.clone(),
                 bake: BakeSettings {
                     seed: *seed,
+                    light_samples: *light_samples,
                     ..Default::default()
                 },
                 reference: ReferenceSettings {

@@ -153,6 +153,7 @@ pub fn run(
         scene: scene.source.display().to_string(),
         device: ctx.describe(),
         seed: settings.bake.seed,
+        light_samples: settings.bake.light_samples,
         reference: truth.description.clone(),
         noise_floor: floor.reference_noise_rel_rmse,
         texels: floor.texels,

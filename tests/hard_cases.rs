@@ -406,3 +406,75 @@ fn huge_ground_keeps_a_small_box_accurate() {
         .iter()
         .all(|l| l.rgba.iter().all(|v| v.is_finite())));
 }
+
+/// Long bakes: 10⁵ directions over a plane under a sky with a bright sun, importance
+/// sampled, so the weights differ from direction to direction. Every texel's accumulated
+/// (radiance, count) must match the host's f64 sum of the same per-direction samples
+/// within 1e-6 relative. Measured: 7.4e-9 at 10⁵ (161 s here); with a plain f32 running sum
+/// in place of the compensated one, 4.4e-5 already at 10⁴ directions.
+/// Then two bakes with the same seed must be bit-identical: the sky plane at 2000
+/// directions, and the Cornell box (direct pass and bounces) at 200.
+#[test]
+fn long_bakes_keep_precision_and_repeat_bit_for_bit() {
+    let directions: u32 = std::env::var("BUNDLEBAKE_LONG_DIRECTIONS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    let sun = glam::Vec3::new(0.4, 0.8, -0.3).normalize();
+    let scene = common::scene_with_map(library::open_sky(8), "long_bake", (64, 32), move |d| {
+        if d.angle_between(sun) < 0.2 {
+            50.0
+        } else if d.y > 0.0 {
+            0.5
+        } else {
+            0.0
+        }
+    });
+    let texels = scene.texel_count() as u32;
+    let settings = BakeSettings {
+        trace_texels: (0..texels).collect(),
+        ..common::small(directions, 16)
+    };
+    let started = std::time::Instant::now();
+    let out = common::bake_checked(&scene, &settings);
+    let (mut worst, mut traced) = (0.0f64, 0);
+    for t in &out.stats.traced {
+        if t.host[3] == 0.0 {
+            continue;
+        }
+        for k in 0..4 {
+            let rel = (t.gpu[k] - t.host[k]).abs() / t.host[k].abs().max(1e-30);
+            worst = worst.max(rel);
+        }
+        traced += 1;
+    }
+    eprintln!(
+        "{directions} directions in {:.1} s: {traced} texels, worst relative difference from the f64 sums {worst:.2e}",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(traced >= 4, "{traced} texels traced");
+    assert!(worst < 1e-6, "accumulation drifted by {worst:.2e}");
+    assert!(out.lightmaps[0].rgba.iter().all(|v| v.is_finite()));
+
+    let short = BakeSettings {
+        trace_texels: Vec::new(),
+        ..common::small(2000, 16)
+    };
+    let cornell = common::scene(&library::cornell_box(), "long_bake_cornell");
+    let small_cornell = BakeSettings {
+        light_samples: 16,
+        ..common::small(200, 64)
+    };
+    for (scene, settings) in [(&scene, &short), (&cornell, &small_cornell)] {
+        let a = common::bake_checked(scene, settings);
+        let b = common::bake_checked(scene, settings);
+        for (la, lb) in a.lightmaps.iter().zip(&b.lightmaps) {
+            let same = la
+                .rgba
+                .iter()
+                .zip(&lb.rgba)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "two bakes with the same seed differ");
+        }
+    }
+}

@@ -90,6 +90,10 @@ pub struct BakeSettings {
     pub target_error: Option<f64>,
     /// Stop the direction loop once the bake has run this many seconds.
     pub time_budget: Option<f64>,
+    /// Texels whose accumulated per-direction samples are also read back each direction and
+    /// summed in f64 on the host ([`BakeStats::traced`]): a check of the GPU's accumulation
+    /// that costs one small copy per direction.
+    pub trace_texels: Vec<u32>,
 }
 
 impl Default for BakeSettings {
@@ -113,6 +117,7 @@ impl Default for BakeSettings {
             tessellation_cap: 64,
             target_error: None,
             time_budget: None,
+            trace_texels: Vec::new(),
         }
     }
 }
@@ -456,6 +461,16 @@ pub struct BakeStats {
     pub estimated_rel_rmse: Option<f64>,
     pub direct: DirectStats,
     pub peak_device_bytes: u64,
+    /// Per traced texel ([`BakeSettings::trace_texels`]): its accumulated (radiance sum,
+    /// count) as the GPU summed them, and as the host summed the same samples in f64.
+    pub traced: Vec<TracedTexel>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct TracedTexel {
+    pub texel: u32,
+    pub gpu: [f64; 4],
+    pub host: [f64; 4],
 }
 
 /// One finished light map: RGBA f32, row y = 0 first; RGB = E/π, A = coverage.
@@ -956,6 +971,70 @@ fn estimate_error(
     Ok((n > 0 && total > 0.0).then(|| (squares / n as f64).sqrt() / (total / n as f64)))
 }
 
+/// The host's f64 sums of the accumulated samples of a few texels
+/// ([`BakeSettings::trace_texels`]), from copies of their per-direction fixed-point sums.
+struct Trace {
+    texels: Vec<u32>,
+    readback: Option<Buffer>,
+    host: Vec<[f64; 4]>,
+}
+
+/// Bytes a traced texel's per-direction sums take in the readback: 4 low then 4 high words.
+const TRACE_BYTES: u64 = 32;
+
+impl Trace {
+    fn new(ctx: &Arc<Context>, texels: &[u32], texel_count: u32) -> Result<Self> {
+        if let Some(bad) = texels.iter().find(|&&t| t >= texel_count) {
+            bail!("traced texel {bad} is past the light maps' {texel_count} texels");
+        }
+        let readback = match texels.len() {
+            0 => None,
+            n => Some(Buffer::new(
+                ctx,
+                "traced texels",
+                BufferDesc::readback(n as u64 * TRACE_BYTES),
+            )?),
+        };
+        Ok(Self {
+            texels: texels.to_vec(),
+            readback,
+            host: vec![[0.0; 4]; texels.len()],
+        })
+    }
+
+    /// After the resolve: copies the traced texels' sums of this direction.
+    fn record(&self, commands: &Commands, texels: &TexelBuffers) {
+        let Some(readback) = &self.readback else {
+            return;
+        };
+        commands.compute_to_transfer();
+        for (k, &t) in self.texels.iter().enumerate() {
+            let at = k as u64 * TRACE_BYTES;
+            let from = t as u64 * 16;
+            commands.copy_range(&texels.direction_lo, from, readback, at, 16);
+            commands.copy_range(&texels.direction_hi, from, readback, at + 16, 16);
+        }
+    }
+
+    /// After the submit: adds this direction's samples, as the resolve weighs them.
+    fn add(&mut self, fixed_point_bits: u32, weight: f32) -> Result<()> {
+        let Some(readback) = &self.readback else {
+            return Ok(());
+        };
+        let words: Vec<u32> = readback.read()?;
+        let scale = (-(fixed_point_bits as f64)).exp2();
+        for (k, host) in self.host.iter_mut().enumerate() {
+            let (lo, hi) = (&words[8 * k..8 * k + 4], &words[8 * k + 4..8 * k + 8]);
+            for c in 0..3 {
+                let fixed = (u64::from(hi[c]) << 32) + u64::from(lo[c]);
+                host[c] += fixed as f64 * scale * f64::from(weight);
+            }
+            host[3] += f64::from(lo[3]) * f64::from(weight);
+        }
+        Ok(())
+    }
+}
+
 /// Copies a device-local buffer into a host-visible one and reads it.
 fn read_back<T: bytemuck::Pod>(
     ctx: &Arc<Context>,
@@ -998,6 +1077,7 @@ fn run_directions(
     let cap = surface::level_cap(ctx).min(settings.tessellation_cap.max(1));
     let passes = ExchangePasses::new(ctx, &gpu.layout)?;
     let timestamps = TimestampPool::new(ctx, 2 * shared::MAX_TILES * windows.len() as u32 + 2)?;
+    let mut trace = Trace::new(ctx, &settings.trace_texels, gpu.scene.texel_count)?;
 
     let center = scene.bounds.center();
     let radius = scene.bounds.radius();
@@ -1136,6 +1216,9 @@ fn run_directions(
                 push.bytes(),
                 groups_for(gpu.scene.texel_count),
             );
+            if accumulate {
+                trace.record(&gpu.commands, &gpu.texels);
+            }
             let slots = windows.len() as u32 * tiling.tile_count();
             let last_timestamp = 1 + 2 * slots;
             if let Some(ts) = &timestamps {
@@ -1161,6 +1244,9 @@ fn run_directions(
                 .map(|&(slot, _)| counters[slot as usize] as u64)
                 .sum::<u64>();
             stats.fragment_pairs += status[1] as u64;
+            if accumulate {
+                trace.add(fixed_point_bits, weight)?;
+            }
             if let Some(ts) = &timestamps {
                 let t = ts.read_ns(last_timestamp + 1)?;
                 // Each pass's raster runs from the previous pass's end (the start for the
@@ -1205,6 +1291,18 @@ fn run_directions(
 
     let sums: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_sum)?;
     let comps: Vec<[f32; 4]> = read_back(ctx, &mut gpu.commands, &gpu.texels.accum_compensation)?;
+    stats.traced = trace
+        .texels
+        .iter()
+        .zip(&trace.host)
+        .map(|(&texel, &host)| TracedTexel {
+            texel,
+            gpu: std::array::from_fn(|k| {
+                sums[texel as usize][k] as f64 - comps[texel as usize][k] as f64
+            }),
+            host,
+        })
+        .collect();
     Ok(sums
         .iter()
         .zip(&comps)

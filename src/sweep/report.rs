@@ -97,6 +97,8 @@ pub struct Header {
     pub scene: String,
     pub device: String,
     pub seed: u64,
+    /// Points the direct pass sampled on the emitters in every bake.
+    pub light_samples: u32,
     /// One sentence naming the reference (analytic or CPU, with its samples).
     pub reference: String,
     /// The reference's noise floor (relative RMSE); 0 for an analytic reference.
@@ -201,11 +203,12 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
     }
     let _ = writeln!(
         out,
-        "Light maps: {} ({} covered texels compared). Device: {}. Seed {}.\n",
+        "Light maps: {} ({} covered texels compared). Device: {}. Seed {}; {} light samples.\n",
         header.lightmaps.join(", "),
         header.texels,
         header.device,
-        header.seed
+        header.seed,
+        header.light_samples
     );
     let cpu = header.noise_floor > 0.0;
     out.push_str("| bundle | directions | wall s | device s | rel. RMSE | noise floor |");
@@ -329,6 +332,7 @@ mod tests {
             scene: "scenes/cornell_box.gltf".into(),
             device: "llvmpipe".into(),
             seed: 1,
+            light_samples: 256,
             reference: "CPU path tracer, 1024 paths per texel (seed 0)".into(),
             noise_floor: 0.003,
             texels: 1000,
@@ -364,6 +368,7 @@ mod tests {
             scene: "furnace.gltf".into(),
             device: "d".into(),
             seed: 1,
+            light_samples: 256,
             reference: "analytic".into(),
             noise_floor: 0.0,
             texels: 10,

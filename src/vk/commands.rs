@@ -170,6 +170,16 @@ impl Commands {
         });
     }
 
+    /// A compute pass wrote what a copy then reads.
+    pub fn compute_to_transfer(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            src_access: vk::AccessFlags::SHADER_WRITE,
+            dst_stage: vk::PipelineStageFlags::TRANSFER,
+            dst_access: vk::AccessFlags::TRANSFER_READ,
+        });
+    }
+
     /// Compute reads of the lists end before the next tile clears and rebuilds them.
     pub fn compute_to_next_raster(&self) {
         self.barrier(Hazard {
@@ -207,6 +217,27 @@ impl Commands {
     pub fn copy(&self, src: &Buffer, dst: &Buffer, bytes: u64) {
         let region = [vk::BufferCopy::default().size(bytes)];
         // SAFETY: recording state; both buffers are at least `bytes` long.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_copy_buffer(self.cmd, src.handle, dst.handle, &region)
+        }
+    }
+
+    /// Copies `bytes` from `src` at `src_offset` to `dst` at `dst_offset`.
+    pub fn copy_range(
+        &self,
+        src: &Buffer,
+        src_offset: u64,
+        dst: &Buffer,
+        dst_offset: u64,
+        bytes: u64,
+    ) {
+        let region = [vk::BufferCopy::default()
+            .src_offset(src_offset)
+            .dst_offset(dst_offset)
+            .size(bytes)];
+        // SAFETY: recording state; both ranges lie within their buffers (checked by callers).
         unsafe {
             self.ctx
                 .device
