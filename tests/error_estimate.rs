@@ -35,6 +35,34 @@ fn self_estimated_error_tracks_the_measured_error() {
     }
 }
 
+/// With the direct pass on, bundles carry only reflected light and the self-estimate must
+/// still match the bake's noise, measured as the spread between two seeds (RMS difference
+/// / √2), within 25 %, at a bundle resolution where some border fragments stray into gutter
+/// texels (uncovered, so not part of the light map; counting them made the estimate 1.4–1.7×
+/// too high here, and 2.7–3.6× at 512²).
+#[test]
+fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
+    let scene = common::scene(&library::cornell_box(), "estimate_direct");
+    let with = |seed: u64| BakeSettings {
+        seed,
+        ..common::small(1024, 256)
+    };
+    let a = common::bake_checked(&scene, &with(1));
+    let b = common::bake_checked(&scene, &with(2));
+    let spread = relative_rmse(&a.lightmaps, &b.lightmaps) / 2f64.sqrt();
+    for out in [&a, &b] {
+        let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
+        eprintln!(
+            "cornell, direct pass, 256², 1024 directions: estimated {estimated:.4}, seed spread {spread:.4} (ratio {:.2})",
+            estimated / spread
+        );
+        assert!(
+            estimated > 0.8 * spread && estimated < 1.25 * spread,
+            "estimated {estimated}, seed spread {spread}"
+        );
+    }
+}
+
 /// `--target-error` stops once the estimate is below it; `--time-budget` stops on time; the
 /// statistics say which rule ended the bake.
 #[test]

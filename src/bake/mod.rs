@@ -830,6 +830,8 @@ struct GpuBake {
     layout: BindingLayout,
     texels: TexelBuffers,
     commands: Commands,
+    /// Per texel: covered by the light maps' charts (the G-buffer's coverage).
+    covered: Vec<bool>,
 }
 
 fn run_gpu(
@@ -853,6 +855,9 @@ fn run_gpu(
         layout,
         texels,
         commands: Commands::new(ctx, "bake")?,
+        covered: (0..gbuffer.normals.len())
+            .map(|i| gbuffer.is_covered(i))
+            .collect(),
     };
 
     // Clear the per-texel state once.
@@ -955,7 +960,10 @@ fn estimate_error(
         let all: [f64; 4] = std::array::from_fn(|k| sums[i][k] as f64 - comps[i][k] as f64);
         let odd: [f64; 4] = std::array::from_fn(|k| halves[i][k] as f64);
         let even: [f64; 4] = std::array::from_fn(|k| all[k] - odd[k]);
-        if odd[3] <= 0.0 || even[3] <= 0.5 {
+        // Uncovered texels are not in the light maps (post-processing dilates over them),
+        // but a fragment on a chart border whose UV rounds across a texel boundary lands
+        // in one now and then: a few fragments per bake, whose halves differ wildly.
+        if !gpu.covered[i] || odd[3] <= 0.0 || even[3] <= 0.5 {
             continue;
         }
         let d = direct.map_or([0.0; 4], |d| d[i]);
