@@ -103,7 +103,13 @@ pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
         positions: vec![[0.0; 4]; total],
         normals: vec![[0.0; 4]; total],
     };
+    // Texels a triangle only touches keep the point of it nearest their centre; the others
+    // get the centroid of their footprint (texel square ∩ triangles, area-weighted), the
+    // surface the texel's value stands for. For a texel along a chart edge that is not its
+    // centre, and the edge point nearest the centre lies on the crease itself (where a floor
+    // meets a wall), which samples the light of neither surface well.
     let mut best = vec![f32::INFINITY; total];
+    let mut footprint = vec![Footprint::default(); total];
     let mut first_texel = Vec::with_capacity(scene.lightmaps.len());
     let mut offset = 0usize;
     for lm in &scene.lightmaps {
@@ -127,6 +133,8 @@ pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
             let normal = cross.normalize();
             // Texels per world area is constant over a triangle: its side in world units.
             let texel_size = (0.5 * cross.length() / uv_area).sqrt();
+            let world =
+                |bary: [f32; 3]| -> Vec3 { p[0] * bary[0] + p[1] * bary[1] + p[2] * bary[2] };
             for (x, y) in touched_texels(uv, w, h) {
                 let centre = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
                 let (point, bary) = closest_point_in_triangle(uv, centre);
@@ -134,14 +142,106 @@ pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
                 let i = base + (y * w + x) as usize;
                 if distance < best[i] {
                     best[i] = distance;
-                    let world: Vec3 = p[0] * bary[0] + p[1] * bary[1] + p[2] * bary[2];
+                    let world = world(bary);
                     out.positions[i] = [world.x, world.y, world.z, texel_size];
                     out.normals[i] = [normal.x, normal.y, normal.z, 1.0];
+                }
+                let (area, centroid) = clipped_to_texel(uv, x, y);
+                if area > 0.0 {
+                    let f = &mut footprint[i];
+                    f.area += area;
+                    f.position += world(barycentric(uv, centroid)) * area;
+                    f.normal += normal * area;
+                    f.size += texel_size * area;
                 }
             }
         }
     }
+    for (i, f) in footprint.iter().enumerate() {
+        if f.area > MIN_FOOTPRINT {
+            let position = f.position / f.area;
+            let normal = f
+                .normal
+                .normalize_or(Vec3::from_slice(&out.normals[i][..3]));
+            out.positions[i] = [position.x, position.y, position.z, f.size / f.area];
+            out.normals[i] = [normal.x, normal.y, normal.z, 1.0];
+        }
+    }
     out
+}
+
+/// Footprints smaller than this (texel areas) are touches, not coverage, for the G-buffer.
+const MIN_FOOTPRINT: f32 = 1e-6;
+
+/// Area-weighted sums over the part of a texel the triangles cover.
+#[derive(Clone, Copy, Default)]
+struct Footprint {
+    area: f32,
+    position: Vec3,
+    normal: Vec3,
+    size: f32,
+}
+
+/// Barycentric coordinates of `q` in triangle `t` (which must have area).
+fn barycentric(t: [Vec2; 3], q: Vec2) -> [f32; 3] {
+    let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
+    let b1 = (q - t[0]).perp_dot(t[2] - t[0]) / area;
+    let b2 = (t[1] - t[0]).perp_dot(q - t[0]) / area;
+    [1.0 - b1 - b2, b1, b2]
+}
+
+/// Area and centroid of triangle `t` clipped to texel (x, y) (texel units), by
+/// Sutherland–Hodgman against the square's four sides.
+fn clipped_to_texel(t: [Vec2; 3], x: u32, y: u32) -> (f32, Vec2) {
+    let (x0, y0) = (x as f32, y as f32);
+    // Each side as (axis, bound, keep the side where coordinate >= bound?).
+    let sides = [
+        (0, x0, true),
+        (0, x0 + 1.0, false),
+        (1, y0, true),
+        (1, y0 + 1.0, false),
+    ];
+    let mut polygon: Vec<Vec2> = t.to_vec();
+    for (axis, bound, above) in sides {
+        let inside = |p: Vec2| {
+            if above {
+                p[axis] >= bound
+            } else {
+                p[axis] <= bound
+            }
+        };
+        let mut clipped = Vec::with_capacity(polygon.len() + 1);
+        for k in 0..polygon.len() {
+            let (a, b) = (polygon[k], polygon[(k + 1) % polygon.len()]);
+            if inside(a) {
+                clipped.push(a);
+            }
+            if inside(a) != inside(b) {
+                let s = (bound - a[axis]) / (b[axis] - a[axis]);
+                clipped.push(a + (b - a) * s);
+            }
+        }
+        polygon = clipped;
+        if polygon.len() < 3 {
+            return (0.0, Vec2::ZERO);
+        }
+    }
+    // Shoelace area and centroid, relative to the first vertex for precision.
+    let origin = polygon[0];
+    let (mut twice_area, mut weighted) = (0.0f32, Vec2::ZERO);
+    for k in 1..polygon.len() - 1 {
+        let (a, b) = (polygon[k] - origin, polygon[k + 1] - origin);
+        let cross = a.perp_dot(b);
+        twice_area += cross;
+        weighted += (a + b) * cross;
+    }
+    if twice_area.abs() <= f32::EPSILON {
+        return (0.0, Vec2::ZERO);
+    }
+    (
+        0.5 * twice_area.abs(),
+        origin + weighted / (3.0 * twice_area),
+    )
 }
 
 /// Texels (x, y) of a `w` × `h` map whose square the triangle `t` (in texel units) touches:
@@ -161,13 +261,7 @@ fn touched_texels(t: [Vec2; 3], w: u32, h: u32) -> impl Iterator<Item = (u32, u3
 
 /// The point of triangle `t` nearest `p` and its barycentric coordinates.
 fn closest_point_in_triangle(t: [Vec2; 3], p: Vec2) -> (Vec2, [f32; 3]) {
-    let bary = |q: Vec2| -> [f32; 3] {
-        let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
-        let b1 = (q - t[0]).perp_dot(t[2] - t[0]) / area;
-        let b2 = (t[1] - t[0]).perp_dot(q - t[0]) / area;
-        [1.0 - b1 - b2, b1, b2]
-    };
-    let inside = bary(p);
+    let inside = barycentric(t, p);
     if inside.iter().all(|&b| b >= 0.0) {
         return (p, inside);
     }
@@ -246,6 +340,27 @@ mod tests {
         // Below the bottom edge, past its end: the vertex.
         let (q, _) = closest_point_in_triangle(t, Vec2::new(5.0, -1.0));
         assert!((q - Vec2::new(4.0, 0.0)).length() < 1e-5);
+    }
+
+    #[test]
+    fn clipping_gives_the_covered_part_and_its_centroid() {
+        // Inside: the whole texel, centred.
+        let big = tri([-5.0, -5.0], [10.0, -5.0], [-5.0, 10.0]);
+        let (a, c) = clipped_to_texel(big, 1, 1);
+        assert!((a - 1.0).abs() < 1e-5 && (c - Vec2::splat(1.5)).length() < 1e-5);
+        // The diagonal x + y = 1 halves texel (0, 0): area 1/2, centroid (1/3, 1/3).
+        let half = tri([0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+        let (a, c) = clipped_to_texel(half, 0, 0);
+        assert!((a - 0.5).abs() < 1e-6 && (c - Vec2::splat(1.0 / 3.0)).length() < 1e-5);
+        // A chart edge through the middle of a texel: the covered half's centre.
+        let left = tri([-4.0, -4.0], [0.5, -4.0], [0.5, 8.0]);
+        let (a, c) = clipped_to_texel(left, 0, 0);
+        assert!(
+            (a - 0.5).abs() < 1e-5 && (c - Vec2::new(0.25, 0.5)).length() < 1e-4,
+            "{a} {c}"
+        );
+        // Disjoint: nothing.
+        assert_eq!(clipped_to_texel(half, 3, 3).0, 0.0);
     }
 
     fn tri(a: [f32; 2], b: [f32; 2], c: [f32; 2]) -> [Vec2; 3] {
