@@ -15,8 +15,9 @@
 //! instead let lookups read an exponential moving average over the last ≈ W directions
 //! (`lookup_window`), which moves each bounce forward within W directions, and start the
 //! output accumulation after a burn-in long enough for the remaining bias to fall below
-//! 0.5 % (`burn_in_for`). The output itself is the plain mean over the accumulated
-//! directions, so its noise is not increased by the short window.
+//! 0.5 % (`burn_in_for`). After that the window grows with the accumulated directions
+//! (`lookup_window_at`), which takes the short window's noise out of the lookups. The output
+//! itself is the plain mean over the accumulated directions.
 
 pub mod bundle;
 pub mod direct;
@@ -979,6 +980,19 @@ fn estimate_error(
     Ok((n > 0 && total > 0.0).then(|| (squares / n as f64).sqrt() / (total / n as f64)))
 }
 
+/// After the burn-in, the lookup window grows by this many directions per accumulated one.
+pub const LOOKUP_WINDOW_GROWTH: f32 = 0.125;
+
+/// Lookup window of direction `index`: W through the burn-in, then growing with the
+/// accumulated directions. By then every bounce is within 0.5 % of arriving, so a longer
+/// memory costs little propagation, and it cuts what a short one adds: each lookup is a
+/// ratio of a few directions' sums and counts, noisy and biased (a ratio's mean is not the
+/// ratio of means). Cornell box at 256², against the CPU reference: 1.60 % → 1.22 % at 4096
+/// directions, 1.98 % → 1.78 % at 1024, unchanged (4.2 %) at 256.
+fn lookup_window_at(window: f32, index: u32, burn_in: u32) -> f32 {
+    window.max(index.saturating_sub(burn_in) as f32 * LOOKUP_WINDOW_GROWTH)
+}
+
 /// The host's f64 sums of the accumulated samples of a few texels
 /// ([`BakeSettings::trace_texels`]), from copies of their per-direction fixed-point sums.
 struct Trace {
@@ -1146,6 +1160,8 @@ fn run_directions(
             let tiling = lists.tiling;
             let mut push = base_push;
             window_list[0].0.apply(&mut push, weight);
+            push.environment[3] =
+                1.0 - 1.0 / lookup_window_at(settings.lookup_window, index, plan.burn_in);
             if accumulate {
                 push.pass_info[1] |= PASS_ACCUMULATE;
                 if directions::in_odd_half(index as u64) {
