@@ -33,7 +33,8 @@ bool faces_camera(Fragment f) {
 }
 
 // Total order, so that coplanar fragments sort the same every time: depth; at equal depth
-// the fragment facing the camera first (see `order_zero_thickness`); then texel and flags.
+// the fragment facing the camera first (see the zero-thickness pass in main); then texel
+// and flags.
 bool before(Fragment a, Fragment b) {
     if (a.depth != b.depth) return a.depth < b.depth;
     if (faces_camera(a) != faces_camera(b)) return faces_camera(a);
@@ -50,27 +51,6 @@ const float ZERO_THICKNESS_DEPTH = 1.0 / 1048576.0;
 // within the tolerance, but on surfaces at an angle; that pair must keep its order.)
 bool back_to_back(Fragment a, Fragment b) {
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
-}
-
-// A zero-thickness wall is two back-to-back faces at the same depth. Read as the two sides
-// of a thin slab, the face that looks at the camera comes first and the one that looks away
-// second, so each gathers from its own side. In the other order each would gather from the
-// other one (they face each other), and light would cross the wall. After the exact sort,
-// move each camera-facing fragment in front of back-to-back away-facing ones within the
-// tolerance; the input is the uniquely sorted list, so the result is still independent of
-// list order.
-void order_zero_thickness(inout Fragment sorted[SORTED_LIST_CAPACITY], uint n) {
-    for (uint i = 1u; i < n; ++i) {
-        uint j = i;
-        while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
-                && sorted[j].depth - sorted[j - 1u].depth <= ZERO_THICKNESS_DEPTH
-                && back_to_back(sorted[j], sorted[j - 1u])) {
-            Fragment t = sorted[j];
-            sorted[j] = sorted[j - 1u];
-            sorted[j - 1u] = t;
-            j--;
-        }
-    }
 }
 
 // E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
@@ -177,7 +157,25 @@ void main() {
     }
 
     if (node == LIST_END) {
-        order_zero_thickness(sorted, n);
+        // A zero-thickness wall is two back-to-back faces at the same depth. Read as the two
+        // sides of a thin slab, the face that looks at the camera comes first and the one
+        // that looks away second, so each gathers from its own side; in the other order each
+        // would gather from the other one (they face each other), and light would cross the
+        // wall. After the exact sort, move each camera-facing fragment in front of
+        // back-to-back away-facing ones within the tolerance; the input is the uniquely
+        // sorted list, so the result is still independent of list order. (Inline: passing
+        // the array to a function copies it in and out, which doubled the pass's time.)
+        for (uint i = 1u; i < n; ++i) {
+            uint j = i;
+            while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
+                    && sorted[j].depth - sorted[j - 1u].depth <= ZERO_THICKNESS_DEPTH
+                    && back_to_back(sorted[j], sorted[j - 1u])) {
+                Fragment t = sorted[j];
+                sorted[j] = sorted[j - 1u];
+                sorted[j - 1u] = t;
+                j--;
+            }
+        }
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
             if (faces_camera(f)) {
