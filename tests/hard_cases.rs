@@ -254,34 +254,6 @@ fn zero_thickness_wall_does_not_leak() {
     );
 }
 
-/// A 1 m box (albedo 0.5, its own light map) 1 cm above a black `ground`-metre square.
-fn box_over_black_ground(ground: f32) -> bundlebake::scene::builder::SceneBuilder {
-    use bundlebake::scene::builder::{
-        box_faces, chart_quads, MaterialDesc, NodeDesc, SceneBuilder,
-    };
-    use glam::Vec3;
-    let mut s = SceneBuilder::new();
-    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
-    let grey = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
-    let floor = chart_quads(
-        &[vec![library::horizontal_square(ground, 0.0, Vec3::Y)]],
-        32,
-        library::GUTTER_TEXELS,
-    )
-    .unwrap();
-    let cube = chart_quads(
-        &[box_faces(Vec3::new(0.0, 0.51, 0.0), Vec3::splat(0.5))],
-        32,
-        library::GUTTER_TEXELS,
-    )
-    .unwrap();
-    let f = s.mesh(floor[0].to_mesh("ground", black));
-    let b = s.mesh(cube[0].to_mesh("box", grey));
-    s.node(NodeDesc::new("ground", Some(f)).with_lightmap("ground", 32));
-    s.node(NodeDesc::new("box", Some(b)).with_lightmap("box", 32));
-    s
-}
-
 /// The box's texels (light map 1) by face: the top's, the four sides', the bottom's values.
 fn box_faces_of(
     scene: &bundlebake::scene::Scene,
@@ -326,18 +298,22 @@ fn rms_from(values: &[f32], expected: f64) -> f64 {
 #[test]
 fn huge_ground_keeps_a_small_box_accurate() {
     let huge = {
-        let mut s = box_over_black_ground(1000.0);
+        let mut s = library::box_over_ground(1000.0, 0.0, 0.01);
         s.environment([1.0; 3]);
         common::scene(&s, "huge_ground")
     };
-    let small =
-        common::scene_with_map(box_over_black_ground(4.0), "small_ground", (128, 64), |d| {
+    let small = common::scene_with_map(
+        library::box_over_ground(4.0, 0.0, 0.01),
+        "small_ground",
+        (128, 64),
+        |d| {
             if d.y > 0.0 {
                 1.0
             } else {
                 0.0
             }
-        });
+        },
+    );
     let focused = common::bake_checked(&huge, &common::small(1024, 128));
     let unfocused = common::bake_checked(
         &huge,
@@ -416,6 +392,7 @@ fn huge_ground_keeps_a_small_box_accurate() {
 /// directions, and the Cornell box (direct pass and bounces) at 200.
 #[test]
 fn long_bakes_keep_precision_and_repeat_bit_for_bit() {
+    // BUNDLEBAKE_LONG_DIRECTIONS shortens the run while working on the accumulation.
     let directions: u32 = std::env::var("BUNDLEBAKE_LONG_DIRECTIONS")
         .ok()
         .and_then(|v| v.parse().ok())

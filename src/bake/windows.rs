@@ -171,7 +171,7 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Vec<WindowPla
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::builder::{box_faces, chart_quads, MaterialDesc, NodeDesc, SceneBuilder};
+    use crate::scene::builder::SceneBuilder;
     use crate::scene::library;
     use crate::scene::{load, LoadOptions};
 
@@ -186,27 +186,10 @@ mod tests {
         scene
     }
 
-    /// A `ground`-metre square with a 1 m box on it, each with its own light map.
+    /// A 1 m box on a `ground`-metre square under a white sky.
     fn box_on_ground(ground: f32) -> Scene {
-        let mut s = SceneBuilder::new();
+        let mut s = library::box_over_ground(ground, 0.5, 0.0);
         s.environment([1.0; 3]);
-        let m = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
-        let floor = chart_quads(
-            &[vec![library::horizontal_square(ground, 0.0, Vec3::Y)]],
-            32,
-            library::GUTTER_TEXELS,
-        )
-        .unwrap();
-        let cube = chart_quads(
-            &[box_faces(Vec3::new(0.0, 0.5, 0.0), Vec3::splat(0.5))],
-            32,
-            library::GUTTER_TEXELS,
-        )
-        .unwrap();
-        let f = s.mesh(floor[0].to_mesh("ground", m));
-        let b = s.mesh(cube[0].to_mesh("box", m));
-        s.node(NodeDesc::new("ground", Some(f)).with_lightmap("ground", 32));
-        s.node(NodeDesc::new("box", Some(b)).with_lightmap("box", 32));
         load_builder(&s, &format!("ground{ground}"))
     }
 
