@@ -1106,7 +1106,6 @@ fn run_directions(
     if !(radius > 0.0 && radius.is_finite()) {
         bail!("the scene's geometry has no extent (all vertices coincide)");
     }
-    let decay = 1.0 - 1.0 / settings.lookup_window;
     let mut flags = 0;
     if scene.environment_map.is_some() {
         flags |= PASS_ENVIRONMENT_MAP;
@@ -1122,11 +1121,12 @@ fn run_directions(
     };
     let base_push = Push {
         pass_info: [gpu.scene.texel_count, flags, fixed_point_bits, 0],
+        // w: the lookups' decay, set per direction (`lookup_window_at`).
         environment: [
             scene.environment.x,
             scene.environment.y,
             scene.environment.z,
-            decay,
+            0.0,
         ],
         ..Default::default()
     };
@@ -1156,12 +1156,12 @@ fn run_directions(
             })
             .collect();
         let accumulate = index >= plan.burn_in;
+        let decay = 1.0 - 1.0 / lookup_window_at(settings.lookup_window, index, plan.burn_in);
         loop {
             let tiling = lists.tiling;
             let mut push = base_push;
             window_list[0].0.apply(&mut push, weight);
-            push.environment[3] =
-                1.0 - 1.0 / lookup_window_at(settings.lookup_window, index, plan.burn_in);
+            push.environment[3] = decay;
             if accumulate {
                 push.pass_info[1] |= PASS_ACCUMULATE;
                 if directions::in_odd_half(index as u64) {
