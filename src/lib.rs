@@ -6,6 +6,7 @@
 //! judged by the CPU [`reference`], an independent estimator for tests and benchmarks) → the
 //! command line in `main.rs`.
 pub mod bake;
+pub mod gpu;
 pub mod io;
 pub mod reference;
 pub mod render;

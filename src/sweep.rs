@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 
-use crate::bake::{self, BakeOutput, BakeSettings};
+use crate::bake::{BakeOutput, BakeSettings};
 use crate::io;
 use crate::reference::{self, ReferenceSettings};
 use crate::scene::Scene;
@@ -80,7 +80,7 @@ pub fn cells(ctx: &Context, settings: &SweepSettings) -> Result<Vec<BakeSettings
                 bundle_res,
                 ..settings.bake.clone()
             };
-            bake::validate(ctx, &cell)?;
+            cell.validate(ctx)?;
             cells.push(cell);
         }
     }

@@ -112,9 +112,9 @@ fn cornell_box_bakes_finite_and_covered() {
 /// win at both counts.
 #[test]
 fn stratified_directions_beat_random_ones_on_the_cornell_box() {
-    use bundlebake::bake::directions::Sampler;
     use bundlebake::bake::post::relative_rmse;
     use bundlebake::bake::BakeSettings;
+    use bundlebake::bake::Sampler;
     let scene = common::scene(&library::cornell_box(), "cornell_strat");
     let with = |directions: u32, sampler: Sampler, seed: u64| BakeSettings {
         sampler,

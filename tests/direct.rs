@@ -3,7 +3,7 @@
 
 mod common;
 
-use bundlebake::bake::{pass, BakeOutput, BakeSettings};
+use bundlebake::bake::{BakeOutput, BakeSettings, Pass};
 use bundlebake::scene::builder::{
     box_faces, chart_quads, look_at_rotation, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
 };
@@ -60,7 +60,7 @@ fn small_emitter_direct_light_matches_the_form_factor() {
             ..common::small(1, 256)
         },
     );
-    assert_eq!(direct.plan.running(), vec![pass::DIRECT_EMITTERS]);
+    assert_eq!(direct.plan.running(), vec![Pass::DirectEmitters]);
     let errors = small_emitter_errors(&scene, &direct, 0.8);
     let (direct_rms, direct_worst) = (rms(&errors), worst(&errors));
 
@@ -71,7 +71,7 @@ fn small_emitter_direct_light_matches_the_form_factor() {
             ..common::small(10 * samples, 256)
         },
     );
-    assert_eq!(bundles.plan.running(), vec![pass::BUNDLES]);
+    assert_eq!(bundles.plan.running(), vec![Pass::Bundles]);
     let bundle_errors = small_emitter_errors(&scene, &bundles, 0.8);
     let bundle_rms = rms(&bundle_errors);
     eprintln!(
@@ -251,7 +251,7 @@ fn point_light_gives_inverse_square_cosine_irradiance_and_a_sharp_shadow() {
         "point_light",
     );
     let out = common::bake_checked(&scene, &common::small(1, 256));
-    assert_eq!(out.plan.running(), vec![pass::PUNCTUAL]);
+    assert_eq!(out.plan.running(), vec![Pass::Punctual]);
     let texels = classify_floor(&scene, to_lamp);
     check_floor(
         "point light",

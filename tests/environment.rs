@@ -3,7 +3,7 @@
 
 mod common;
 
-use bundlebake::bake::{pass, BakeOutput, BakeSettings};
+use bundlebake::bake::{BakeOutput, BakeSettings, Pass};
 use bundlebake::scene::environment::EnvironmentMap;
 use bundlebake::scene::library;
 use glam::Vec3;
@@ -19,8 +19,8 @@ fn plane_under_an_upper_hemisphere_map_sees_one() {
         }
     });
     let out = common::bake_checked(&scene, &common::small(256, 128));
-    assert!(out.plan.runs(pass::ENVIRONMENT));
-    assert!(out.plan.runs(pass::ENV_IMPORTANCE));
+    assert!(out.plan.runs(Pass::Environment));
+    assert!(out.plan.runs(Pass::EnvImportance));
     let (mean, worst, n) = common::deviation(&out, 1.0);
     eprintln!("half sky map: mean E/pi {mean:.5}, worst relative deviation {worst:.5}, {n} texels");
     assert!((mean - 1.0).abs() < 0.01, "mean {mean}");

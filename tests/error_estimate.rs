@@ -4,7 +4,7 @@
 mod common;
 
 use bundlebake::bake::post::relative_rmse;
-use bundlebake::bake::BakeSettings;
+use bundlebake::bake::{BakeSettings, StopReason};
 use bundlebake::scene::library;
 
 /// Estimated relative RMSE within a factor of 2 of the measured one (against a converged
@@ -80,7 +80,7 @@ fn stopping_rules_end_the_bake_and_say_why() {
         "target 0.4 %: stopped by {} after {} directions, estimate {:?}",
         s.stopped_by, s.directions, s.estimated_rel_rmse
     );
-    assert_eq!(s.stopped_by, "target error");
+    assert_eq!(s.stopped_by, StopReason::TargetError);
     assert!(s.directions < 8192 && s.directions >= 128);
     assert!(s.estimated_rel_rmse.unwrap() < 0.004);
 
@@ -95,11 +95,11 @@ fn stopping_rules_end_the_bake_and_say_why() {
         "budget 0.5 s: stopped by {} after {} directions in {:.2} s",
         timed.stats.stopped_by, timed.stats.directions, timed.stats.seconds
     );
-    assert_eq!(timed.stats.stopped_by, "time budget");
+    assert_eq!(timed.stats.stopped_by, StopReason::TimeBudget);
     assert!(timed.stats.directions < 100_000);
     assert!(timed.stats.seconds < 5.0, "{} s", timed.stats.seconds);
 
     let full = common::bake_checked(&scene, &common::small(64, 128));
-    assert_eq!(full.stats.stopped_by, "direction count");
+    assert_eq!(full.stats.stopped_by, StopReason::DirectionCount);
     assert_eq!(full.stats.directions, 64);
 }

@@ -327,10 +327,10 @@ fn huge_ground_keeps_a_small_box_accurate() {
         .plan
         .passes
         .iter()
-        .find(|p| p.name == bundlebake::bake::pass::FOCUS_WINDOWS)
+        .find(|p| p.pass == bundlebake::bake::Pass::FocusWindows)
         .unwrap();
     assert!(focus.runs, "no focus window: {}", focus.why);
-    assert!(!reference.plan.runs(bundlebake::bake::pass::FOCUS_WINDOWS));
+    assert!(!reference.plan.runs(bundlebake::bake::Pass::FocusWindows));
 
     let [top, sides, bottom] = box_faces_of(&huge, &focused);
     let [ref_top, ref_sides, _] = box_faces_of(&small, &reference);

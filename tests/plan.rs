@@ -2,14 +2,14 @@
 
 mod common;
 
-use bundlebake::bake::{pass, BakePlan, BakeSettings};
+use bundlebake::bake::{BakePlan, BakeSettings, Pass};
 use bundlebake::scene::library;
 
 fn running(
     builder: &bundlebake::scene::builder::SceneBuilder,
     name: &str,
     settings: &BakeSettings,
-) -> Vec<&'static str> {
+) -> Vec<Pass> {
     BakePlan::new(&common::scene(builder, name), settings).running()
 }
 
@@ -19,27 +19,27 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
     // Emitters and reflecting walls, no environment: light sampling plus indirect bundles.
     assert_eq!(
         running(&library::cornell_box(), "plan_cornell", &defaults),
-        vec![pass::DIRECT_EMITTERS, pass::BUNDLES, pass::BOUNCES]
+        vec![Pass::DirectEmitters, Pass::Bundles, Pass::Bounces]
     );
     // Sky only: bundles with environment lookups; a constant sky needs no importance sampling.
     assert_eq!(
         running(&library::open_sky(16), "plan_open_sky", &defaults),
-        vec![pass::BUNDLES, pass::ENVIRONMENT, pass::BOUNCES]
+        vec![Pass::Bundles, Pass::Environment, Pass::Bounces]
     );
     // Every wall emits: emitters that large are left to the bundles, not light-sampled.
     assert_eq!(
         running(&library::furnace(0.5, 1.0, 16), "plan_furnace", &defaults),
-        vec![pass::BUNDLES, pass::BOUNCES]
+        vec![Pass::Bundles, Pass::Bounces]
     );
     // Black surfaces under a sky: one bounce of sky light, no burn-in, no direct pass.
     assert_eq!(
         running(&library::occluder(16), "plan_occluder", &defaults),
-        vec![pass::BUNDLES, pass::ENVIRONMENT]
+        vec![Pass::Bundles, Pass::Environment]
     );
     // A light over a black floor: nothing reflects, so no bundles at all.
     assert_eq!(
         running(&library::small_emitter(16), "plan_small_emitter", &defaults),
-        vec![pass::DIRECT_EMITTERS]
+        vec![Pass::DirectEmitters]
     );
     // Without the direct pass the bundles carry the emitters themselves.
     let no_direct = BakeSettings {
@@ -52,7 +52,7 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
             "plan_cornell_no_direct",
             &no_direct
         ),
-        vec![pass::BUNDLES, pass::BOUNCES]
+        vec![Pass::Bundles, Pass::Bounces]
     );
 }
 
@@ -65,7 +65,7 @@ fn a_scene_without_light_runs_nothing_and_says_why() {
     let bundles = plan
         .passes
         .iter()
-        .find(|p| p.name == pass::BUNDLES)
+        .find(|p| p.pass == Pass::Bundles)
         .unwrap();
     assert!(
         bundles.why.contains("nothing emits light"),

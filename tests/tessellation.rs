@@ -3,7 +3,7 @@
 
 mod common;
 
-use bundlebake::bake::{pass, BakeOutput};
+use bundlebake::bake::{BakeOutput, Pass};
 use bundlebake::scene::builder::SceneBuilder;
 use bundlebake::scene::library;
 use bundlebake::scene::tessellation::tessellate_on_cpu;
@@ -49,7 +49,7 @@ fn tessellated_flat_plane_keeps_its_winding() {
         "tess_flat",
     );
     let out = common::bake_checked(&scene, &common::small(64, 128));
-    assert!(out.plan.runs(pass::TESSELLATION), "{:?}", out.plan.passes);
+    assert!(out.plan.runs(Pass::Tessellation), "{:?}", out.plan.passes);
     let ground = &out.lightmaps[0];
     let values: Vec<f64> = ground
         .rgba
@@ -85,8 +85,8 @@ fn hardware_tessellation_matches_the_cpu_refined_surface() {
     let hardware = common::bake_checked(&scene, &settings);
     let oracle_scene = refined_on_cpu(&scene, level);
     let oracle = common::bake_checked(&oracle_scene, &settings);
-    assert!(hardware.plan.runs(pass::TESSELLATION));
-    assert!(!oracle.plan.runs(pass::TESSELLATION));
+    assert!(hardware.plan.runs(Pass::Tessellation));
+    assert!(!oracle.plan.runs(Pass::Tessellation));
     let mut d = relative_differences(&hardware, &oracle);
     d.sort_by(f64::total_cmp);
     let mean = d.iter().sum::<f64>() / d.len() as f64;

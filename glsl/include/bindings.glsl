@@ -75,6 +75,14 @@
 #define FRAGMENT_FACES_CAMERA 1u
 #define FRAGMENT_DEPOSITS 2u
 #define FRAGMENT_MATERIAL_SHIFT 2
+// Flags of the exchange and resolve passes (Push.pass_info.y, bake.glsl; set per direction
+// by src/bake/direction.rs). Add this direction to the output accumulators (after the
+// burn-in):
+#define PASS_ACCUMULATE 1u
+// Lines that leave the scene look up the environment map (else the constant radiance).
+#define PASS_ENVIRONMENT_MAP 4u
+// This accumulated direction belongs to the odd half (self-estimated error).
+#define PASS_ODD_HALF 8u
 // Shadow-map pixels that no surface reached.
 #define SHADOW_EMPTY 0xffffffffu
 

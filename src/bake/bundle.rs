@@ -13,11 +13,13 @@ use std::sync::Arc;
 use anyhow::Result;
 use glam::{Mat4, Vec3, Vec4};
 
-use super::directions::Direction;
+use super::lists::ListBuffers;
 use super::push::Push;
-use super::surface::SurfacePipelines;
+use super::sampling::Direction;
+use crate::gpu::surface::{self, SurfacePipelines};
+use crate::gpu::{GpuScene, SurfacePush};
 use crate::vk::shaders;
-use crate::vk::{BindingLayout, Context};
+use crate::vk::{BindingLayout, Commands, Context};
 
 /// Where the bundle window sits in the world for one direction.
 #[derive(Clone, Copy, Debug)]
@@ -144,7 +146,80 @@ impl Tiling {
     }
 }
 
-/// The bundle raster's pipelines: plain, and tessellated when the scene needs it.
+/// The bundle raster: the surface pipelines with `glsl/bundle.frag`, which appends every
+/// fragment to its pixel's list.
+pub struct BundleRaster {
+    pipelines: SurfacePipelines,
+    /// Highest tessellation level the draws may ask for.
+    tessellation_cap: u32,
+}
+
+/// Where one raster pass of a direction writes: a tile of a window, its counter slot, and
+/// the node capacity it may fill.
+#[derive(Clone, Copy, Debug)]
+pub struct RasterTarget {
+    pub origin: [u32; 2],
+    pub size: [u32; 2],
+    pub slot: u32,
+    pub capacity: u32,
+}
+
+impl BundleRaster {
+    /// The pipelines for `resolution²` windows; the tessellated one only when some draw of
+    /// `scene` needs it.
+    pub fn new(
+        ctx: &Arc<Context>,
+        layout: &BindingLayout,
+        scene: &GpuScene,
+        resolution: u32,
+        tessellation_cap: u32,
+    ) -> Result<Self> {
+        let tessellated = scene.draws.iter().any(|d| d.tessellation.is_some());
+        Ok(Self {
+            pipelines: raster_pipelines(ctx, layout, [resolution; 2], tessellated)?,
+            tessellation_cap,
+        })
+    }
+
+    /// Records the raster of `window` into the lists of `target`: clears the tile's heads,
+    /// then draws every instance, those that `deposits` marks depositing in this window.
+    pub fn record(
+        &self,
+        commands: &Commands,
+        layout: &BindingLayout,
+        scene: &GpuScene,
+        lists: &ListBuffers,
+        (window, deposits): (&Window, &[bool]),
+        target: RasterTarget,
+    ) {
+        lists.record_clear_heads(commands, target.size);
+        commands.transfer_to_shaders();
+        let mut push = SurfacePush {
+            view_projection: window.view_projection().to_cols_array(),
+            target: [
+                target.size[0],
+                target.origin[0] | (target.origin[1] << 16),
+                target.slot,
+                target.capacity,
+            ],
+            ..Default::default()
+        };
+        surface::record_draws(
+            commands,
+            &self.pipelines,
+            layout,
+            scene,
+            &mut push,
+            self.tessellation_cap,
+            target.origin,
+            target.size,
+            Some(deposits),
+        );
+    }
+}
+
+/// The bundle raster's pipelines: plain, and tessellated when the scene needs it (`render`'s
+/// tests compare their tessellation stages with the preview's).
 pub fn raster_pipelines(
     ctx: &Arc<Context>,
     layout: &BindingLayout,
@@ -168,7 +243,7 @@ mod tests {
     #[test]
     fn window_axes_are_orthonormal_and_left_handed_towards_the_viewer() {
         for i in 0..200 {
-            let d = super::super::directions::direction(5, i);
+            let d = crate::bake::sampling::directions::direction(5, i);
             let w = Window::new(&d, Vec3::ZERO, 1.0, 256);
             assert!((w.u.length() - 1.0).abs() < 1e-5 && (w.v.length() - 1.0).abs() < 1e-5);
             assert!(w.u.dot(w.v).abs() < 1e-5 && w.u.dot(w.forward).abs() < 1e-5);
@@ -178,7 +253,7 @@ mod tests {
 
     #[test]
     fn view_projection_matches_the_window_axes() {
-        let d = super::super::directions::direction(3, 11);
+        let d = crate::bake::sampling::directions::direction(3, 11);
         let plain = Window::new(&d, Vec3::new(1.0, -2.0, 0.5), 2.0, 256);
         let focused = Window::focused(
             &d,

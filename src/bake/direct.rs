@@ -8,14 +8,18 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::exchange::groups_for;
-use super::gpu_scene::GpuScene;
-use super::lights::{GpuLight, CUBE_FACES};
-use super::surface::vertex_layout;
+use super::lights::{self, GpuLight, CUBE_FACES};
+use super::plan::{BakePlan, Pass};
+use super::resources::GpuBake;
+use super::settings::BakeSettings;
+use crate::gpu::surface::vertex_layout;
+use crate::gpu::{workgroups_for, GpuScene};
+use crate::scene::lightmap::TexelGbuffer;
+use crate::scene::Scene;
 use crate::vk::shaders::{self, shared};
 use crate::vk::{
     BindingLayout, Buffer, BufferDesc, Commands, ComputePipeline, Context, RasterPipeline,
-    RasterPipelineDesc,
+    RasterPipelineDesc, UploadUsage,
 };
 
 /// Push constants of the shadow raster and the direct pass (`LightPush` in light.glsl).
@@ -43,6 +47,57 @@ impl Default for ShadowBias {
             normal_offset_texels: 0.5,
         }
     }
+}
+
+/// The bake's direct step: light samples on the small emitters and the punctual lights, as
+/// the plan says, shadow-tested into every texel. Returns each texel's direct E/π.
+pub fn light_texels(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    scene: &Scene,
+    gbuffer: &TexelGbuffer,
+    settings: &BakeSettings,
+    plan: &BakePlan,
+) -> Result<(Vec<[f32; 4]>, DirectStats)> {
+    let resolution = settings
+        .shadow_res
+        .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
+    let mut samples = Vec::new();
+    if plan.runs(Pass::DirectEmitters) {
+        samples = lights::emitter_samples(
+            scene,
+            &plan.sampled_materials,
+            settings.light_samples,
+            settings.seed,
+        );
+    }
+    if plan.runs(Pass::Punctual) {
+        samples.extend(lights::punctual_lights(scene));
+    }
+    let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
+    let stats = pass.run(
+        ctx,
+        &gpu.layout,
+        &mut gpu.commands,
+        &gpu.scene,
+        &samples,
+        settings.shadow_bias,
+    )?;
+    let direct = gpu.texels.direct_light(ctx, &mut gpu.commands)?;
+    Ok((direct, stats))
+}
+
+/// Shadow-map resolution when none is asked for: a cube-face pixel at the scene's radius
+/// as wide as the median light-map texel, in [64, 2048].
+pub fn default_shadow_res(scene: &Scene, gbuffer: &TexelGbuffer) -> u32 {
+    let texel = gbuffer.median_texel_size();
+    if texel.is_nan() || texel <= 0.0 {
+        return 256;
+    }
+    let wanted = 2.0 * scene.bounds.radius() / texel;
+    (wanted.clamp(64.0, 2048.0) as u32)
+        .next_power_of_two()
+        .min(2048)
 }
 
 /// Most bytes one batch's shadow maps may take (they share one storage buffer).
@@ -114,12 +169,7 @@ impl DirectPass {
             light.shadow[0] = ((i % per_batch) as u64 * map_words) as u32;
             light.shadow[1] = self.resolution;
         }
-        let light_buffer = Buffer::with_data(
-            ctx,
-            "light samples",
-            ash::vk::BufferUsageFlags::STORAGE_BUFFER,
-            &placed,
-        )?;
+        let light_buffer = Buffer::with_data(ctx, "light samples", UploadUsage::Storage, &placed)?;
         let shadow_maps = Buffer::new(
             ctx,
             "shadow maps",
@@ -174,7 +224,7 @@ impl DirectPass {
                 &self.compute,
                 layout,
                 bytemuck::bytes_of(&push),
-                groups_for(scene.texel_count),
+                workgroups_for(scene.texel_count),
             );
             commands.submit_and_wait()?;
             stats.batches += 1;

@@ -1,34 +1,39 @@
-//! The compute passes that follow each bundle: radiance exchange along every pixel's list
-//! (`glsl/exchange.comp`) and the per-texel resolve that folds a direction into the
-//! estimate and the output accumulators (`glsl/resolve.comp`).
+//! The radiance exchange (Hermes et al. 2010; paper section 2.2): one invocation per bundle
+//! pixel of a tile walks the pixel's list in depth order and lets each pair of successive
+//! fragments gather from each other, adding to the receiving texels' per-direction sums
+//! (`glsl/exchange.comp`, which explains the gather rules, the total order that makes it
+//! deterministic, and zero-thickness walls).
 
 use std::sync::Arc;
 
 use anyhow::Result;
 
-use crate::vk::shaders::{self, shared};
-use crate::vk::{BindingLayout, ComputePipeline, Context};
+use super::push::Push;
+use crate::gpu::workgroups_for;
+use crate::vk::shaders;
+use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
-pub struct ExchangePasses {
-    pub exchange: ComputePipeline,
-    pub resolve: ComputePipeline,
+pub struct ExchangePass {
+    pipeline: ComputePipeline,
 }
 
-impl ExchangePasses {
+impl ExchangePass {
     pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
         Ok(Self {
-            exchange: ComputePipeline::new(
+            pipeline: ComputePipeline::new(
                 ctx,
                 layout,
                 shaders::EXCHANGE_COMP,
                 "radiance exchange",
             )?,
-            resolve: ComputePipeline::new(ctx, layout, shaders::RESOLVE_COMP, "resolve")?,
         })
     }
-}
 
-/// Workgroups to cover `items` invocations.
-pub fn groups_for(items: u32) -> [u32; 3] {
-    [items.div_ceil(shared::WORKGROUP_SIZE), 1, 1]
+    /// Records the exchange over the tile the raster just filled: waits for the raster's
+    /// list writes, dispatches one invocation per pixel of `push.tile`.
+    pub fn record(&self, commands: &Commands, layout: &BindingLayout, push: &Push) {
+        commands.raster_to_compute();
+        let pixels = push.tile[0] * push.tile[1];
+        commands.dispatch(&self.pipeline, layout, push.bytes(), workgroups_for(pixels));
+    }
 }

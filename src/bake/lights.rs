@@ -13,7 +13,7 @@
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
-use super::directions::{radical_inverse, SplitMix64};
+use super::sampling::directions::{radical_inverse, SplitMix64};
 use crate::scene::{LightKind, Scene};
 use crate::vk::shaders::shared;
 

@@ -59,7 +59,7 @@ pub fn manifest(
                 "seconds": s.direct_seconds,
             },
             "bundle_seconds": s.bundle_seconds,
-            "stopped_by": s.stopped_by,
+            "stopped_by": s.stopped_by.name(),
             "target_error": settings.target_error,
             "time_budget_seconds": settings.time_budget,
             "estimated_relative_rmse": s.estimated_rel_rmse,
@@ -71,7 +71,7 @@ pub fn manifest(
             "punctual_lights": scene.lights.len(),
             "peak_device_bytes": s.peak_device_bytes,
             "passes": output.plan.passes.iter().map(|p| json!({
-                "name": p.name, "runs": p.runs, "why": p.why,
+                "name": p.pass.name(), "runs": p.runs, "why": p.why,
             })).collect::<Vec<_>>(),
         },
     })

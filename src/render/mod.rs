@@ -1,7 +1,7 @@
 //! The runtime preview: the scene drawn headless through a perspective camera, shaded as a
 //! game would shade it with the baked light maps (albedo × E/π + emission), through the same
 //! surface pipelines as the bake, so tessellated materials run the very SPIR-V the bundles
-//! ran (`bake::surface`).
+//! ran (`gpu::surface`).
 //!
 //! No images are needed: depth and colour live in storage buffers. The scene is drawn twice
 //! with identical state; the first pass keeps each pixel's nearest depth (reversed Z, an
@@ -12,11 +12,12 @@ use std::sync::Arc;
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat4, Vec3, Vec4};
 
-use crate::bake::surface::{self, SurfacePipelines};
-use crate::bake::{GpuScene, LightmapImage, SurfacePush};
+use crate::bake::LightmapImage;
+use crate::gpu::surface::{self, SurfacePipelines};
+use crate::gpu::{GpuScene, SurfacePush};
 use crate::scene::{Camera, Scene};
 use crate::vk::shaders::{self, shared};
-use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, UploadUsage};
 
 /// Where the preview looks from.
 #[derive(Clone, Copy, Debug)]
@@ -164,12 +165,8 @@ pub fn render(
     let pixels = width as u64 * height as u64;
     let depth = Buffer::new(ctx, "preview depth", BufferDesc::storage(pixels * 4))?;
     let color = Buffer::new(ctx, "preview colour", BufferDesc::storage(pixels * 16))?;
-    let lightmap_texels = Buffer::with_data(
-        ctx,
-        "light-map texels",
-        ash::vk::BufferUsageFlags::STORAGE_BUFFER,
-        &texels,
-    )?;
+    let lightmap_texels =
+        Buffer::with_data(ctx, "light-map texels", UploadUsage::Storage, &texels)?;
     layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
     layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
     layout.bind(shared::BINDING_RENDER_DEPTH, &depth);

@@ -9,6 +9,24 @@ use gpu_allocator::MemoryLocation;
 
 use super::Context;
 
+/// What a host-written buffer ([`Buffer::with_data`]) is read as.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UploadUsage {
+    Vertices,
+    Indices,
+    Storage,
+}
+
+impl UploadUsage {
+    fn to_vk(self) -> vk::BufferUsageFlags {
+        match self {
+            Self::Vertices => vk::BufferUsageFlags::VERTEX_BUFFER,
+            Self::Indices => vk::BufferUsageFlags::INDEX_BUFFER,
+            Self::Storage => vk::BufferUsageFlags::STORAGE_BUFFER,
+        }
+    }
+}
+
 /// What a buffer is for; plain data, built with the named constructors.
 #[derive(Clone, Copy, Debug)]
 pub struct BufferDesc {
@@ -30,10 +48,10 @@ impl BufferDesc {
     }
 
     /// Written once by the host, read by the GPU (vertex, index, material data).
-    pub fn upload(size: u64, usage: vk::BufferUsageFlags) -> Self {
+    pub fn upload(size: u64, usage: UploadUsage) -> Self {
         Self {
             size,
-            usage,
+            usage: usage.to_vk(),
             location: MemoryLocation::CpuToGpu,
         }
     }
@@ -118,7 +136,7 @@ impl Buffer {
     pub fn with_data<T: bytemuck::Pod>(
         ctx: &Arc<Context>,
         name: &str,
-        usage: vk::BufferUsageFlags,
+        usage: UploadUsage,
         data: &[T],
     ) -> Result<Self> {
         let bytes: &[u8] = bytemuck::cast_slice(data);

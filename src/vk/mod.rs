@@ -18,11 +18,11 @@ mod commands;
 mod context;
 mod pipeline;
 
-pub use buffer::{Buffer, BufferDesc};
+pub use buffer::{Buffer, BufferDesc, UploadUsage};
 pub use commands::{Commands, TimestampPool};
 pub use context::{Context, ContextDesc, DeviceInfo};
 pub use pipeline::{
-    BindingLayout, ComputePipeline, RasterPipeline, RasterPipelineDesc, VertexLayout,
+    BindingLayout, ComputePipeline, RasterPipeline, RasterPipelineDesc, VertexFormat, VertexLayout,
     PUSH_CONSTANT_BYTES,
 };
 

@@ -163,11 +163,27 @@ impl Drop for ComputePipeline {
     }
 }
 
-/// Vertex attributes as (location, format, offset) in one interleaved binding.
+/// The vertex attribute formats the baker's vertex layouts use (32-bit floats).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VertexFormat {
+    Float2,
+    Float3,
+}
+
+impl VertexFormat {
+    fn to_vk(self) -> vk::Format {
+        match self {
+            Self::Float2 => vk::Format::R32G32_SFLOAT,
+            Self::Float3 => vk::Format::R32G32B32_SFLOAT,
+        }
+    }
+}
+
+/// Vertex attributes as (location, format, byte offset) in one interleaved binding.
 #[derive(Clone, Debug)]
 pub struct VertexLayout {
     pub stride: u32,
-    pub attributes: Vec<(u32, vk::Format, u32)>,
+    pub attributes: Vec<(u32, VertexFormat, u32)>,
 }
 
 /// The stages of a raster pipeline; tessellation stages are optional.
@@ -305,7 +321,7 @@ impl RasterPipeline {
                     vk::VertexInputAttributeDescription::default()
                         .location(location)
                         .binding(0)
-                        .format(format)
+                        .format(format.to_vk())
                         .offset(offset)
                 })
                 .collect();

@@ -237,7 +237,7 @@ fn invert_cdf(cdf: &[f64], u: f64) -> (usize, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bake::directions::SplitMix64;
+    use crate::bake::sampling::directions::SplitMix64;
 
     /// ln Γ(x) for x > 0: Stirling's series after shifting x up to at least 15.
     fn ln_gamma(x: f64) -> f64 {

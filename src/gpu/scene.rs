@@ -3,14 +3,13 @@
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
-use ash::vk;
 
 use super::surface::VERTEX_FLOATS;
 use crate::scene::tessellation::Tessellation;
 use crate::scene::Scene;
-use crate::vk::{Buffer, Context};
+use crate::vk::{Buffer, Context, UploadUsage};
 
-/// One draw of the bundle pass: an instance's index range and where its texels live.
+/// One draw of a surface pass: an instance's index range and where its texels live.
 #[derive(Clone, Copy, Debug)]
 pub struct Draw {
     /// Index into the scene's instances.
@@ -106,24 +105,9 @@ impl GpuScene {
             .collect();
 
         Ok(Self {
-            vertices: Buffer::with_data(
-                ctx,
-                "scene vertices",
-                vk::BufferUsageFlags::VERTEX_BUFFER,
-                &vertices,
-            )?,
-            indices: Buffer::with_data(
-                ctx,
-                "scene indices",
-                vk::BufferUsageFlags::INDEX_BUFFER,
-                &indices,
-            )?,
-            materials: Buffer::with_data(
-                ctx,
-                "materials",
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                &materials,
-            )?,
+            vertices: Buffer::with_data(ctx, "scene vertices", UploadUsage::Vertices, &vertices)?,
+            indices: Buffer::with_data(ctx, "scene indices", UploadUsage::Indices, &indices)?,
+            materials: Buffer::with_data(ctx, "materials", UploadUsage::Storage, &materials)?,
             environment: environment_buffer(ctx, scene)?,
             height_maps: height_map_buffer(ctx, scene)?,
             draws,
@@ -148,12 +132,7 @@ fn height_map_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
     if (data.len() as u64) * 4 > ctx.info.max_storage_buffer_range || offset >= 1 << 24 {
         bail!("the height maps hold {offset} values, more than one storage buffer (or an f32 index) addresses; use smaller textures");
     }
-    Buffer::with_data(
-        ctx,
-        "height maps",
-        vk::BufferUsageFlags::STORAGE_BUFFER,
-        &data,
-    )
+    Buffer::with_data(ctx, "height maps", UploadUsage::Storage, &data)
 }
 
 /// The environment map in the layout of `BINDING_ENVIRONMENT`: a header vec4(width,
@@ -177,10 +156,5 @@ fn environment_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
             ctx.info.max_storage_buffer_range
         );
     }
-    Buffer::with_data(
-        ctx,
-        "environment map",
-        vk::BufferUsageFlags::STORAGE_BUFFER,
-        &data,
-    )
+    Buffer::with_data(ctx, "environment map", UploadUsage::Storage, &data)
 }

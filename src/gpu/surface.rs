@@ -6,15 +6,15 @@
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
-use ash::vk;
 
-use super::gpu_scene::GpuScene;
 use super::push::SurfacePush;
+use super::scene::GpuScene;
 use crate::scene::tessellation::{Tessellation, TessellationDensity};
 use crate::vk::shaders;
 use crate::vk::shaders::shared;
 use crate::vk::{
-    BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc, VertexLayout,
+    BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc, VertexFormat,
+    VertexLayout,
 };
 
 /// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
@@ -24,10 +24,10 @@ pub const VERTEX_FLOATS: usize = 10;
 /// light-map UV, what plain draws read; 4: everything, for tessellated draws).
 pub fn vertex_layout(attributes: usize) -> VertexLayout {
     let all = [
-        (0, vk::Format::R32G32B32_SFLOAT, 0),
-        (1, vk::Format::R32G32_SFLOAT, 12),
-        (2, vk::Format::R32G32B32_SFLOAT, 20),
-        (3, vk::Format::R32G32_SFLOAT, 32),
+        (0, VertexFormat::Float3, 0),
+        (1, VertexFormat::Float2, 12),
+        (2, VertexFormat::Float3, 20),
+        (3, VertexFormat::Float2, 32),
     ];
     VertexLayout {
         stride: (VERTEX_FLOATS * 4) as u32,

@@ -1,0 +1,152 @@
+//! The per-pixel linked lists a bundle is rasterized into (paper section 2.1, after Yang et
+//! al. 2010): a head per pixel of the current tile, one node buffer, and an atomic counter
+//! per (window, tile) slot.
+//!
+//! Capacity. The fragment shader stops writing once its slot's counter passes the node
+//! capacity but keeps counting, and the exchange then marks the direction failed in the
+//! status word, so an overflow is never silent: after the submit, [`ListBuffers::overflow`]
+//! reads the counters, and the direction is redone after [`ListBuffers::grow`] — with a
+//! bigger node buffer while the device's `maxStorageBufferRange` allows (128 MiB on
+//! lavapipe), else in twice as many scissor tiles per side. Tiles rasterize the same
+//! viewport, so a tiled direction yields exactly an untiled one's fragments.
+
+use std::sync::Arc;
+
+use anyhow::{bail, Context as _, Result};
+
+use super::bundle::Tiling;
+use super::settings::BakeSettings;
+use crate::vk::shaders::shared;
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
+
+/// Bytes of one list node: uvec4(depth bits, texel, flags, next).
+pub const NODE_BYTES: u64 = 16;
+
+/// Per-pixel list storage for one tile of one direction, grown or tiled on overflow.
+pub struct ListBuffers {
+    pub heads: Buffer,
+    nodes: Buffer,
+    counters: Buffer,
+    /// uint[0]: overflow flag; uint[1]: fragment pairs exchanged (see `exchange.comp`).
+    status: Buffer,
+    pub capacity: u64,
+    limit: u64,
+    pub tiling: Tiling,
+}
+
+/// What one direction's lists held, read after its submit.
+pub struct ListCounts {
+    /// Fragments per used (window, tile) slot, in the order the slots were given.
+    pub fragments: Vec<u64>,
+    /// Pairs of successive fragments the exchange walked.
+    pub pairs: u64,
+    /// Whether some slot overflowed its node buffer.
+    pub overflowed: bool,
+}
+
+impl ListBuffers {
+    /// Room for `windows` windows of up to `MAX_TILES` tiles each (one counter per tile).
+    pub fn new(ctx: &Arc<Context>, settings: &BakeSettings, windows: usize) -> Result<Self> {
+        let device_limit = (ctx.info.max_storage_buffer_range / NODE_BYTES)
+            .min(ctx.info.device_local_bytes / 4 / NODE_BYTES)
+            .max(1);
+        let limit = settings
+            .max_node_capacity
+            .unwrap_or(device_limit)
+            .clamp(1, device_limit);
+        let r = settings.bundle_res as u64;
+        let capacity = settings
+            .initial_node_capacity
+            .unwrap_or((r * r).max(1 << 16))
+            .clamp(1, limit);
+        let tiling = Tiling {
+            resolution: settings.bundle_res,
+            tiles_per_side: 1,
+        };
+        let counter_bytes = 4 * shared::MAX_TILES as u64 * windows.max(1) as u64;
+        Ok(Self {
+            heads: Self::heads_for(ctx, tiling)?,
+            nodes: Self::nodes(ctx, capacity)?,
+            counters: Buffer::new(ctx, "list counters", BufferDesc::readback(counter_bytes))?,
+            status: Buffer::new(ctx, "bake status", BufferDesc::readback(16))?,
+            capacity,
+            limit,
+            tiling,
+        })
+    }
+
+    fn heads_for(ctx: &Arc<Context>, tiling: Tiling) -> Result<Buffer> {
+        let side = tiling.tile_side() as u64;
+        Buffer::new(ctx, "list heads", BufferDesc::storage(side * side * 4))
+    }
+
+    fn nodes(ctx: &Arc<Context>, capacity: u64) -> Result<Buffer> {
+        Buffer::new(
+            ctx,
+            "list nodes",
+            BufferDesc::storage(capacity * NODE_BYTES),
+        )
+        .with_context(|| format!("creating a list buffer of {capacity} nodes"))
+    }
+
+    pub fn bind(&self, layout: &BindingLayout) {
+        layout.bind(shared::BINDING_HEADS, &self.heads);
+        layout.bind(shared::BINDING_NODES, &self.nodes);
+        layout.bind(shared::BINDING_COUNTERS, &self.counters);
+        layout.bind(shared::BINDING_STATUS, &self.status);
+    }
+
+    /// Records the clear of every counter and the status word, at the start of a direction.
+    pub fn record_reset(&self, commands: &Commands) {
+        commands.fill(&self.status, 0);
+        commands.fill(&self.counters, 0);
+    }
+
+    /// Records the clear of the heads of a tile of `size` pixels, before its raster.
+    pub fn record_clear_heads(&self, commands: &Commands, size: [u32; 2]) {
+        let bytes = size[0] as u64 * size[1] as u64 * 4;
+        commands.fill_range(&self.heads, bytes, shared::LIST_END);
+    }
+
+    /// After the submit: what the slots `slots` held, and whether any overflowed.
+    pub fn counts(&self, slots: &[u32]) -> Result<ListCounts> {
+        let counters: Vec<u32> = self.counters.read()?;
+        let status: Vec<u32> = self.status.read()?;
+        let fragments: Vec<u64> = slots.iter().map(|&s| counters[s as usize] as u64).collect();
+        let overflowed = status[0] != 0 || fragments.iter().any(|&n| n > self.capacity);
+        Ok(ListCounts {
+            pairs: status[1] as u64,
+            overflowed,
+            fragments,
+        })
+    }
+
+    /// Makes room after a tile needed `needed` nodes: a bigger node buffer while the limit
+    /// allows, else twice as many tiles per side.
+    pub fn grow(&mut self, ctx: &Arc<Context>, needed: u64) -> Result<()> {
+        if needed <= self.limit {
+            let capacity = (needed + needed / 4)
+                .next_power_of_two()
+                .min(self.limit)
+                .max(needed);
+            self.nodes = Self::nodes(ctx, capacity)?;
+            self.capacity = capacity;
+            return Ok(());
+        }
+        let tiles = self.tiling.tiles_per_side * 2;
+        if tiles * tiles > shared::MAX_TILES || tiles > self.tiling.resolution {
+            bail!(
+                "a bundle direction needs more than {} tiles of {} list nodes; lower --bundle-res",
+                shared::MAX_TILES,
+                self.limit
+            );
+        }
+        self.tiling.tiles_per_side = tiles;
+        self.heads = Self::heads_for(ctx, self.tiling)?;
+        if self.capacity < self.limit {
+            self.nodes = Self::nodes(ctx, self.limit)?;
+            self.capacity = self.limit;
+        }
+        Ok(())
+    }
+}

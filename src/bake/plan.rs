@@ -1,0 +1,371 @@
+//! The bake plan: what the scene calls for, decided before any GPU work ("simulate only the
+//! effects a scene calls for"). Every [`Pass`] is listed with whether it runs and why, so the
+//! command line and the manifest can say what was simulated; the GPU passes then run only
+//! what the plan says.
+
+use super::lights;
+use super::settings::BakeSettings;
+use super::update;
+use super::windows::{self, WindowPlan};
+use crate::scene::tessellation;
+use crate::scene::Scene;
+
+/// A pass or effect the bake may run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Pass {
+    /// Light sampling of small emitters with shadow maps (`direct.rs`).
+    DirectEmitters,
+    /// KHR_lights_punctual lights through the same shadow maps.
+    Punctual,
+    /// The per-direction bundle raster and radiance exchange.
+    Bundles,
+    /// Lines leaving the scene gather the environment.
+    Environment,
+    /// Bundle directions drawn by the environment map (paper eq. 2).
+    EnvImportance,
+    /// The iterative lookup update that carries light over many bounces.
+    Bounces,
+    /// Materials drawn through the shared hardware tessellation stages.
+    Tessellation,
+    /// Extra bundle windows for light maps finer than the scene window's pixels.
+    FocusWindows,
+}
+
+impl Pass {
+    /// The name printed and written to the manifest.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::DirectEmitters => "direct light from emitters (light sampling)",
+            Self::Punctual => "punctual lights (shadow maps)",
+            Self::Bundles => "bundle raster + radiance exchange",
+            Self::Environment => "environment lookups",
+            Self::EnvImportance => "environment importance sampling of directions",
+            Self::Bounces => "multiple bounces (iterative lookup update)",
+            Self::Tessellation => "tessellation stages",
+            Self::FocusWindows => "focus windows (bundle pixels follow the texel size)",
+        }
+    }
+}
+
+impl std::fmt::Display for Pass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One decision of the bake plan: a pass or effect, whether it runs, and why.
+#[derive(Clone, Debug)]
+pub struct PlannedPass {
+    pub pass: Pass,
+    pub runs: bool,
+    pub why: String,
+}
+
+/// What the scene calls for, decided before any GPU work.
+#[derive(Clone, Debug)]
+pub struct BakePlan {
+    pub passes: Vec<PlannedPass>,
+    pub burn_in: u32,
+    /// Burn-in the albedo would need, when more than half the directions (then capped).
+    pub burn_in_wanted: Option<u32>,
+    /// Per material: whether the direct pass samples its emission (else bundles carry it).
+    pub sampled_materials: Vec<bool>,
+    /// The windows every direction rasterizes: the scene window, then focus windows.
+    pub windows: Vec<WindowPlan>,
+}
+
+/// Emitters, by the way their light is carried: light samples or bundles.
+struct Emitters {
+    /// Described as "'name' (x % of the area)".
+    sampled: Vec<String>,
+    large: Vec<String>,
+}
+
+impl Emitters {
+    fn of(scene: &Scene, sampled_materials: &[bool]) -> Self {
+        let fractions = lights::emitter_area_fractions(scene);
+        let used = |m: usize| scene.instances.iter().any(|i| i.material == m);
+        let names = |sampled: bool| -> Vec<String> {
+            (0..scene.materials.len())
+                .filter(|&m| fractions[m] > 0.0 && sampled_materials[m] == sampled && used(m))
+                .map(|m| {
+                    format!(
+                        "'{}' ({:.1} % of the area)",
+                        scene.materials[m].name,
+                        100.0 * fractions[m]
+                    )
+                })
+                .collect()
+        };
+        Self {
+            sampled: names(true),
+            large: names(false),
+        }
+    }
+}
+
+impl BakePlan {
+    pub fn new(scene: &Scene, settings: &BakeSettings) -> Self {
+        let sampled_materials = lights::sampled_materials(scene, settings.direct_light);
+        let emitters = Emitters::of(scene, &sampled_materials);
+        let max_albedo = scene.max_albedo();
+        let direct = direct_pass(&emitters, settings);
+        let punctual = punctual_pass(scene);
+        let bundles = bundle_pass(scene, &emitters, direct.runs || punctual.runs);
+        let runs_bundles = bundles.runs;
+        let bounces = PlannedPass {
+            pass: Pass::Bounces,
+            runs: runs_bundles && max_albedo > 0.0,
+            why: if runs_bundles && max_albedo > 0.0 {
+                format!("largest albedo {max_albedo:.3}")
+            } else if max_albedo > 0.0 {
+                "no bundles run".into()
+            } else {
+                "all albedos are zero: no reflected light, no burn-in".into()
+            },
+        };
+        let windows = match runs_bundles {
+            true if settings.focus_windows => windows::plan(scene, settings.bundle_res),
+            true => vec![WindowPlan::scene(scene)],
+            false => Vec::new(),
+        };
+        let (burn_in, burn_in_wanted) = update::plan_burn_in(
+            bounces.runs.then_some(max_albedo),
+            settings.lookup_window,
+            settings.directions,
+            settings.burn_in,
+        );
+        let passes = vec![
+            direct,
+            punctual,
+            bundles,
+            environment_pass(scene, runs_bundles),
+            importance_pass(scene, runs_bundles, settings.env_importance),
+            bounces,
+            tessellation_pass(scene, runs_bundles, settings.tessellation_cap),
+            focus_pass(scene, &windows, settings.bundle_res),
+        ];
+        Self {
+            passes,
+            burn_in,
+            burn_in_wanted,
+            sampled_materials,
+            windows,
+        }
+    }
+
+    pub fn runs(&self, pass: Pass) -> bool {
+        self.passes.iter().any(|p| p.pass == pass && p.runs)
+    }
+
+    /// The passes that run, in order.
+    pub fn running(&self) -> Vec<Pass> {
+        self.passes
+            .iter()
+            .filter(|p| p.runs)
+            .map(|p| p.pass)
+            .collect()
+    }
+
+    /// The decision about `pass` (every pass has one).
+    pub fn entry(&self, pass: Pass) -> Option<&PlannedPass> {
+        self.passes.iter().find(|p| p.pass == pass)
+    }
+
+    /// Whether any GPU pass runs at all (else every light map is black).
+    pub fn needs_gpu(&self) -> bool {
+        self.runs(Pass::DirectEmitters) || self.runs(Pass::Punctual) || self.runs(Pass::Bundles)
+    }
+
+    /// Whether the direct pass (emitters or punctual lights) runs.
+    pub fn runs_direct(&self) -> bool {
+        self.runs(Pass::DirectEmitters) || self.runs(Pass::Punctual)
+    }
+}
+
+fn direct_pass(emitters: &Emitters, settings: &BakeSettings) -> PlannedPass {
+    let runs = !emitters.sampled.is_empty();
+    let large = !emitters.large.is_empty();
+    PlannedPass {
+        pass: Pass::DirectEmitters,
+        runs,
+        why: if runs {
+            format!(
+                "{} light samples with shadow maps on {}",
+                settings.light_samples,
+                emitters.sampled.join(", ")
+            )
+        } else if large && !settings.direct_light {
+            "turned off (--direct off): bundles carry the emitters' light".into()
+        } else if large {
+            format!(
+                "every emitter is large ({}; over {:.0} %): bundles find it",
+                emitters.large.join(", "),
+                100.0 * lights::LARGE_EMITTER_AREA_FRACTION
+            )
+        } else {
+            "no emissive surfaces".into()
+        },
+    }
+}
+
+fn punctual_pass(scene: &Scene) -> PlannedPass {
+    let runs = scene.has_lights();
+    PlannedPass {
+        pass: Pass::Punctual,
+        runs,
+        why: if runs {
+            format!("{} KHR_lights_punctual light(s)", scene.lights.len())
+        } else {
+            "no KHR_lights_punctual lights".into()
+        },
+    }
+}
+
+/// Bundles carry whatever light sampling does not: the environment, emitters when the
+/// direct pass leaves them, and every reflection (`sampled`: some light is sampled).
+fn bundle_pass(scene: &Scene, emitters: &Emitters, sampled: bool) -> PlannedPass {
+    let environment = scene.has_environment();
+    let max_albedo = scene.max_albedo();
+    let bundle_emitters = !emitters.large.is_empty();
+    let runs = environment || bundle_emitters || (sampled && max_albedo > 0.0);
+    PlannedPass {
+        pass: Pass::Bundles,
+        runs,
+        why: if environment {
+            "the scene has an environment".into()
+        } else if bundle_emitters {
+            format!("emitters carried by bundles: {}", emitters.large.join(", "))
+        } else if runs {
+            format!("indirect light: largest albedo {max_albedo:.3}")
+        } else if sampled {
+            "all albedos are zero and there is no environment: direct light is all there is".into()
+        } else {
+            "nothing emits light: every light map is black".into()
+        },
+    }
+}
+
+fn environment_pass(scene: &Scene, bundles: bool) -> PlannedPass {
+    let environment = scene.has_environment();
+    PlannedPass {
+        pass: Pass::Environment,
+        runs: bundles && environment,
+        why: match &scene.environment_map {
+            Some(map) if environment => format!(
+                "environment map '{}' ({}x{})",
+                map.source.display(),
+                map.width,
+                map.height
+            ),
+            _ if environment => format!(
+                "constant environment radiance {:?}",
+                scene.environment.to_array()
+            ),
+            _ => "no environment: lines that leave the scene gather nothing".into(),
+        },
+    }
+}
+
+fn importance_pass(scene: &Scene, bundles: bool, asked: bool) -> PlannedPass {
+    let varying_map = scene.environment_map.as_ref().is_some_and(|m| {
+        let first = m.texels[0];
+        m.texels.iter().any(|&t| t != first)
+    });
+    let runs = bundles && varying_map && asked;
+    PlannedPass {
+        pass: Pass::EnvImportance,
+        runs,
+        why: if runs {
+            "the environment map is not constant: directions follow Le(w) + Le(-w) + 2 Lo".into()
+        } else if varying_map && bundles {
+            "turned off (--env-importance off): uniform directions".into()
+        } else {
+            "no varying environment map: uniform stratified directions".into()
+        },
+    }
+}
+
+/// Whether any instance needs a finer bundle than the scene window gives, and which.
+fn focus_pass(scene: &Scene, windows: &[WindowPlan], resolution: u32) -> PlannedPass {
+    let pixel = |w: &WindowPlan| 2.0 * w.radius / resolution as f32;
+    let Some((scene_window, focus)) = windows.split_first().filter(|(_, f)| !f.is_empty()) else {
+        return PlannedPass {
+            pass: Pass::FocusWindows,
+            runs: false,
+            why: match windows.first() {
+                Some(w) => format!(
+                    "the scene window's {:.3}-unit pixels are fine enough for every light map",
+                    pixel(w)
+                ),
+                None => "no bundles run".into(),
+            },
+        };
+    };
+    let described: Vec<String> = focus
+        .iter()
+        .map(|w| {
+            let served = || (0..scene.instances.len()).filter(|&i| w.serves[i]);
+            let nodes: Vec<&str> = served().map(|i| scene.instances[i].node.as_str()).collect();
+            let finest = served()
+                .filter_map(|i| windows::texel_size(scene, i))
+                .fold(f32::INFINITY, f32::min);
+            format!(
+                "'{}' (texels {finest:.3}, pixels {:.3})",
+                nodes.join("', '"),
+                pixel(w)
+            )
+        })
+        .collect();
+    PlannedPass {
+        pass: Pass::FocusWindows,
+        runs: true,
+        why: format!(
+            "{} window(s) for light maps finer than the scene window's {:.3}-unit pixels: {}",
+            focus.len(),
+            pixel(scene_window),
+            described.join("; ")
+        ),
+    }
+}
+
+/// Which meshes go through the tessellation stages, and what they become.
+fn tessellation_pass(scene: &Scene, bundles: bool, cap: u32) -> PlannedPass {
+    let mut lines = Vec::new();
+    let mut capped_edges = 0u64;
+    for (instance, t) in scene.tessellated_instances() {
+        let (triangles, capped) = tessellation::tessellated_counts(instance, t, cap);
+        capped_edges += capped;
+        lines.push(format!(
+            "mesh '{}' (node '{}'): {:?}, {} -> {} triangles{}",
+            instance.mesh,
+            instance.node,
+            t.mode,
+            instance.indices.len() / 3,
+            triangles,
+            if capped > 0 {
+                format!(", {capped} edges capped at level {cap}")
+            } else {
+                String::new()
+            }
+        ));
+    }
+    let why = if lines.is_empty() {
+        "no material asks for tessellation".to_string()
+    } else if !bundles {
+        format!("no bundles run; would tessellate {}", lines.join("; "))
+    } else {
+        let mut why = lines.join("; ");
+        if capped_edges > 0 {
+            why.push_str(&format!(
+                "; WARNING: {capped_edges} edges need a level above this device's limit {cap}, so those surfaces are coarser than their edge_length asks (the runtime has the same limit only if its device does)"
+            ));
+        }
+        why
+    };
+    PlannedPass {
+        pass: Pass::Tessellation,
+        runs: bundles && !lines.is_empty(),
+        why,
+    }
+}

@@ -1,0 +1,48 @@
+//! What every GPU pass of one bake shares: the uploaded scene, the one binding set (every
+//! buffer is bound once, at its number from `bindings.glsl`), the per-texel buffers and the
+//! command buffer the passes record into.
+
+use std::sync::Arc;
+
+use anyhow::Result;
+
+use super::texels::TexelBuffers;
+use crate::gpu::GpuScene;
+use crate::scene::lightmap::TexelGbuffer;
+use crate::scene::Scene;
+use crate::vk::shaders::shared;
+use crate::vk::{BindingLayout, Commands, Context};
+
+pub struct GpuBake {
+    pub scene: GpuScene,
+    pub layout: BindingLayout,
+    pub texels: TexelBuffers,
+    pub commands: Commands,
+}
+
+impl GpuBake {
+    /// Uploads `scene` (`sampled[m]`: the direct pass samples material m's emission), creates
+    /// and binds the per-texel buffers and clears them.
+    pub fn new(
+        ctx: &Arc<Context>,
+        scene: &Scene,
+        gbuffer: &TexelGbuffer,
+        sampled: &[bool],
+    ) -> Result<Self> {
+        let gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
+        let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
+        let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
+        layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
+        layout.bind(shared::BINDING_ENVIRONMENT, &gpu_scene.environment);
+        layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
+        texels.bind(&layout);
+        let mut commands = Commands::new(ctx, "bake")?;
+        texels.clear(&mut commands)?;
+        Ok(Self {
+            scene: gpu_scene,
+            layout,
+            texels,
+            commands,
+        })
+    }
+}

@@ -1,0 +1,181 @@
+//! The bake's per-texel state: where each light-map texel sits (the texel G-buffer, on the
+//! surface the bundles rasterize, tessellation included) and the GPU buffers every pass
+//! reads or writes per texel (layouts in `glsl/include/bindings.glsl`).
+
+use std::borrow::Cow;
+use std::sync::Arc;
+
+use anyhow::Result;
+
+use crate::scene::lightmap::{self, TexelGbuffer};
+use crate::scene::tessellation;
+use crate::scene::Scene;
+use crate::vk::shaders::shared;
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, UploadUsage};
+
+/// Triangles the CPU refinement of one tessellated instance may produce for the G-buffer.
+const GBUFFER_TRIANGLE_BUDGET: f64 = 4e6;
+
+/// The texel G-buffer of `scene`, on the surface the bundles see (tessellated instances
+/// refined on the CPU, [`surface_scene`]).
+pub fn gbuffer(scene: &Scene, tessellation_cap: u32) -> TexelGbuffer {
+    lightmap::texel_gbuffer(&surface_scene(scene, tessellation_cap))
+}
+
+/// The scene as per-texel passes (the texel G-buffer, hence direct light) see it: tessellated
+/// instances refined on the CPU with the shared formulas, uniformly at the largest level
+/// their edges get, so texels sit on the displaced surface the bundles rasterize.
+fn surface_scene(scene: &Scene, cap: u32) -> Cow<'_, Scene> {
+    if scene.tessellated_instances().next().is_none() {
+        return Cow::Borrowed(scene);
+    }
+    let mut refined = scene.clone();
+    for instance in &mut refined.instances {
+        let Some(t) = scene.materials[instance.material].tessellation else {
+            continue;
+        };
+        let level = instance
+            .indices
+            .chunks_exact(3)
+            .flat_map(|tri| {
+                let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);
+                [
+                    t.wanted_level(p[0], p[1]),
+                    t.wanted_level(p[1], p[2]),
+                    t.wanted_level(p[2], p[0]),
+                ]
+            })
+            .fold(1.0f32, f32::max)
+            .min(cap as f32);
+        // Keep the CPU copy to a few million triangles; texels then sample a coarser (but
+        // still displaced) version of very dense surfaces.
+        let budget = (GBUFFER_TRIANGLE_BUDGET / (instance.indices.len() / 3).max(1) as f64).sqrt();
+        let level = level.min(budget.max(1.0) as f32) as u32;
+        *instance = tessellation::tessellate_on_cpu(instance, &t, &scene.height_maps, level.max(1));
+    }
+    Cow::Owned(refined)
+}
+
+/// Per-texel state of the bake, 16 bytes a texel each.
+pub struct TexelBuffers {
+    /// The lookups' irradiance estimate (EMA of sums and counts, see `update.rs`).
+    pub estimate: Buffer,
+    /// This direction's fixed-point sums: low and high words.
+    pub direction_lo: Buffer,
+    pub direction_hi: Buffer,
+    /// The output: accumulated sums, their Kahan compensation, the odd half's sums.
+    pub accum_sum: Buffer,
+    pub accum_compensation: Buffer,
+    pub accum_half: Buffer,
+    /// Direct E/π from the direct pass.
+    pub direct: Buffer,
+    position: Buffer,
+    normal: Buffer,
+    /// Per texel: covered by the light maps' charts (the G-buffer's coverage).
+    pub covered: Vec<bool>,
+}
+
+impl TexelBuffers {
+    /// Creates the buffers, uploads the G-buffer and records nothing yet; call
+    /// [`TexelBuffers::clear`] before the first pass.
+    pub fn new(ctx: &Arc<Context>, texels: u32, gbuffer: &TexelGbuffer) -> Result<Self> {
+        let storage = |name: &str| Buffer::new(ctx, name, BufferDesc::storage(texels as u64 * 16));
+        let upload = |name: &str, data: &[[f32; 4]]| {
+            Buffer::with_data(ctx, name, UploadUsage::Storage, data)
+        };
+        Ok(Self {
+            estimate: storage("irradiance estimate")?,
+            direction_lo: storage("direction sums (low words)")?,
+            direction_hi: storage("direction sums (high words)")?,
+            accum_sum: storage("accumulated sums")?,
+            accum_compensation: storage("accumulated sums (compensation)")?,
+            accum_half: storage("accumulated sums (odd half)")?,
+            direct: storage("direct light")?,
+            position: upload("texel positions", &gbuffer.positions)?,
+            normal: upload("texel normals", &gbuffer.normals)?,
+            covered: (0..gbuffer.normals.len())
+                .map(|i| gbuffer.is_covered(i))
+                .collect(),
+        })
+    }
+
+    pub fn bind(&self, layout: &BindingLayout) {
+        layout.bind(shared::BINDING_ESTIMATE, &self.estimate);
+        layout.bind(shared::BINDING_DIRECTION_LO, &self.direction_lo);
+        layout.bind(shared::BINDING_DIRECTION_HI, &self.direction_hi);
+        layout.bind(shared::BINDING_ACCUM_SUM, &self.accum_sum);
+        layout.bind(shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation);
+        layout.bind(shared::BINDING_ACCUM_HALF, &self.accum_half);
+        layout.bind(shared::BINDING_DIRECT, &self.direct);
+        layout.bind(shared::BINDING_TEXEL_POSITION, &self.position);
+        layout.bind(shared::BINDING_TEXEL_NORMAL, &self.normal);
+    }
+
+    /// Clears the estimate, the accumulators and the direct light, once per bake.
+    pub fn clear(&self, commands: &mut Commands) -> Result<()> {
+        commands.begin()?;
+        for b in [
+            &self.estimate,
+            &self.accum_sum,
+            &self.accum_compensation,
+            &self.accum_half,
+            &self.direct,
+        ] {
+            commands.fill(b, 0);
+        }
+        commands.submit_and_wait()
+    }
+
+    /// Records the clear of this direction's sums.
+    pub fn record_direction_reset(&self, commands: &Commands) {
+        commands.fill(&self.direction_lo, 0);
+        commands.fill(&self.direction_hi, 0);
+    }
+
+    /// The accumulated output per texel, (Σ radiance, Σ count), compensation applied, in f64.
+    pub fn accumulated(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+    ) -> Result<Vec<[f64; 4]>> {
+        let sums: Vec<[f32; 4]> = read_back(ctx, commands, &self.accum_sum)?;
+        let comps: Vec<[f32; 4]> = read_back(ctx, commands, &self.accum_compensation)?;
+        Ok(sums
+            .iter()
+            .zip(&comps)
+            .map(|(s, c)| std::array::from_fn(|k| s[k] as f64 - c[k] as f64))
+            .collect())
+    }
+
+    /// The odd half's accumulated sums per texel (for the self-estimated error).
+    pub fn odd_half(&self, ctx: &Arc<Context>, commands: &mut Commands) -> Result<Vec<[f64; 4]>> {
+        let halves: Vec<[f32; 4]> = read_back(ctx, commands, &self.accum_half)?;
+        Ok(halves.iter().map(|h| h.map(f64::from)).collect())
+    }
+
+    /// Direct E/π per texel, as the direct pass left it.
+    pub fn direct_light(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+    ) -> Result<Vec<[f32; 4]>> {
+        read_back(ctx, commands, &self.direct)
+    }
+}
+
+/// Copies a device-local buffer into a host-visible one and reads it.
+fn read_back<T: bytemuck::Pod>(
+    ctx: &Arc<Context>,
+    commands: &mut Commands,
+    buffer: &Buffer,
+) -> Result<Vec<T>> {
+    let readback = Buffer::new(
+        ctx,
+        &format!("{} readback", buffer.name),
+        BufferDesc::readback(buffer.size),
+    )?;
+    commands.begin()?;
+    commands.copy(buffer, &readback, buffer.size);
+    commands.submit_and_wait()?;
+    readback.read()
+}

@@ -1,0 +1,228 @@
+//! `bundlebake bake`: the bake's options (their defaults are `BakeSettings::default`'s), the
+//! plan printed before the work, and the light maps, previews and manifest written after.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result};
+use clap::ValueEnum;
+
+use super::{default_lightmap_res, load_scene, open_context, run_bake};
+use bundlebake::bake::{BakePlan, BakeSettings, Sampler};
+use bundlebake::io;
+
+fn defaults() -> BakeSettings {
+    BakeSettings::default()
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SamplerArg {
+    Stratified,
+    Random,
+}
+
+impl From<Sampler> for SamplerArg {
+    fn from(sampler: Sampler) -> Self {
+        match sampler {
+            Sampler::Stratified => Self::Stratified,
+            Sampler::Random => Self::Random,
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Switch {
+    On,
+    Off,
+}
+
+impl Switch {
+    fn from(on: bool) -> Self {
+        if on {
+            Self::On
+        } else {
+            Self::Off
+        }
+    }
+}
+
+#[derive(clap::Args, Clone)]
+pub struct BakeCommand {
+    /// Scene file (.gltf or .glb).
+    scene: PathBuf,
+    /// Output directory for <lightmap>.exr, <lightmap>.png and manifest.json.
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    args: BakeArgs,
+}
+
+#[derive(clap::Args, Clone)]
+pub struct BakeArgs {
+    /// Bundle directions, burn-in included (typical 256-10000).
+    #[arg(long, default_value_t = defaults().directions)]
+    directions: u32,
+    /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere).
+    #[arg(long, default_value_t = defaults().bundle_res)]
+    bundle_res: u32,
+    /// Light-map resolution for nodes whose extras don't set lightmap_res.
+    #[arg(long, default_value_t = default_lightmap_res())]
+    lightmap_res: u32,
+    /// Seed of the direction sequence; the same seed gives the same light maps.
+    #[arg(long, default_value_t = defaults().seed)]
+    seed: u64,
+    /// How bundle directions are drawn.
+    #[arg(long = "directions-sampler", value_enum, default_value_t = SamplerArg::from(defaults().sampler))]
+    sampler: SamplerArg,
+    /// Lookups average over about this many recent directions (>= 1).
+    #[arg(long, default_value_t = defaults().lookup_window)]
+    lookup_window: f32,
+    /// Directions before output accumulation starts (default: from the largest albedo).
+    #[arg(long)]
+    burn_in: Option<u32>,
+    /// Initial linked-list capacity in fragments (grows on overflow).
+    #[arg(long)]
+    node_capacity: Option<u64>,
+    /// Largest linked-list capacity; beyond it directions are tiled (default: device limit).
+    #[arg(long)]
+    max_node_capacity: Option<u64>,
+    /// Direct light from emissive surfaces: by light sampling (on) or by bundles alone (off).
+    #[arg(long, value_enum, default_value_t = Switch::from(defaults().direct_light))]
+    direct: Switch,
+    /// Points sampled on the emitters by the direct pass.
+    #[arg(long, default_value_t = defaults().light_samples)]
+    light_samples: u32,
+    /// Shadow-map resolution per cube face (default: from the light maps' texel size).
+    #[arg(long)]
+    shadow_res: Option<u32>,
+    /// Draw bundle directions by the environment map (paper eq. 2) when it varies.
+    #[arg(long, value_enum, default_value_t = Switch::from(defaults().env_importance))]
+    env_importance: Switch,
+    /// Give light maps whose texels are much finer than the bundle's pixels (a small object
+    /// in a vast scene) their own bundle window each direction.
+    #[arg(long, value_enum, default_value_t = Switch::from(defaults().focus_windows))]
+    focus_windows: Switch,
+    /// Offset Lo in p(w) ~ Le(w) + Le(-w) + 2 Lo (default: the map's mean luminance, which
+    /// keeps half the directions uniform and every weight <= 2).
+    #[arg(long)]
+    env_offset: Option<f32>,
+    /// Stop early once the self-estimated relative RMSE (two half-bakes) is below this
+    /// fraction, e.g. 0.02; --directions is then the most it runs.
+    #[arg(long)]
+    target_error: Option<f64>,
+    /// Stop the direction loop after this many seconds of bake time.
+    #[arg(long)]
+    time_budget: Option<f64>,
+    /// Use the first Vulkan device whose name contains this.
+    #[arg(long)]
+    device: Option<String>,
+}
+
+impl BakeArgs {
+    fn settings(&self) -> BakeSettings {
+        BakeSettings {
+            directions: self.directions,
+            bundle_res: self.bundle_res,
+            seed: self.seed,
+            sampler: match self.sampler {
+                SamplerArg::Stratified => Sampler::Stratified,
+                SamplerArg::Random => Sampler::Random,
+            },
+            lookup_window: self.lookup_window,
+            burn_in: self.burn_in,
+            initial_node_capacity: self.node_capacity,
+            max_node_capacity: self.max_node_capacity,
+            direct_light: self.direct == Switch::On,
+            light_samples: self.light_samples,
+            shadow_res: self.shadow_res,
+            env_importance: self.env_importance == Switch::On,
+            focus_windows: self.focus_windows == Switch::On,
+            env_offset: self.env_offset,
+            target_error: self.target_error,
+            time_budget: self.time_budget,
+            ..defaults()
+        }
+    }
+}
+
+impl BakeCommand {
+    pub fn run(&self) -> Result<()> {
+        let (scene_path, out_dir, args) = (&self.scene, &self.output, &self.args);
+        let scene = load_scene(scene_path, args.lightmap_res)?;
+        let ctx = open_context(args.device.clone())?;
+        let settings = args.settings().for_device(&ctx);
+        for p in BakePlan::new(&scene, &settings).passes {
+            let mark = if p.runs { "+" } else { "-" };
+            eprintln!("  {mark} {}: {}", p.pass, p.why);
+        }
+        let output = run_bake(&ctx, &scene, &settings)?;
+        if let Some(wanted) = output.plan.burn_in_wanted {
+            eprintln!(
+                "warning: albedo {:.3} needs {wanted} burn-in directions for <0.5% bias; only {} of {} were used — raise --directions",
+                scene.max_albedo(),
+                output.stats.burn_in,
+                settings.directions
+            );
+        }
+        write_outputs(out_dir, &scene, &settings, &output, &ctx.describe())?;
+        print_summary(scene_path, out_dir, &scene, &settings, &output);
+        Ok(())
+    }
+}
+
+fn write_outputs(
+    out_dir: &Path,
+    scene: &bundlebake::scene::Scene,
+    settings: &BakeSettings,
+    output: &bundlebake::bake::BakeOutput,
+    device: &str,
+) -> Result<()> {
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("creating output directory '{}'", out_dir.display()))?;
+    for (desc, image) in scene.lightmaps.iter().zip(&output.lightmaps) {
+        io::write_exr(&out_dir.join(format!("{}.exr", desc.name)), image)?;
+        io::write_preview_png(&out_dir.join(format!("{}.png", desc.name)), image)?;
+    }
+    io::write_json(
+        &out_dir.join("manifest.json"),
+        &io::manifest(scene, settings, output, device),
+    )
+}
+
+fn print_summary(
+    scene_path: &Path,
+    out_dir: &Path,
+    scene: &bundlebake::scene::Scene,
+    settings: &BakeSettings,
+    output: &bundlebake::bake::BakeOutput,
+) {
+    let s = &output.stats;
+    println!(
+        "baked {} light map(s) of '{}': {} directions ({} burn-in) at {}², {} fragments, {} pairs, {:.3e} pairs/s, {:.2} s -> {}",
+        scene.lightmaps.len(),
+        scene_path.display(),
+        s.directions,
+        s.burn_in,
+        settings.bundle_res,
+        s.fragments,
+        s.fragment_pairs,
+        s.fragment_pairs as f64 / s.seconds.max(1e-9),
+        s.seconds,
+        out_dir.display()
+    );
+    println!(
+        "  stopped by {}; self-estimated relative RMSE (bundles): {}",
+        s.stopped_by,
+        s.estimated_rel_rmse
+            .map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e))
+    );
+    if s.direct.lights > 0 {
+        println!(
+            "  direct pass: {} light samples, {} shadow-map faces at {}², {:.2} s; bundles {:.2} s",
+            s.direct.lights,
+            s.direct.shadow_faces,
+            s.direct.resolution,
+            s.direct_seconds,
+            s.bundle_seconds
+        );
+    }
+}

@@ -1,0 +1,219 @@
+//! `bundlebake bench`: time per direction, throughput and memory at several bundle
+//! resolutions (GPU timestamps split raster, exchange and resolve); optionally the direct
+//! pass against bundles alone at equal time, or the cost of tessellation levels.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Result;
+use serde_json::json;
+
+use super::{load_scene, open_context, run_bake};
+use bundlebake::bake::{post, BakeSettings};
+use bundlebake::gpu::surface;
+use bundlebake::scene::builder::SceneBuilder;
+use bundlebake::scene::{library, tessellation, Scene};
+use bundlebake::vk::Context;
+
+#[derive(clap::Args, Clone)]
+pub struct BenchCommand {
+    /// Scene file (default: the bundled Cornell box).
+    scene: Option<PathBuf>,
+    /// Bundle resolutions to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [512u32, 1024])]
+    bundle_res: Vec<u32>,
+    /// Directions per measurement.
+    #[arg(long, default_value_t = 32)]
+    directions: u32,
+    /// Also compare relative RMSE at equal bake time with and without the direct pass
+    /// (bakes a 4096-direction reference first: minutes).
+    #[arg(long)]
+    compare_direct: bool,
+    /// Instead, time directions with tessellation off and at levels 4, 16 and 64, on a
+    /// displaced plane and on the Cornell box with tessellated blocks.
+    #[arg(long)]
+    tessellation: bool,
+    #[arg(long)]
+    device: Option<String>,
+}
+
+impl BenchCommand {
+    pub fn run(&self) -> Result<()> {
+        let ctx = open_context(self.device.clone())?;
+        if self.tessellation {
+            return bench_tessellation(&ctx, self.bundle_res[0], self.directions);
+        }
+        let scene = match &self.scene {
+            Some(path) => load_scene(path, 256)?,
+            None => bundled_scene(&library::cornell_box(), "cornell_box")?,
+        };
+        println!(
+            "scene '{}': {} triangles, {} texels; {} directions per row",
+            scene.source.display(),
+            scene.triangle_count(),
+            scene.texel_count(),
+            self.directions
+        );
+        println!("| bundle | ms/direction (wall) | raster+list ms | exchange ms | resolve ms | fragments/s (raster) | pairs/s (exchange) | pairs/s (wall) | direct pass s | peak device MiB |");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+        for &res in &self.bundle_res {
+            bench_row(
+                &ctx,
+                &scene,
+                res,
+                self.directions,
+                res == self.bundle_res[0],
+            )?;
+        }
+        if self.compare_direct {
+            compare_direct_pass(&ctx, &scene, self.bundle_res[0])?;
+        }
+        Ok(())
+    }
+}
+
+/// A bundled scene written to a temporary file and loaded as a user's would be.
+fn bundled_scene(builder: &SceneBuilder, name: &str) -> Result<Scene> {
+    let dir = std::env::temp_dir().join(format!("bundlebake-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join(format!("{name}.gltf"));
+    builder.write_gltf(&path)?;
+    let scene = load_scene(&path, 256);
+    let _ = std::fs::remove_dir_all(&dir);
+    scene
+}
+
+fn bench_row(
+    ctx: &Arc<Context>,
+    scene: &Scene,
+    res: u32,
+    directions: u32,
+    first: bool,
+) -> Result<()> {
+    let settings = BakeSettings {
+        directions,
+        bundle_res: res,
+        burn_in: Some(0),
+        ..Default::default()
+    };
+    ctx.reset_peak_allocated_bytes();
+    let out = run_bake(ctx, scene, &settings)?;
+    let s = &out.stats;
+    let n = directions as f64;
+    println!(
+        "| {res}² | {:.1} | {:.1} | {:.1} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.2} | {:.1} |",
+        s.bundle_seconds * 1e3 / n,
+        s.raster_ns * 1e-6 / n,
+        s.exchange_ns * 1e-6 / n,
+        s.resolve_ns * 1e-6 / n,
+        s.fragments as f64 / (s.raster_ns * 1e-9).max(1e-12),
+        s.fragment_pairs as f64 / (s.exchange_ns * 1e-9).max(1e-12),
+        s.fragment_pairs as f64 / s.bundle_seconds.max(1e-12),
+        s.direct_seconds,
+        s.peak_device_bytes as f64 / (1024.0 * 1024.0)
+    );
+    if first && s.direct.lights > 0 {
+        println!(
+            "  direct pass: {} light samples, {} shadow faces at {}², {} batches, {:.2} s",
+            s.direct.lights,
+            s.direct.shadow_faces,
+            s.direct.resolution,
+            s.direct.batches,
+            s.direct_seconds
+        );
+    }
+    Ok(())
+}
+
+/// A benchmark scene at a tessellation level (None: off).
+type SceneAtLevel = fn(Option<u32>) -> SceneBuilder;
+
+/// The benchmark scenes of `bench --tessellation`.
+fn tessellation_scenes() -> [(&'static str, SceneAtLevel); 2] {
+    [
+        ("displaced plane", |level| {
+            let t = level.map(|l| json!({"mode": "phong", "level": l, "displacement": {"scale": 0.15, "bias": -0.05}}));
+            library::displaced_ground(t, 4, 1.5, 64)
+        }),
+        ("Cornell box, tessellated blocks", |level| {
+            library::cornell_box_with(level.map(|l| json!({"mode": "flat", "level": l})))
+        }),
+    ]
+}
+
+/// Time per direction with tessellation off and at levels 4, 16, 64 (the tessellation issue's
+/// benchmark), on a displaced Phong plane and on the Cornell box with flat-tessellated blocks.
+fn bench_tessellation(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result<()> {
+    println!("{directions} directions per row at {bundle_res}² bundles");
+    println!("| scene | tessellation | triangles drawn | ms/direction (wall) | raster+list ms | exchange ms | fragments/direction |");
+    println!("|---|---|---|---|---|---|---|");
+    let cap = surface::level_cap(ctx);
+    for (name, scene_of) in tessellation_scenes() {
+        for level in [None, Some(4), Some(16), Some(64)] {
+            let scene = bundled_scene(&scene_of(level), "tessellation")?;
+            let settings = BakeSettings {
+                directions,
+                bundle_res,
+                burn_in: Some(0),
+                ..Default::default()
+            };
+            let out = run_bake(ctx, &scene, &settings)?;
+            let triangles: u64 = scene
+                .instances
+                .iter()
+                .map(|i| match &scene.materials[i.material].tessellation {
+                    Some(t) => tessellation::tessellated_counts(i, t, cap).0,
+                    None => (i.indices.len() / 3) as u64,
+                })
+                .sum();
+            let s = &out.stats;
+            let n = directions as f64;
+            let label = match level {
+                None => "off".to_string(),
+                Some(l) if l > cap => format!("level {l} (capped at {cap})"),
+                Some(l) => format!("level {l}"),
+            };
+            println!(
+                "| {name} | {label} | {triangles} | {:.1} | {:.1} | {:.1} | {:.3e} |",
+                s.bundle_seconds * 1e3 / n,
+                s.raster_ns * 1e-6 / n,
+                s.exchange_ns * 1e-6 / n,
+                s.fragments as f64 / n
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Relative RMSE against a converged bake at equal bake time, with and without the direct
+/// pass (the light-sampling issue's benchmark).
+fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Result<()> {
+    let converged_directions = 4096;
+    println!();
+    println!("direct pass on vs off at equal time ({bundle_res}² bundles; converged: direct on, {converged_directions} directions, seed 99)");
+    let settings = |directions: u32, direct: bool, seed: u64| BakeSettings {
+        directions,
+        bundle_res,
+        seed,
+        direct_light: direct,
+        ..Default::default()
+    };
+    let converged = run_bake(ctx, scene, &settings(converged_directions, true, 99))?;
+    let per_direction = converged.stats.bundle_seconds / converged_directions as f64;
+    println!("| direct pass | directions | bake s | relative RMSE vs converged |");
+    println!("|---|---|---|---|");
+    for directions in [256u32, 1024] {
+        let on = run_bake(ctx, scene, &settings(directions, true, 1))?;
+        // Give the bundles-only bake the time the direct pass took as extra directions.
+        let off_directions = (on.stats.seconds / per_direction).round().max(1.0) as u32;
+        let off = run_bake(ctx, scene, &settings(off_directions, false, 1))?;
+        for (name, out, n) in [("on", &on, directions), ("off", &off, off_directions)] {
+            println!(
+                "| {name} | {n} | {:.1} | {:.4} |",
+                out.stats.seconds,
+                post::relative_rmse(&out.lightmaps, &converged.lightmaps)
+            );
+        }
+    }
+    Ok(())
+}
