@@ -7,7 +7,10 @@
 //! output naming, the manifest) works from the same description.
 
 pub mod builder;
+pub mod charts;
 pub mod environment;
+pub mod geometry;
+pub mod gltf;
 mod gltf_load;
 pub mod library;
 pub mod lightmap;
