@@ -11,7 +11,6 @@ pub mod charts;
 pub mod environment;
 pub mod geometry;
 pub mod gltf;
-mod gltf_load;
 pub mod library;
 pub mod lightmap;
 pub mod tessellation;
@@ -23,7 +22,7 @@ use glam::{Vec2, Vec3};
 use environment::EnvironmentMap;
 use tessellation::{HeightMap, Tessellation};
 
-pub use gltf_load::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use self::gltf::{load, LoadOptions, MAX_LIGHTMAP_RES};
 
 /// A Lambertian material with emission.
 #[derive(Clone, Debug, PartialEq)]
@@ -177,7 +176,7 @@ impl Scene {
     pub fn instance_bounds(&self, index: usize) -> Aabb {
         let instance = &self.instances[index];
         let tessellation = self.materials[instance.material].tessellation.as_ref();
-        gltf_load::instance_bounds(instance, tessellation)
+        self::gltf::load::instance_bounds(instance, tessellation)
     }
 
     pub fn triangle_count(&self) -> usize {

@@ -1,7 +1,15 @@
-//! glTF 2.0 in and out: [`write`] turns a [`super::builder::SceneBuilder`] into a file.
+//! glTF 2.0 in and out.
 //!
-//! Reading and writing sit side by side but share nothing beyond the format: the loader
-//! reads any glTF through the `gltf` crate and checks it, the writer only ever writes the
-//! small subset the builder describes, through the typed `gltf_json` schema.
+//! Reading: [`load`](load::load) opens the file, [`extras`] parses our own
+//! `extras.bundlebake` keys, [`walk`] flattens the node tree into world-space instances.
+//! Writing: [`write`] turns a [`super::builder::SceneBuilder`] into a `.gltf` or `.glb`.
+//! Reading and writing sit side by side but share nothing beyond the format: the loader takes
+//! any glTF through the `gltf` crate and checks it, the writer only ever writes the small
+//! subset the builder describes, through the typed `gltf_json` schema.
 
+mod extras;
+pub mod load;
+mod walk;
 pub mod write;
+
+pub use load::{load, LoadOptions, MAX_LIGHTMAP_RES};

@@ -100,6 +100,9 @@ pub fn to_glb(scene: &SceneBuilder) -> Vec<u8> {
 }
 
 /// The document without `buffers`, and the binary buffer its accessors refer to (buffer 0).
+// The extension structs grow fields when another crate in the build enables more gltf-json
+// extensions (cargo unifies features); `..Default::default()` keeps this compiling then.
+#[allow(clippy::needless_update)]
 fn build(s: &SceneBuilder) -> (Root, Vec<u8>) {
     let mut root = Root {
         asset: gltf_json::Asset {
@@ -201,6 +204,8 @@ fn mesh(root: &mut Root, bin: &mut Vec<u8>, m: &MeshDesc) -> Mesh {
 
 /// A Lambertian material: base colour, metallic 0, roughness 1, emission split into
 /// `emissiveFactor` and `KHR_materials_emissive_strength`.
+// See `build` for why `..Default::default()` stays.
+#[allow(clippy::needless_update)]
 fn material(m: &MaterialDesc) -> Material {
     let [r, g, b] = m.albedo;
     let (factor, strength) = split_emission(m.emission);
