@@ -26,16 +26,15 @@
 //! # Files
 //!
 //! OpenEXR (first layer with R, G and B; A and other channels are ignored) through the `exr`
-//! crate the light-map output already uses, and Radiance `.hdr` (RGBE, flat and new-style
-//! run-length encoded scanlines) through the small decoder below. Decoding RGBE is a
-//! header, a byte-level run-length code and an exponent per pixel; writing it here avoids
-//! pulling in the `image` crate's codec machinery and lets every error name what is wrong.
+//! crate the light-map output already uses, and Radiance `.hdr` (RGBE) through the `image`
+//! crate's decoder (already built for the `gltf` crate's image import; only its `hdr`
+//! codec is asked for). Every error is wrapped with the file's path and what was being read.
 //! Values are checked on load (finite, non-negative), so everything downstream may assume
 //! a valid map.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Vec2, Vec3};
 
 /// Largest accepted map width, in texels (a 16k lat-long map is 1.6 GB of `Vec3`).
@@ -153,145 +152,53 @@ fn read_exr_rgb(path: &Path) -> Result<(u32, u32, Vec<Vec3>)> {
     Ok((width, height, image.layer_data.channel_data.pixels.1))
 }
 
-/// Decodes a Radiance RGBE file: (width, height, texels), row 0 at the top.
+/// Decodes a Radiance RGBE file with the `image` crate: (width, height, texels), row 0 at
+/// the top.
 ///
-/// Supported: the `-Y h +X w` (standard) and `+Y h +X w` (bottom-up) orientations, flat
-/// scanlines and new-style run-length encoded ones. Old-style RLE (repeat markers
-/// `1,1,1,n`, not written by Radiance since 1991) is not recognized. `EXPOSURE` lines are
-/// ignored, as most renderers do.
+/// Supported: the `-Y h +X w` (standard) and `+Y h +X w` (bottom-up) orientations, flat and
+/// run-length encoded scanlines. `EXPOSURE` lines are ignored, as most renderers do. A texel
+/// is its mantissa times 2^(e−136), as `image` and stb_image read it.
 fn decode_hdr(bytes: &[u8]) -> Result<(u32, u32, Vec<Vec3>)> {
-    let mut reader = ByteReader { bytes, pos: 0 };
-    let magic = reader.line().context("the file is empty")?;
-    if !magic.starts_with(b"#?") {
+    use image::codecs::hdr::HdrDecoder;
+    use image::ImageDecoder as _;
+    if !bytes.starts_with(b"#?") {
         bail!("not a Radiance file (it does not start with '#?')");
     }
-    loop {
-        let line = reader
-            .line()
-            .context("the header ends before the resolution line")?;
-        if line.is_empty() {
-            break;
-        }
-        if let Some(format) = line.strip_prefix(b"FORMAT=") {
-            let format = String::from_utf8_lossy(format);
-            if format.trim() != "32-bit_rle_rgbe" {
-                bail!("unsupported pixel format '{}'", format.trim());
-            }
-        }
-    }
-    let resolution = reader.line().context("the resolution line is missing")?;
-    let resolution = String::from_utf8_lossy(resolution).into_owned();
-    let fields: Vec<&str> = resolution.split_whitespace().collect();
-    let (bottom_up, height, width) = match fields.as_slice() {
-        [y, h, "+X", w] if *y == "-Y" || *y == "+Y" => (*y == "+Y", h.parse::<u32>(), w.parse()),
-        _ => bail!(
-            "unsupported resolution line '{}' (expected '-Y <height> +X <width>')",
-            resolution.trim()
-        ),
-    };
-    let (Ok(height), Ok(width)) = (height, width) else {
-        bail!("bad resolution line '{}'", resolution.trim());
-    };
+    let (bytes, bottom_up) = as_top_down(bytes);
+    // Non-strict accepts any `#?` signature (`#?RADIANCE`, `#?RGBE`), checked above.
+    let decoder = HdrDecoder::new_nonstrict(std::io::Cursor::new(&bytes[..]))
+        .map_err(|e| anyhow!("{e}"))
+        .context("reading the header")?;
+    let (width, height) = decoder.dimensions();
     check_size(width, height)?;
-
-    let w = width as usize;
-    let mut texels = Vec::with_capacity(w * height as usize);
-    let mut scanline = vec![[0u8; 4]; w];
-    for y in 0..height {
-        read_scanline(&mut reader, &mut scanline)
-            .with_context(|| format!("scanline {y} of {height}"))?;
-        texels.extend(scanline.iter().map(|&p| rgbe_to_rgb(p)));
-    }
+    let mut rgb = vec![0f32; 3 * width as usize * height as usize];
+    decoder
+        .read_image(bytemuck::cast_slice_mut(&mut rgb))
+        .map_err(|e| anyhow!("{e}"))
+        .context("reading the pixels")?;
+    let mut texels: Vec<Vec3> = rgb.chunks_exact(3).map(Vec3::from_slice).collect();
     if bottom_up {
-        let rows: Vec<&[Vec3]> = texels.chunks_exact(w).rev().collect();
+        let rows: Vec<&[Vec3]> = texels.chunks_exact(width as usize).rev().collect();
         texels = rows.concat();
     }
     Ok((width, height, texels))
 }
 
-/// Radiance's own conversion (`colr_color`): the mantissa's bucket centre times 2^(e−136).
-fn rgbe_to_rgb([r, g, b, e]: [u8; 4]) -> Vec3 {
-    if e == 0 {
-        return Vec3::ZERO;
-    }
-    let scale = 2f32.powi(e as i32 - 136);
-    Vec3::new(
-        (r as f32 + 0.5) * scale,
-        (g as f32 + 0.5) * scale,
-        (b as f32 + 0.5) * scale,
-    )
-}
-
-fn read_scanline(reader: &mut ByteReader, line: &mut [[u8; 4]]) -> Result<()> {
-    let w = line.len();
-    // New-style RLE exists only for widths 8..=32767 and starts with 2, 2, width.
-    let start = reader.peek(4);
-    let rle = (8..=0x7fff).contains(&w)
-        && matches!(start, Some([2, 2, hi, lo]) if (((*hi as usize) << 8) | *lo as usize) == w);
-    if !rle {
-        for pixel in line.iter_mut() {
-            pixel.copy_from_slice(reader.take(4)?);
+/// `image` reads only the standard top-down orientation. A bottom-up file differs from a
+/// top-down one only in the resolution line (the first line after the blank line that ends
+/// the header), so it is read with `+Y` turned into `-Y`, and its rows flipped afterwards.
+fn as_top_down(bytes: &[u8]) -> (std::borrow::Cow<'_, [u8]>, bool) {
+    let resolution = bytes
+        .windows(2)
+        .position(|w| w == b"\n\n")
+        .map(|blank| blank + 2);
+    match resolution {
+        Some(at) if bytes[at..].starts_with(b"+Y ") => {
+            let mut top_down = bytes.to_vec();
+            top_down[at] = b'-';
+            (top_down.into(), true)
         }
-        return Ok(());
-    }
-    reader.take(4)?;
-    // Each channel is a sequence of runs (count > 128: one byte repeated count − 128 times)
-    // and literals (count ≤ 128: that many bytes).
-    for channel in 0..4 {
-        let mut x = 0;
-        while x < w {
-            let count = reader.take(1)?[0] as usize;
-            if count > 128 {
-                let n = count - 128;
-                if x + n > w {
-                    bail!("a run of {n} at x = {x} overruns the width {w}");
-                }
-                let value = reader.take(1)?[0];
-                for pixel in &mut line[x..x + n] {
-                    pixel[channel] = value;
-                }
-                x += n;
-            } else {
-                if count == 0 || x + count > w {
-                    bail!("a literal of {count} at x = {x} does not fit the width {w}");
-                }
-                for (pixel, &value) in line[x..x + count].iter_mut().zip(reader.take(count)?) {
-                    pixel[channel] = value;
-                }
-                x += count;
-            }
-        }
-    }
-    Ok(())
-}
-
-struct ByteReader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> ByteReader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
-        let Some(slice) = self.bytes.get(self.pos..self.pos + n) else {
-            bail!("the file ends early (at byte {})", self.bytes.len());
-        };
-        self.pos += n;
-        Ok(slice)
-    }
-
-    fn peek(&self, n: usize) -> Option<&'a [u8]> {
-        self.bytes.get(self.pos..self.pos + n)
-    }
-
-    /// The next header line without its `\n`; header lines are short, so a line longer than
-    /// 4 KiB means this is not a header.
-    fn line(&mut self) -> Result<&'a [u8]> {
-        let rest = &self.bytes[self.pos..];
-        let Some(end) = rest.iter().take(4096).position(|&b| b == b'\n') else {
-            bail!("no header line ends at byte {}", self.pos);
-        };
-        self.pos += end + 1;
-        Ok(&rest[..end])
+        _ => (bytes.into(), false),
     }
 }
 
@@ -615,11 +522,7 @@ mod tests {
     fn check_decoded(m: &EnvironmentMap, pixels: &[[u8; 4]]) {
         for (i, (t, p)) in m.texels.iter().zip(pixels).enumerate() {
             let scale = 2f32.powi(p[3] as i32 - 136);
-            let expected = Vec3::new(
-                (p[0] as f32 + 0.5) * scale,
-                (p[1] as f32 + 0.5) * scale,
-                (p[2] as f32 + 0.5) * scale,
-            );
+            let expected = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * scale;
             assert_eq!(*t, expected, "texel {i} from {p:?}");
         }
     }
@@ -643,7 +546,37 @@ mod tests {
         let narrow = [[10, 20, 30, 129], [255, 0, 0, 0], [1, 2, 3, 100]];
         let (_, _, texels) = decode_hdr(&hdr_file(3, 1, &narrow.concat())).unwrap();
         assert_eq!(texels[1], Vec3::ZERO);
-        assert_eq!(texels[0], Vec3::new(10.5, 20.5, 30.5) / 128.0);
+        assert_eq!(texels[0], Vec3::new(10.0, 20.0, 30.0) / 128.0);
+    }
+
+    #[test]
+    fn hdr_written_by_the_image_crate_reads_back() {
+        use image::codecs::hdr::HdrEncoder;
+        let (w, h) = (40usize, 3usize);
+        let value =
+            |x: usize, y: usize| Vec3::new(x as f32 * 0.25, 1.0 + y as f32, 100.0 / (1 + x) as f32);
+        let pixels: Vec<image::Rgb<f32>> = (0..w * h)
+            .map(|i| image::Rgb(value(i % w, i / w).to_array()))
+            .collect();
+        let mut bytes = Vec::new();
+        HdrEncoder::new(&mut bytes).encode(&pixels, w, h).unwrap();
+        let path = temp_path("written.hdr");
+        std::fs::write(&path, bytes).unwrap();
+        let m = load_environment_map(&path, 2.0, 0.0).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!((m.width, m.height), (w as u32, h as u32));
+        for y in 0..h {
+            for x in 0..w {
+                // RGBE keeps 8 bits of mantissa for the brightest channel.
+                let expected = 2.0 * value(x, y);
+                let error = (m.texel(x, y) - expected).abs().max_element();
+                assert!(
+                    error <= expected.max_element() / 128.0,
+                    "texel ({x}, {y}): {} for {expected}",
+                    m.texel(x, y)
+                );
+            }
+        }
     }
 
     #[test]
@@ -652,8 +585,8 @@ mod tests {
         let mut bytes = b"#?RGBE\n\n+Y 2 +X 1\n".to_vec();
         bytes.extend(pixels.concat());
         let (_, _, texels) = decode_hdr(&bytes).unwrap();
-        assert_eq!(texels[0].x, 2.5 / 128.0);
-        assert_eq!(texels[1].x, 1.5 / 128.0);
+        assert_eq!(texels[0].x, 2.0 / 128.0);
+        assert_eq!(texels[1].x, 1.0 / 128.0);
     }
 
     fn load_error(name: &str, contents: Option<&[u8]>) -> String {
@@ -684,15 +617,19 @@ mod tests {
             huge.contains("20000×10") && huge.contains("16384×8192"),
             "{huge}"
         );
+        // The decoder's own words vary with the `image` version; what was being read does not.
         let truncated = load_error("truncated.hdr", Some(&hdr_file(2, 2, &[1; 12])));
-        assert!(truncated.contains("scanline 1") && truncated.contains("ends early"));
+        assert!(truncated.contains("reading the pixels"), "{truncated}");
         let mut overrun = vec![2, 2, 0, 8, 200, 7];
         overrun.extend([0u8; 32]);
-        assert!(load_error("overrun.hdr", Some(&hdr_file(8, 1, &overrun))).contains("overruns"));
+        let overrun = load_error("overrun.hdr", Some(&hdr_file(8, 1, &overrun)));
+        assert!(overrun.contains("reading the pixels"), "{overrun}");
         let xyz = b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n\0\0\0\0";
-        assert!(load_error("xyz.hdr", Some(xyz)).contains("unsupported pixel format"));
+        let xyz = load_error("xyz.hdr", Some(xyz));
+        assert!(xyz.contains("reading the header"), "{xyz}");
         let odd = b"#?RADIANCE\n\n-X 1 +Y 1\n\0\0\0\0";
-        assert!(load_error("odd.hdr", Some(odd)).contains("resolution line"));
+        let odd = load_error("odd.hdr", Some(odd));
+        assert!(odd.contains("reading the header"), "{odd}");
 
         for (name, value) in [("nan.exr", f32::NAN), ("negative.exr", -1.0)] {
             let path = temp_path(name);
