@@ -2,7 +2,9 @@
 //!
 //! The baker is headless and compute-heavy, so the layer is small on purpose:
 //! - [`Context`] owns instance, device, queue and the gpu-allocator; it is shared as an
-//!   `Arc` by every object created from it, so it is destroyed last.
+//!   `Arc` by every object created from it, so it is destroyed last. It is made in three
+//!   steps, `instance` → `adapter` (device choice) → `device`, each in its own file and each
+//!   returning an owning guard, so a failure part-way tears down what was made.
 //! - Each Vulkan object has an owning wrapper ([`Buffer`], [`ComputePipeline`], …) that
 //!   frees its handle in `Drop`, and the context counts live wrappers so tests can assert
 //!   that a bake leaks nothing.
@@ -13,9 +15,12 @@
 //! waited on with a fence. Every submission starts with a full memory barrier, so passes in
 //! successive submissions see each other's writes without per-buffer bookkeeping.
 
+mod adapter;
 mod buffer;
 mod commands;
 mod context;
+mod device;
+mod instance;
 mod pipeline;
 
 pub use buffer::{Buffer, BufferDesc};

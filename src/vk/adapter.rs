@@ -1,0 +1,187 @@
+//! Choosing a physical device (an "adapter", as wgpu-hal calls it) and describing it.
+//!
+//! Physical devices are not created or destroyed, so nothing here needs a guard: an
+//! [`Adapter`] is plain data about the chosen device, checked once for what the baker needs
+//! (Vulkan 1.2, a graphics+compute queue, `fragmentStoresAndAtomics`), so a missing feature
+//! is named here rather than failing later in a pass.
+
+use anyhow::{anyhow, Result};
+use ash::vk;
+
+/// What the rest of the crate needs to know about the chosen device.
+#[derive(Clone, Debug)]
+pub struct DeviceInfo {
+    pub name: String,
+    pub kind: String,
+    pub driver: String,
+    pub api_version: String,
+    pub max_storage_buffer_range: u64,
+    pub max_framebuffer_size: u32,
+    pub max_viewport_size: u32,
+    pub max_tessellation_level: u32,
+    pub tessellation: bool,
+    /// Nanoseconds per timestamp tick, when the queue supports timestamps.
+    pub timestamp_period_ns: Option<f64>,
+    pub device_local_bytes: u64,
+}
+
+/// The chosen physical device, its queue family and what it supports.
+pub(crate) struct Adapter {
+    pub(crate) raw: vk::PhysicalDevice,
+    pub(crate) queue_family: u32,
+    pub(crate) props: vk::PhysicalDeviceProperties,
+    pub(crate) supported: vk::PhysicalDeviceFeatures,
+}
+
+fn device_kind_rank(kind: vk::PhysicalDeviceType) -> (u32, &'static str) {
+    match kind {
+        vk::PhysicalDeviceType::DISCRETE_GPU => (0, "discrete GPU"),
+        vk::PhysicalDeviceType::INTEGRATED_GPU => (1, "integrated GPU"),
+        vk::PhysicalDeviceType::VIRTUAL_GPU => (2, "virtual GPU"),
+        vk::PhysicalDeviceType::CPU => (3, "CPU"),
+        _ => (4, "other"),
+    }
+}
+
+fn version_string(v: u32) -> String {
+    format!(
+        "{}.{}.{}",
+        vk::api_version_major(v),
+        vk::api_version_minor(v),
+        vk::api_version_patch(v)
+    )
+}
+
+fn device_name(props: &vk::PhysicalDeviceProperties) -> String {
+    props
+        .device_name_as_c_str()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+impl Adapter {
+    /// The device as an adapter if it can run the baker: Vulkan 1.2, fragment stores and
+    /// atomics, and a queue family with graphics and compute.
+    fn usable(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Option<Self> {
+        // SAFETY: plain queries on a physical device enumerated from this instance.
+        let (props, supported, families) = unsafe {
+            (
+                instance.get_physical_device_properties(pd),
+                instance.get_physical_device_features(pd),
+                instance.get_physical_device_queue_family_properties(pd),
+            )
+        };
+        if props.api_version < vk::API_VERSION_1_2
+            || supported.fragment_stores_and_atomics == vk::FALSE
+        {
+            return None;
+        }
+        let family = families.iter().position(|f| {
+            f.queue_flags
+                .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
+        })?;
+        Some(Self {
+            raw: pd,
+            queue_family: family as u32,
+            props,
+            supported,
+        })
+    }
+
+    /// Picks the best usable device: discrete > integrated > virtual > CPU, first of equals,
+    /// among those whose name contains `filter` (case-insensitive) when one is given.
+    pub(crate) fn choose(instance: &ash::Instance, filter: Option<&str>) -> Result<Self> {
+        // SAFETY: plain query on a valid instance.
+        let devices = unsafe { instance.enumerate_physical_devices()? };
+        let mut candidates = Vec::new();
+        let mut names = Vec::new();
+        for pd in devices {
+            // SAFETY: plain query on a physical device enumerated from this instance.
+            let name = device_name(&unsafe { instance.get_physical_device_properties(pd) });
+            names.push(name.clone());
+            if let Some(filter) = filter {
+                if !name.to_lowercase().contains(&filter.to_lowercase()) {
+                    continue;
+                }
+            }
+            if let Some(adapter) = Self::usable(instance, pd) {
+                candidates.push(adapter);
+            }
+        }
+        candidates.sort_by_key(|a| device_kind_rank(a.props.device_type).0);
+        candidates.into_iter().next().ok_or_else(|| {
+            anyhow!(
+                "no usable Vulkan 1.2 device{} (needs graphics+compute and fragmentStoresAndAtomics); devices present: [{}]",
+                filter
+                    .map(|f| format!(" matching --device {f:?}"))
+                    .unwrap_or_default(),
+                names.join(", ")
+            )
+        })
+    }
+
+    pub(crate) fn tessellation(&self) -> bool {
+        self.supported.tessellation_shader == vk::TRUE
+    }
+
+    /// "name version" of the driver, from `VkPhysicalDeviceDriverProperties`.
+    fn driver(&self, instance: &ash::Instance) -> String {
+        let mut driver_props = vk::PhysicalDeviceDriverProperties::default();
+        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver_props);
+        // SAFETY: the device supports Vulkan 1.2 (checked in `usable`), which has this query.
+        unsafe { instance.get_physical_device_properties2(self.raw, &mut props2) };
+        let text = |s: Result<&std::ffi::CStr, _>| {
+            s.map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
+        format!(
+            "{} {}",
+            text(driver_props.driver_name_as_c_str()),
+            text(driver_props.driver_info_as_c_str())
+        )
+        .trim()
+        .to_string()
+    }
+
+    /// Size of the largest device-local memory heap.
+    fn device_local_bytes(&self, instance: &ash::Instance) -> u64 {
+        // SAFETY: plain query on a valid physical device.
+        let memory = unsafe { instance.get_physical_device_memory_properties(self.raw) };
+        memory.memory_heaps[..memory.memory_heap_count as usize]
+            .iter()
+            .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Nanoseconds per timestamp tick, when the chosen queue family can write timestamps.
+    fn timestamp_period_ns(&self, instance: &ash::Instance) -> Option<f64> {
+        // SAFETY: plain query on a valid physical device.
+        let families = unsafe { instance.get_physical_device_queue_family_properties(self.raw) };
+        (self.props.limits.timestamp_compute_and_graphics == vk::TRUE
+            && families[self.queue_family as usize].timestamp_valid_bits > 0)
+            .then_some(self.props.limits.timestamp_period as f64)
+    }
+
+    /// The limits and names the rest of the crate reads as `ctx.info`.
+    pub(crate) fn info(&self, instance: &ash::Instance) -> DeviceInfo {
+        let limits = &self.props.limits;
+        DeviceInfo {
+            name: device_name(&self.props),
+            kind: device_kind_rank(self.props.device_type).1.to_string(),
+            driver: self.driver(instance),
+            api_version: version_string(self.props.api_version),
+            max_storage_buffer_range: limits.max_storage_buffer_range as u64,
+            max_framebuffer_size: limits
+                .max_framebuffer_width
+                .min(limits.max_framebuffer_height),
+            max_viewport_size: limits.max_viewport_dimensions[0]
+                .min(limits.max_viewport_dimensions[1]),
+            max_tessellation_level: limits.max_tessellation_generation_level,
+            tessellation: self.tessellation(),
+            timestamp_period_ns: self.timestamp_period_ns(instance),
+            device_local_bytes: self.device_local_bytes(instance),
+        }
+    }
+}
