@@ -1,4 +1,151 @@
 //! `manifest.json`: what was baked, from what, on which device, and how.
+//!
+//! The layout is a set of `#[derive(Serialize)]` structs borrowing from the bake, so the
+//! file's shape can be read from the types (and a typo in a key is a compile error in the
+//! readers that share them, not a silent `null`). Keys are written sorted, as before.
+
+use serde::Serialize;
+
+const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
+const CONTENTS: &str = "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel";
+
+#[derive(Serialize)]
+struct Manifest<'a> {
+    generator: &'static str,
+    scene: String,
+    lightmaps: Vec<Lightmap<'a>>,
+    bake: Bake<'a>,
+}
+
+#[derive(Serialize)]
+struct Lightmap<'a> {
+    name: &'a str,
+    file: String,
+    preview: String,
+    nodes: &'a [String],
+    meshes: &'a [String],
+    resolution: [u32; 2],
+    covered_texels: usize,
+    filled_texels: usize,
+    contents: &'static str,
+}
+
+#[derive(Serialize)]
+struct Bake<'a> {
+    device: &'a str,
+    directions: u32,
+    burn_in_directions: u32,
+    burn_in_wanted: Option<u32>,
+    sampler: String,
+    seed: u64,
+    bundle_resolution: u32,
+    lookup_window: f32,
+    fragments: u64,
+    fragment_pairs: u64,
+    seconds: f64,
+    overflow_retries: u32,
+    tiles_per_side: u32,
+    node_capacity: u64,
+    gpu_ms: GpuMs,
+    direct_pass: DirectPass,
+    bundle_seconds: f64,
+    stopped_by: &'static str,
+    target_error: Option<f64>,
+    time_budget_seconds: Option<f64>,
+    estimated_relative_rmse: Option<f64>,
+    environment_map: Option<EnvironmentMap>,
+    punctual_lights: usize,
+    peak_device_bytes: u64,
+    passes: Vec<Pass<'a>>,
+}
+
+/// Device time of the bundle passes, in milliseconds.
+#[derive(Serialize)]
+struct GpuMs {
+    raster: f64,
+    exchange: f64,
+    resolve: f64,
+}
+
+#[derive(Serialize)]
+struct DirectPass {
+    light_samples: u32,
+    shadow_map_faces: u32,
+    shadow_resolution: u32,
+    seconds: f64,
+}
+
+#[derive(Serialize)]
+struct EnvironmentMap {
+    file: String,
+    resolution: [u32; 2],
+    rotation_degrees: f32,
+}
+
+#[derive(Serialize)]
+struct Pass<'a> {
+    name: &'static str,
+    runs: bool,
+    why: &'a str,
+}
+
+fn bake_section<'a>(
+    scene: &crate::scene::Scene,
+    settings: &crate::bake::BakeSettings,
+    output: &'a crate::bake::BakeOutput,
+    device: &'a str,
+) -> Bake<'a> {
+    let s = &output.stats;
+    Bake {
+        device,
+        directions: s.directions,
+        burn_in_directions: s.burn_in,
+        burn_in_wanted: output.plan.burn_in_wanted,
+        sampler: format!("{:?}", settings.sampler).to_lowercase(),
+        seed: settings.seed,
+        bundle_resolution: settings.bundle_res,
+        lookup_window: settings.lookup_window,
+        fragments: s.fragments,
+        fragment_pairs: s.fragment_pairs,
+        seconds: s.seconds,
+        overflow_retries: s.overflow_retries,
+        tiles_per_side: s.tiles_per_side,
+        node_capacity: s.node_capacity,
+        gpu_ms: GpuMs {
+            raster: s.raster_ns * 1e-6,
+            exchange: s.exchange_ns * 1e-6,
+            resolve: s.resolve_ns * 1e-6,
+        },
+        direct_pass: DirectPass {
+            light_samples: s.direct.lights,
+            shadow_map_faces: s.direct.shadow_faces,
+            shadow_resolution: s.direct.resolution,
+            seconds: s.direct_seconds,
+        },
+        bundle_seconds: s.bundle_seconds,
+        stopped_by: s.stopped_by,
+        target_error: settings.target_error,
+        time_budget_seconds: settings.time_budget,
+        estimated_relative_rmse: s.estimated_rel_rmse,
+        environment_map: scene.environment_map.as_ref().map(|m| EnvironmentMap {
+            file: m.source.display().to_string(),
+            resolution: [m.width, m.height],
+            rotation_degrees: m.rotation_degrees,
+        }),
+        punctual_lights: scene.lights.len(),
+        peak_device_bytes: s.peak_device_bytes,
+        passes: output
+            .plan
+            .passes
+            .iter()
+            .map(|p| Pass {
+                name: p.name,
+                runs: p.runs,
+                why: &p.why,
+            })
+            .collect(),
+    }
+}
 
 /// The bake manifest: per light map its nodes, meshes, file and coverage; per bake the
 /// device, settings, plan and figures.
@@ -8,71 +155,28 @@ pub fn manifest(
     output: &crate::bake::BakeOutput,
     device: &str,
 ) -> serde_json::Value {
-    use serde_json::json;
-    let lightmaps: Vec<_> = scene
+    let lightmaps = scene
         .lightmaps
         .iter()
         .zip(&output.lightmaps)
-        .map(|(desc, image)| {
-            json!({
-                "name": desc.name,
-                "file": format!("{}.exr", desc.name),
-                "preview": format!("{}.png", desc.name),
-                "nodes": desc.nodes,
-                "meshes": desc.meshes,
-                "resolution": [desc.width, desc.height],
-                "covered_texels": image.covered_texels,
-                "filled_texels": image.filled_texels,
-                "contents": "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel",
-            })
+        .map(|(desc, image)| Lightmap {
+            name: &desc.name,
+            file: format!("{}.exr", desc.name),
+            preview: format!("{}.png", desc.name),
+            nodes: &desc.nodes,
+            meshes: &desc.meshes,
+            resolution: [desc.width, desc.height],
+            covered_texels: image.covered_texels,
+            filled_texels: image.filled_texels,
+            contents: CONTENTS,
         })
         .collect();
-    let s = &output.stats;
-    json!({
-        "generator": concat!("bundlebake ", env!("CARGO_PKG_VERSION")),
-        "scene": scene.source.display().to_string(),
-        "lightmaps": lightmaps,
-        "bake": {
-            "device": device,
-            "directions": s.directions,
-            "burn_in_directions": s.burn_in,
-            "burn_in_wanted": output.plan.burn_in_wanted,
-            "sampler": format!("{:?}", settings.sampler).to_lowercase(),
-            "seed": settings.seed,
-            "bundle_resolution": settings.bundle_res,
-            "lookup_window": settings.lookup_window,
-            "fragments": s.fragments,
-            "fragment_pairs": s.fragment_pairs,
-            "seconds": s.seconds,
-            "overflow_retries": s.overflow_retries,
-            "tiles_per_side": s.tiles_per_side,
-            "node_capacity": s.node_capacity,
-            "gpu_ms": {
-                "raster": s.raster_ns * 1e-6,
-                "exchange": s.exchange_ns * 1e-6,
-                "resolve": s.resolve_ns * 1e-6,
-            },
-            "direct_pass": {
-                "light_samples": s.direct.lights,
-                "shadow_map_faces": s.direct.shadow_faces,
-                "shadow_resolution": s.direct.resolution,
-                "seconds": s.direct_seconds,
-            },
-            "bundle_seconds": s.bundle_seconds,
-            "stopped_by": s.stopped_by,
-            "target_error": settings.target_error,
-            "time_budget_seconds": settings.time_budget,
-            "estimated_relative_rmse": s.estimated_rel_rmse,
-            "environment_map": scene.environment_map.as_ref().map(|m| json!({
-                "file": m.source.display().to_string(),
-                "resolution": [m.width, m.height],
-                "rotation_degrees": m.rotation_degrees,
-            })),
-            "punctual_lights": scene.lights.len(),
-            "peak_device_bytes": s.peak_device_bytes,
-            "passes": output.plan.passes.iter().map(|p| json!({
-                "name": p.name, "runs": p.runs, "why": p.why,
-            })).collect::<Vec<_>>(),
-        },
-    })
+    let manifest = Manifest {
+        generator: GENERATOR,
+        scene: scene.source.display().to_string(),
+        lightmaps,
+        bake: bake_section(scene, settings, output, device),
+    };
+    // Plain structs of strings, numbers and options: serialising them cannot fail.
+    serde_json::to_value(manifest).expect("the manifest serialises to JSON")
 }

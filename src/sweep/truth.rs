@@ -18,7 +18,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Context as _, Result};
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 
 use crate::bake::LightmapImage;
 use crate::io;
@@ -260,8 +261,8 @@ fn std_error_file(name: &str) -> String {
     format!("reference-{name}-stderr.exr")
 }
 
-/// What a cached reference must match to be reused.
-#[derive(Clone, Debug, PartialEq)]
+/// What a cached reference must match to be reused; `reference.json`'s `settings`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 struct CacheKey {
     samples_per_texel: u32,
     seed: u64,
@@ -280,27 +281,27 @@ impl CacheKey {
             scene_hash: format!("{:016x}", scene_hash(scene)),
         }
     }
-
-    fn to_json(&self) -> Value {
-        json!({
-            "samples_per_texel": self.samples_per_texel,
-            "seed": self.seed,
-            "max_bounces": self.max_bounces,
-            "first_batch": self.first_batch,
-            "scene_hash": self.scene_hash,
-        })
-    }
-
-    fn from_json(v: &Value) -> Option<Self> {
-        Some(Self {
-            samples_per_texel: v.get("samples_per_texel")?.as_u64()?.try_into().ok()?,
-            seed: v.get("seed")?.as_u64()?,
-            max_bounces: v.get("max_bounces")?.as_u64()?.try_into().ok()?,
-            first_batch: v.get("first_batch")?.as_u64()?.try_into().ok()?,
-            scene_hash: v.get("scene_hash")?.as_str()?.to_string(),
-        })
-    }
 }
+
+/// `reference.json`: the key, and per light map the files holding its mean and errors.
+#[derive(Serialize)]
+struct CacheFile<'a> {
+    what: &'static str,
+    scene: String,
+    settings: &'a CacheKey,
+    lightmaps: Vec<CacheEntry<'a>>,
+}
+
+#[derive(Serialize)]
+struct CacheEntry<'a> {
+    name: &'a str,
+    width: u32,
+    height: u32,
+    mean: String,
+    std_error: String,
+}
+
+const CACHE_WHAT: &str = "CPU reference of bundlebake sweep (RGB = E/π mean, A = covered; -stderr: RGB = standard error, A = UV coverage)";
 
 /// The cached maps when `dir` holds a reference made with `key`; else why not.
 fn load_cache(dir: &Path, scene: &Scene, key: &CacheKey) -> Result<Vec<ReferenceMap>> {
@@ -312,7 +313,8 @@ fn load_cache(dir: &Path, scene: &Scene, key: &CacheKey) -> Result<Vec<Reference
         std::fs::read_to_string(&path).with_context(|| format!("reading '{}'", path.display()))?;
     let json: Value = serde_json::from_str(&text)
         .with_context(|| format!("'{}' is not valid JSON", path.display()))?;
-    let cached = CacheKey::from_json(&json["settings"])
+    let cached = CacheKey::deserialize(&json["settings"])
+        .ok()
         .with_context(|| format!("'{}' lacks the reference's settings", path.display()))?;
     if cached != *key {
         bail!(
@@ -384,23 +386,22 @@ fn store_cache(dir: &Path, scene: &Scene, key: &CacheKey, maps: &[ReferenceMap])
             &dir.join(std_error_file(&lm.name)),
             &image(&map.std_error, &uv),
         )?;
-        entries.push(json!({
-            "name": lm.name,
-            "width": lm.width,
-            "height": lm.height,
-            "mean": mean_file(&lm.name),
-            "std_error": std_error_file(&lm.name),
-        }));
+        entries.push(CacheEntry {
+            name: &lm.name,
+            width: lm.width,
+            height: lm.height,
+            mean: mean_file(&lm.name),
+            std_error: std_error_file(&lm.name),
+        });
     }
-    io::write_json(
-        &json_path,
-        &json!({
-            "what": "CPU reference of bundlebake sweep (RGB = E/π mean, A = covered; -stderr: RGB = standard error, A = UV coverage)",
-            "scene": scene.source.display().to_string(),
-            "settings": key.to_json(),
-            "lightmaps": entries,
-        }),
-    )
+    let file = CacheFile {
+        what: CACHE_WHAT,
+        scene: scene.source.display().to_string(),
+        settings: key,
+        lightmaps: entries,
+    };
+    // Through a `Value`, whose maps are sorted, so the file's keys keep their order.
+    io::write_json(&json_path, &serde_json::to_value(file)?)
 }
 
 /// FNV-1a.
@@ -532,7 +533,8 @@ mod tests {
             first_batch: FIRST_BATCH,
             scene_hash: "00ff".into(),
         };
-        assert_eq!(CacheKey::from_json(&key.to_json()), Some(key));
+        let json = serde_json::to_value(&key).unwrap();
+        assert_eq!(CacheKey::deserialize(&json).ok(), Some(key));
 
         let dir = std::env::temp_dir().join(format!("bundlebake-truth-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
