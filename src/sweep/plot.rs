@@ -133,15 +133,10 @@ impl Canvas {
     pub fn text(&mut self, x: i64, y: i64, text: &str, scale: u32, colour: Rgb) {
         let s = scale as i64;
         for (k, c) in text.chars().enumerate() {
-            let rows = glyph(c);
             let left = x + k as i64 * ADVANCE as i64 * s;
-            for (gy, bits) in rows.iter().enumerate() {
-                for gx in 0..GLYPH_WIDTH {
-                    if bits & (1 << (GLYPH_WIDTH - 1 - gx)) != 0 {
-                        let (px, py) = (left + gx as i64 * s, y + gy as i64 * s);
-                        self.fill_rect(px, py, px + s, py + s, colour);
-                    }
-                }
+            for (gx, gy) in glyph_pixels(c) {
+                let (px, py) = (left + gx * s, y + gy * s);
+                self.fill_rect(px, py, px + s, py + s, colour);
             }
         }
     }
@@ -152,167 +147,52 @@ impl Canvas {
     pub fn text_up(&mut self, x: i64, y: i64, text: &str, scale: u32, colour: Rgb) {
         let s = scale as i64;
         for (k, c) in text.chars().enumerate() {
-            let rows = glyph(c);
             let bottom = y - k as i64 * ADVANCE as i64 * s;
-            for (gy, bits) in rows.iter().enumerate() {
-                for gx in 0..GLYPH_WIDTH {
-                    if bits & (1 << (GLYPH_WIDTH - 1 - gx)) != 0 {
-                        // Upright (gx, gy) goes to (gy, -gx): rows become columns.
-                        let (px, py) = (x + gy as i64 * s, bottom - (gx as i64 + 1) * s);
-                        self.fill_rect(px, py, px + s, py + s, colour);
-                    }
-                }
+            for (gx, gy) in glyph_pixels(c) {
+                // Upright (gx, gy) goes to (gy, -gx): rows become columns.
+                let (px, py) = (x + gy * s, bottom - (gx + 1) * s);
+                self.fill_rect(px, py, px + s, py + s, colour);
             }
         }
     }
 }
 
-/// Glyph cell: 5 columns by 7 rows; one column of spacing.
-pub const GLYPH_WIDTH: u32 = 5;
-pub const GLYPH_HEIGHT: u32 = 7;
-const ADVANCE: u32 = GLYPH_WIDTH + 1;
+/// Glyph cell of the font8x8 font: 8 by 8, spacing included (glyphs leave their right
+/// column, and all but descenders their bottom row, blank).
+pub const GLYPH_WIDTH: u32 = 8;
+pub const GLYPH_HEIGHT: u32 = 8;
+const ADVANCE: u32 = GLYPH_WIDTH;
 
-/// Width in pixels of `text` at `scale`.
+/// Width in pixels of `text` at `scale` (without the last glyph's blank column).
 pub fn text_width(text: &str, scale: u32) -> u32 {
     let n = text.chars().count() as u32;
     (n * ADVANCE).saturating_sub(1) * scale
 }
 
-/// The 5×7 bitmap of `c`, one byte per row from the top, bit 4 the leftmost column. Lower
-/// case is drawn as upper case; characters without a glyph as `?`.
-pub fn glyph(c: char) -> [u8; 7] {
-    let c = c.to_ascii_uppercase();
-    match c {
-        '0' => [
-            0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110,
-        ],
-        '1' => [
-            0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
-        ],
-        '2' => [
-            0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111,
-        ],
-        '3' => [
-            0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110,
-        ],
-        '4' => [
-            0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010,
-        ],
-        '5' => [
-            0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110,
-        ],
-        '6' => [
-            0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110,
-        ],
-        '7' => [
-            0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000,
-        ],
-        '8' => [
-            0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110,
-        ],
-        '9' => [
-            0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100,
-        ],
-        'A' => [
-            0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001,
-        ],
-        'B' => [
-            0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110,
-        ],
-        'C' => [
-            0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110,
-        ],
-        'D' => [
-            0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100,
-        ],
-        'E' => [
-            0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111,
-        ],
-        'F' => [
-            0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000,
-        ],
-        'G' => [
-            0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111,
-        ],
-        'H' => [
-            0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001,
-        ],
-        'I' => [
-            0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
-        ],
-        'J' => [
-            0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100,
-        ],
-        'K' => [
-            0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001,
-        ],
-        'L' => [
-            0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111,
-        ],
-        'M' => [
-            0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001,
-        ],
-        'N' => [
-            0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001,
-        ],
-        'O' => [
-            0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110,
-        ],
-        'P' => [
-            0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000,
-        ],
-        'Q' => [
-            0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101,
-        ],
-        'R' => [
-            0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001,
-        ],
-        'S' => [
-            0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110,
-        ],
-        'T' => [
-            0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100,
-        ],
-        'U' => [
-            0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110,
-        ],
-        'V' => [
-            0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100,
-        ],
-        'W' => [
-            0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010,
-        ],
-        'X' => [
-            0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001,
-        ],
-        'Y' => [
-            0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100, 0b00100,
-        ],
-        'Z' => [
-            0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111,
-        ],
-        ' ' => [0; 7],
-        '.' => [0, 0, 0, 0, 0, 0b01100, 0b01100],
-        ',' => [0, 0, 0, 0, 0b01100, 0b00100, 0b01000],
-        ':' => [0, 0b01100, 0b01100, 0, 0b01100, 0b01100, 0],
-        '-' => [0, 0, 0, 0b11111, 0, 0, 0],
-        '+' => [0, 0b00100, 0b00100, 0b11111, 0b00100, 0b00100, 0],
-        '=' => [0, 0, 0b11111, 0, 0b11111, 0, 0],
-        '_' => [0, 0, 0, 0, 0, 0, 0b11111],
-        '%' => [
-            0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011,
-        ],
-        '(' => [
-            0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010,
-        ],
-        ')' => [
-            0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000,
-        ],
-        '/' => [0, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0],
-        '×' => [0, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0],
-        '²' => [0b01100, 0b10010, 0b00100, 0b01000, 0b11110, 0, 0],
-        _ => [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0, 0b00100],
+/// The 8×8 bitmap of `c` from font8x8, one byte per row from the top, bit 0 the leftmost
+/// column; characters outside ASCII and Latin-1 as `?`.
+///
+/// The arrays are indexed by code point directly: the crate's `LATIN_FONTS.get` looks its
+/// table up by binary search, and that table lists U+00B2 three times (for B2, B3 and B4),
+/// so '²' could come back as '³'.
+pub fn glyph(c: char) -> [u8; 8] {
+    use font8x8::legacy::{BASIC_LEGACY, LATIN_LEGACY};
+    let code = c as usize;
+    match code {
+        0..=0x7f => BASIC_LEGACY[code],
+        0xa0..=0xff => LATIN_LEGACY[code - 0xa0],
+        _ => BASIC_LEGACY[b'?' as usize],
     }
+}
+
+/// The set pixels (column, row) of `c`'s glyph.
+fn glyph_pixels(c: char) -> impl Iterator<Item = (i64, i64)> {
+    let rows = glyph(c);
+    (0..GLYPH_HEIGHT as i64).flat_map(move |gy| {
+        (0..GLYPH_WIDTH as i64)
+            .filter(move |&gx| rows[gy as usize] & (1 << gx) != 0)
+            .map(move |gx| (gx, gy))
+    })
 }
 
 /// A logarithmic axis over whole decades, 10^lo to 10^hi.
@@ -413,10 +293,54 @@ impl Chart {
 
     pub fn render(&self) -> Canvas {
         let mut c = Canvas::new(WIDTH, HEIGHT, WHITE);
-        let axes @ (xa, ya) = self.axes();
+        let axes = self.axes();
         let (l, t, r, b) = PLOT;
         let glyph_h = (GLYPH_HEIGHT * SCALE) as i64;
 
+        self.draw_axes(&mut c, axes);
+
+        if let Some((floor, _)) = &self.floor {
+            if *floor > 0.0 && floor.is_finite() {
+                let (_, py) = self.to_pixel(axes, (1.0, *floor));
+                c.dashed_line((l as f64, py), (r as f64, py), 2.0, (10.0, 7.0), FLOOR);
+            }
+        }
+        for (k, s) in self.series.iter().enumerate() {
+            let colour = PALETTE[k % PALETTE.len()];
+            let points: Vec<(f64, f64)> = s.points.iter().copied().filter(Self::usable).collect();
+            let pixels: Vec<(f64, f64)> = points.iter().map(|&p| self.to_pixel(axes, p)).collect();
+            for pair in pixels.windows(2) {
+                c.line(pair[0], pair[1], 2.5, colour);
+            }
+            for &p in &pixels {
+                c.disc(p, 5.0, colour);
+                c.disc(p, 2.5, WHITE);
+            }
+        }
+
+        // Labels.
+        let w = text_width(&self.title, SCALE) as i64;
+        c.text(
+            (l + r) / 2 - w / 2,
+            (t - glyph_h) / 2,
+            &self.title,
+            SCALE,
+            BLACK,
+        );
+        let w = text_width(&self.x_label, SCALE) as i64;
+        c.text((l + r) / 2 - w / 2, b + 44, &self.x_label, SCALE, BLACK);
+        let w = text_width(&self.y_label, SCALE) as i64;
+        c.text_up(18, (t + b) / 2 + w / 2, &self.y_label, SCALE, BLACK);
+
+        self.legend(&mut c);
+        c
+    }
+
+    /// Grid, ticks with their decade labels, and the frame of the plot area.
+    fn draw_axes(&self, c: &mut Canvas, axes: (LogAxis, LogAxis)) {
+        let (xa, ya) = axes;
+        let (l, t, r, b) = PLOT;
+        let glyph_h = (GLYPH_HEIGHT * SCALE) as i64;
         // Grid: faint lines at 2..9 × each decade, stronger ones at the decades.
         for (axis, vertical) in [(xa, true), (ya, false)] {
             for k in axis.lo..axis.hi {
@@ -480,42 +404,6 @@ impl Chart {
                 AXIS,
             );
         }
-
-        if let Some((floor, _)) = &self.floor {
-            if *floor > 0.0 && floor.is_finite() {
-                let (_, py) = self.to_pixel(axes, (1.0, *floor));
-                c.dashed_line((l as f64, py), (r as f64, py), 2.0, (10.0, 7.0), FLOOR);
-            }
-        }
-        for (k, s) in self.series.iter().enumerate() {
-            let colour = PALETTE[k % PALETTE.len()];
-            let points: Vec<(f64, f64)> = s.points.iter().copied().filter(Self::usable).collect();
-            let pixels: Vec<(f64, f64)> = points.iter().map(|&p| self.to_pixel(axes, p)).collect();
-            for pair in pixels.windows(2) {
-                c.line(pair[0], pair[1], 2.5, colour);
-            }
-            for &p in &pixels {
-                c.disc(p, 5.0, colour);
-                c.disc(p, 2.5, WHITE);
-            }
-        }
-
-        // Labels.
-        let w = text_width(&self.title, SCALE) as i64;
-        c.text(
-            (l + r) / 2 - w / 2,
-            (t - glyph_h) / 2,
-            &self.title,
-            SCALE,
-            BLACK,
-        );
-        let w = text_width(&self.x_label, SCALE) as i64;
-        c.text((l + r) / 2 - w / 2, b + 44, &self.x_label, SCALE, BLACK);
-        let w = text_width(&self.y_label, SCALE) as i64;
-        c.text_up(18, (t + b) / 2 + w / 2, &self.y_label, SCALE, BLACK);
-
-        self.legend(&mut c);
-        c
     }
 
     /// A box in the top-right corner of the plot: one entry per series, then the floor.
@@ -658,47 +546,49 @@ mod tests {
     }
 
     #[test]
-    fn every_glyph_fits_its_cell_and_the_font_covers_the_labels() {
-        for c in "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ .,:-+=_%()/×²".chars() {
+    fn the_font_covers_the_labels() {
+        let unknown = glyph('€');
+        for c in
+            "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz.,:-+=_%()/×²".chars()
+        {
             let g = glyph(c);
-            assert!(g.iter().all(|&row| row < 1 << GLYPH_WIDTH), "{c}");
-            if c != ' ' {
-                assert!(g.iter().any(|&row| row != 0), "'{c}' is blank");
-                assert_ne!(g, glyph('\u{1}'), "'{c}' has no glyph of its own");
-            }
+            assert!(g.iter().any(|&row| row != 0), "'{c}' is blank");
+            assert_ne!(g, unknown, "'{c}' has no glyph of its own");
         }
-        assert_eq!(glyph('a'), glyph('A'));
+        assert!(glyph(' ').iter().all(|&row| row == 0));
+        assert_ne!(glyph('²'), glyph('³'), "'²' is its own glyph");
+        assert_eq!(glyph('€'), glyph('?'));
         assert_eq!(text_width("", 2), 0);
-        assert_eq!(text_width("10", 2), 22);
+        assert_eq!(text_width("10", 2), 30);
     }
 
     #[test]
     fn text_is_drawn_where_asked_upright_and_turned() {
+        let black = |c: &Canvas| -> Vec<(u32, u32)> {
+            (0..40)
+                .flat_map(|y| (0..40).map(move |x| (x, y)))
+                .filter(|&(x, y)| c.pixel(x, y) == BLACK)
+                .collect()
+        };
+        let set: Vec<(i64, i64)> = glyph_pixels('L').collect();
+        assert!(!set.is_empty());
+        // Upright: glyph pixel (gx, gy) at (2 + gx, 3 + gy).
         let mut c = Canvas::new(40, 40, WHITE);
-        c.text(2, 3, "1", 1, BLACK);
-        // '1' row 0 is 00100: column 2.
-        assert_eq!(c.pixel(4, 3), BLACK);
-        assert_eq!(c.pixel(2, 3), WHITE);
-        // Its bottom row 01110 spans columns 1..=3.
-        assert_eq!(c.pixel(3, 9), BLACK);
+        c.text(2, 3, "L", 1, BLACK);
+        let mut want: Vec<(u32, u32)> = set
+            .iter()
+            .map(|&(gx, gy)| (2 + gx as u32, 3 + gy as u32))
+            .collect();
+        want.sort_by_key(|&(x, y)| (y, x));
+        assert_eq!(black(&c), want);
+        // Turned: (gx, gy) at (10 + gy, 30 - gx - 1): columns become rows, read upwards.
         let mut u = Canvas::new(40, 40, WHITE);
         u.text_up(10, 30, "L", 1, BLACK);
-        // 'L' turned: its stem (column 0) becomes the bottom row, its foot the right column.
-        let black: Vec<(u32, u32)> = (0..40)
-            .flat_map(|y| (0..40).map(move |x| (x, y)))
-            .filter(|&(x, y)| u.pixel(x, y) == BLACK)
-            .collect();
-        assert_eq!(black.len(), 11, "{black:?}");
-        assert!(black
+        let mut want: Vec<(u32, u32)> = set
             .iter()
-            .all(|&(x, y)| (10..17).contains(&x) && (25..30).contains(&y)));
-        assert!(
-            (10..17).all(|x| black.contains(&(x, 29))),
-            "stem: {black:?}"
-        );
-        assert!(
-            (25..30).all(|y| black.contains(&(16, y))),
-            "foot: {black:?}"
-        );
+            .map(|&(gx, gy)| ((10 + gy) as u32, (29 - gx) as u32))
+            .collect();
+        want.sort_by_key(|&(x, y)| (y, x));
+        assert_eq!(black(&u), want);
     }
 }
