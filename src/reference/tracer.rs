@@ -1,0 +1,173 @@
+//! The scene as the path tracer sees it: triangles in f64 with their geometric normals,
+//! materials, the BVH, the emitter table next-event estimation samples from, and the ray
+//! offset. Built once per reference; checks the scene's indices on the way in.
+
+use anyhow::{bail, ensure, Result};
+use glam::{DVec2, DVec3};
+
+use super::bvh::Bvh;
+use super::sampling::area;
+use super::Lighting;
+use crate::scene::Scene;
+
+/// Ray origins move this far (times the scene's size) off their surface along its normal.
+const OFFSET_SCALE: f64 = 1e-9;
+/// Rec. 709 luminance, to share emitter samples out by brightness.
+const LUMINANCE: DVec3 = DVec3::new(0.2126, 0.7152, 0.0722);
+
+/// One non-degenerate triangle, world space.
+#[derive(Clone, Debug)]
+pub(super) struct Surface {
+    pub(super) p: [DVec3; 3],
+    /// Geometric front normal (counter-clockwise winding).
+    pub(super) normal: DVec3,
+    /// Light-map UVs.
+    pub(super) uv: [DVec2; 3],
+    pub(super) lightmap: usize,
+    pub(super) material: usize,
+    /// Density per unit area with which next-event estimation picks points on this
+    /// triangle (0 for non-emitters).
+    pub(super) emit_pdf_area: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Material {
+    pub(super) albedo: DVec3,
+    pub(super) emission: DVec3,
+    pub(super) double_sided: bool,
+}
+
+/// The scene as the path tracer sees it.
+pub(super) struct Tracer<'a> {
+    pub(super) surfaces: Vec<Surface>,
+    pub(super) materials: Vec<Material>,
+    pub(super) bvh: Bvh,
+    /// Emissive surfaces and their cumulative selection probabilities (last = 1).
+    pub(super) emitters: Vec<u32>,
+    pub(super) emitter_cdf: Vec<f64>,
+    pub(super) offset: f64,
+    pub(super) max_bounces: u32,
+    pub(super) lighting: &'a Lighting<'a>,
+}
+
+impl<'a> Tracer<'a> {
+    pub(super) fn new(scene: &Scene, lighting: &'a Lighting<'a>, max_bounces: u32) -> Result<Self> {
+        let materials: Vec<Material> = scene
+            .materials
+            .iter()
+            .map(|m| Material {
+                albedo: m.albedo.as_dvec3(),
+                emission: m.emission.as_dvec3().max(DVec3::ZERO),
+                double_sided: m.double_sided,
+            })
+            .collect();
+        let mut surfaces = surfaces_of(scene, materials.len())?;
+        let (emitters, emitter_cdf) = emitter_table(&mut surfaces, &materials);
+        let scale = surfaces
+            .iter()
+            .flat_map(|s| s.p)
+            .map(|p| p.abs().max_element())
+            .fold(0.0, f64::max)
+            .max(1e-3);
+        let bvh = Bvh::build(&surfaces.iter().map(|s| s.p).collect::<Vec<_>>());
+        Ok(Self {
+            surfaces,
+            materials,
+            bvh,
+            emitters,
+            emitter_cdf,
+            offset: OFFSET_SCALE * scale,
+            max_bounces,
+            lighting,
+        })
+    }
+
+    /// Radiance the surface sends towards a viewer on its front (`front`) or back side.
+    pub(super) fn emitted(&self, s: &Surface, front: bool) -> DVec3 {
+        let m = &self.materials[s.material];
+        if front || m.double_sided {
+            m.emission
+        } else {
+            DVec3::ZERO
+        }
+    }
+}
+
+/// Every triangle of the scene with area, in world space; fails on an instance whose
+/// material, light map, UV count or indices are out of range (of `materials` materials).
+fn surfaces_of(scene: &Scene, materials: usize) -> Result<Vec<Surface>> {
+    let mut surfaces = Vec::with_capacity(scene.triangle_count());
+    for inst in &scene.instances {
+        let what = || format!("node '{}' (mesh '{}')", inst.node, inst.mesh);
+        ensure!(
+            inst.material < materials,
+            "{}: material {} of {}",
+            what(),
+            inst.material,
+            materials
+        );
+        ensure!(
+            inst.lightmap < scene.lightmaps.len(),
+            "{}: light map {} of {}",
+            what(),
+            inst.lightmap,
+            scene.lightmaps.len()
+        );
+        ensure!(
+            inst.lightmap_uvs.len() == inst.positions.len(),
+            "{}: {} light-map uvs for {} positions",
+            what(),
+            inst.lightmap_uvs.len(),
+            inst.positions.len()
+        );
+        for tri in inst.indices.chunks_exact(3) {
+            if let Some(&i) = tri.iter().find(|&&i| i as usize >= inst.positions.len()) {
+                bail!(
+                    "{}: index {i} past {} vertices",
+                    what(),
+                    inst.positions.len()
+                );
+            }
+            let at = |k: usize| tri[k] as usize;
+            let p = [0, 1, 2].map(|k| inst.positions[at(k)].as_dvec3());
+            let normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+            if normal == DVec3::ZERO {
+                continue; // no area: nothing to hit, light or sample
+            }
+            surfaces.push(Surface {
+                p,
+                normal,
+                uv: [0, 1, 2].map(|k| inst.lightmap_uvs[at(k)].as_dvec2()),
+                lightmap: inst.lightmap,
+                material: inst.material,
+                emit_pdf_area: 0.0,
+            });
+        }
+    }
+    Ok(surfaces)
+}
+
+/// The emissive surfaces and their cumulative selection probabilities (last = 1), and each
+/// emitter's `emit_pdf_area`.
+fn emitter_table(surfaces: &mut [Surface], materials: &[Material]) -> (Vec<u32>, Vec<f64>) {
+    // Emitters, weighted by area × luminance.
+    let weight = |s: &Surface| area(&s.p) * materials[s.material].emission.dot(LUMINANCE);
+    let total: f64 = surfaces.iter().map(weight).sum();
+    let (mut emitters, mut emitter_cdf) = (Vec::new(), Vec::new());
+    if total > 0.0 {
+        let mut acc = 0.0;
+        for (i, s) in surfaces.iter_mut().enumerate() {
+            let w = weight(s);
+            if w > 0.0 {
+                acc += w;
+                emitters.push(i as u32);
+                emitter_cdf.push(acc / total);
+                s.emit_pdf_area = materials[s.material].emission.dot(LUMINANCE) / total;
+            }
+        }
+        if let Some(last) = emitter_cdf.last_mut() {
+            *last = 1.0;
+        }
+    }
+    (emitters, emitter_cdf)
+}
