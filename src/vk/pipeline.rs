@@ -258,113 +258,142 @@ impl RasterPipeline {
         render_pass: vk::RenderPass,
         desc: &RasterPipelineDesc,
     ) -> Result<vk::Pipeline> {
-        let tessellated = desc.tess_control.is_some() && desc.tess_evaluation.is_some();
-        let mut stage_code = vec![(vk::ShaderStageFlags::VERTEX, desc.vertex, "vertex")];
-        if let (Some(tcs), Some(tes)) = (desc.tess_control, desc.tess_evaluation) {
-            stage_code.push((
-                vk::ShaderStageFlags::TESSELLATION_CONTROL,
-                tcs,
-                "tess control",
-            ));
-            stage_code.push((
-                vk::ShaderStageFlags::TESSELLATION_EVALUATION,
-                tes,
-                "tess evaluation",
-            ));
+        let stage_code = stage_code(desc);
+        let mut modules = ShaderModules {
+            ctx,
+            raw: Vec::new(),
+        };
+        for (_, spirv, suffix) in &stage_code {
+            let name = format!("{} {suffix}", desc.name);
+            modules.raw.push(shader_module(ctx, spirv, &name)?);
         }
-        stage_code.push((vk::ShaderStageFlags::FRAGMENT, desc.fragment, "fragment"));
-        let mut modules = Vec::new();
-        let built = (|| -> Result<vk::Pipeline> {
-            for (_, spirv, suffix) in &stage_code {
-                modules.push(shader_module(
-                    ctx,
-                    spirv,
-                    &format!("{} {suffix}", desc.name),
-                )?);
-            }
-            let stages: Vec<_> = stage_code
-                .iter()
-                .zip(&modules)
-                .map(|((flags, _, _), &module)| {
-                    vk::PipelineShaderStageCreateInfo::default()
-                        .stage(*flags)
-                        .module(module)
-                        .name(c"main")
-                })
-                .collect();
+        let stages: Vec<_> = stage_code
+            .iter()
+            .zip(&modules.raw)
+            .map(|((flags, _, _), &module)| {
+                vk::PipelineShaderStageCreateInfo::default()
+                    .stage(*flags)
+                    .module(module)
+                    .name(c"main")
+            })
+            .collect();
+        // `modules` is dropped on return: the modules are not needed once the pipeline
+        // exists (or failed).
+        Self::create_graphics_pipeline(ctx, layout, render_pass, desc, &stages)
+    }
 
-            let binding = [vk::VertexInputBindingDescription::default()
-                .binding(0)
-                .stride(desc.vertex_layout.stride)
-                .input_rate(vk::VertexInputRate::VERTEX)];
-            let attributes: Vec<_> = desc
-                .vertex_layout
-                .attributes
-                .iter()
-                .map(|&(location, format, offset)| {
-                    vk::VertexInputAttributeDescription::default()
-                        .location(location)
-                        .binding(0)
-                        .format(format)
-                        .offset(offset)
-                })
-                .collect();
-            let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-                .vertex_binding_descriptions(&binding)
-                .vertex_attribute_descriptions(&attributes);
-            let input_assembly =
-                vk::PipelineInputAssemblyStateCreateInfo::default().topology(if tessellated {
-                    vk::PrimitiveTopology::PATCH_LIST
-                } else {
-                    vk::PrimitiveTopology::TRIANGLE_LIST
-                });
-            let tessellation =
-                vk::PipelineTessellationStateCreateInfo::default().patch_control_points(3);
-            let viewport = vk::PipelineViewportStateCreateInfo::default()
-                .viewport_count(1)
-                .scissor_count(1);
-            // Every surface occludes from both sides: no culling. Front faces are the ones
-            // wound counter-clockwise seen from their normal side; the bundle projection's
-            // axes are chosen (see bake::bundle) so that this shows up as CLOCKWISE here.
-            let raster = vk::PipelineRasterizationStateCreateInfo::default()
-                .polygon_mode(vk::PolygonMode::FILL)
-                .cull_mode(vk::CullModeFlags::NONE)
-                .front_face(vk::FrontFace::CLOCKWISE)
-                .line_width(1.0);
-            // One sample: multisampling would duplicate list fragments along edges.
-            let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-                .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-            let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-            let dynamic =
-                vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-            let mut info = vk::GraphicsPipelineCreateInfo::default()
-                .stages(&stages)
-                .vertex_input_state(&vertex_input)
-                .input_assembly_state(&input_assembly)
-                .viewport_state(&viewport)
-                .rasterization_state(&raster)
-                .multisample_state(&multisample)
-                .dynamic_state(&dynamic)
-                .layout(layout.pipeline_layout)
-                .render_pass(render_pass)
-                .subpass(0);
-            if tessellated {
-                info = info.tessellation_state(&tessellation);
-            }
-            // SAFETY: all referenced state lives until the call returns.
-            let pipelines = unsafe {
-                ctx.device
-                    .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
-            }
-            .map_err(|(_, e)| e)
-            .with_context(|| format!("creating raster pipeline '{}'", desc.name))?;
-            Ok(pipelines[0])
-        })();
-        for module in modules {
-            // SAFETY: modules are not needed once the pipeline exists (or failed).
-            unsafe { ctx.device.destroy_shader_module(module, None) };
+    /// The fixed-function state around `stages`: vertex input from `desc.vertex_layout`,
+    /// patches when tessellated, no culling, one sample, dynamic viewport and scissor.
+    fn create_graphics_pipeline(
+        ctx: &Context,
+        layout: &BindingLayout,
+        render_pass: vk::RenderPass,
+        desc: &RasterPipelineDesc,
+        stages: &[vk::PipelineShaderStageCreateInfo],
+    ) -> Result<vk::Pipeline> {
+        let tessellated = desc.tess_control.is_some() && desc.tess_evaluation.is_some();
+        let binding = [vk::VertexInputBindingDescription::default()
+            .binding(0)
+            .stride(desc.vertex_layout.stride)
+            .input_rate(vk::VertexInputRate::VERTEX)];
+        let attributes: Vec<_> = desc
+            .vertex_layout
+            .attributes
+            .iter()
+            .map(|&(location, format, offset)| {
+                vk::VertexInputAttributeDescription::default()
+                    .location(location)
+                    .binding(0)
+                    .format(format)
+                    .offset(offset)
+            })
+            .collect();
+        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&binding)
+            .vertex_attribute_descriptions(&attributes);
+        let input_assembly =
+            vk::PipelineInputAssemblyStateCreateInfo::default().topology(if tessellated {
+                vk::PrimitiveTopology::PATCH_LIST
+            } else {
+                vk::PrimitiveTopology::TRIANGLE_LIST
+            });
+        let tessellation =
+            vk::PipelineTessellationStateCreateInfo::default().patch_control_points(3);
+        let viewport = vk::PipelineViewportStateCreateInfo::default()
+            .viewport_count(1)
+            .scissor_count(1);
+        // Every surface occludes from both sides: no culling. Front faces are the ones
+        // wound counter-clockwise seen from their normal side; the bundle projection's
+        // axes are chosen (see bake::bundle) so that this shows up as CLOCKWISE here.
+        let raster = vk::PipelineRasterizationStateCreateInfo::default()
+            .polygon_mode(vk::PolygonMode::FILL)
+            .cull_mode(vk::CullModeFlags::NONE)
+            .front_face(vk::FrontFace::CLOCKWISE)
+            .line_width(1.0);
+        // One sample: multisampling would duplicate list fragments along edges.
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+        let mut info = vk::GraphicsPipelineCreateInfo::default()
+            .stages(stages)
+            .vertex_input_state(&vertex_input)
+            .input_assembly_state(&input_assembly)
+            .viewport_state(&viewport)
+            .rasterization_state(&raster)
+            .multisample_state(&multisample)
+            .dynamic_state(&dynamic)
+            .layout(layout.pipeline_layout)
+            .render_pass(render_pass)
+            .subpass(0);
+        if tessellated {
+            info = info.tessellation_state(&tessellation);
         }
-        built
+        // SAFETY: all referenced state lives until the call returns.
+        let pipelines = unsafe {
+            ctx.device
+                .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+        }
+        .map_err(|(_, e)| e)
+        .with_context(|| format!("creating raster pipeline '{}'", desc.name))?;
+        Ok(pipelines[0])
+    }
+}
+
+/// The stages `desc` asks for: vertex, both tessellation stages when it has both, fragment;
+/// each with the suffix of its debug name.
+fn stage_code<'a>(
+    desc: &RasterPipelineDesc<'a>,
+) -> Vec<(vk::ShaderStageFlags, &'a [u32], &'static str)> {
+    let mut stage_code = vec![(vk::ShaderStageFlags::VERTEX, desc.vertex, "vertex")];
+    if let (Some(tcs), Some(tes)) = (desc.tess_control, desc.tess_evaluation) {
+        stage_code.push((
+            vk::ShaderStageFlags::TESSELLATION_CONTROL,
+            tcs,
+            "tess control",
+        ));
+        stage_code.push((
+            vk::ShaderStageFlags::TESSELLATION_EVALUATION,
+            tes,
+            "tess evaluation",
+        ));
+    }
+    stage_code.push((vk::ShaderStageFlags::FRAGMENT, desc.fragment, "fragment"));
+    stage_code
+}
+
+/// Shader modules made for one pipeline, destroyed when it has been created (or failed).
+struct ShaderModules<'a> {
+    ctx: &'a Context,
+    raw: Vec<vk::ShaderModule>,
+}
+
+impl Drop for ShaderModules<'_> {
+    fn drop(&mut self) {
+        for &module in &self.raw {
+            // SAFETY: pipeline creation has returned, and nothing else refers to the module.
+            unsafe { self.ctx.device.destroy_shader_module(module, None) };
+        }
     }
 }
 
