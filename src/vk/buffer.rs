@@ -73,6 +73,17 @@ impl Buffer {
         // SAFETY: valid create info on a live device; the handle is owned by the result.
         let handle = unsafe { ctx.device.create_buffer(&info, None) }
             .with_context(|| format!("creating buffer '{name}' of {size} bytes"))?;
+        ctx.object_created();
+        // From here `buffer` owns the handle: an error below drops it, which destroys the
+        // buffer and frees its memory if it has any.
+        let mut buffer = Self {
+            ctx: Arc::clone(ctx),
+            handle,
+            allocation: None,
+            size: desc.size,
+            name: name.to_string(),
+        };
+        // SAFETY: plain query on the buffer just created.
         let requirements = unsafe { ctx.device.get_buffer_memory_requirements(handle) };
         let allocation = ctx
             .allocator
@@ -84,34 +95,19 @@ impl Buffer {
                 location: desc.location,
                 linear: true,
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            });
-        let allocation = match allocation {
-            Ok(a) => a,
-            Err(e) => {
-                // SAFETY: the buffer was never bound or used.
-                unsafe { ctx.device.destroy_buffer(handle, None) };
-                return Err(anyhow!("allocating {size} bytes for buffer '{name}': {e}"));
-            }
-        };
-        // SAFETY: memory and offset come from an allocation made for these requirements.
-        if let Err(e) = unsafe {
+            })
+            .map_err(|e| anyhow!("allocating {size} bytes for buffer '{name}': {e}"))?;
+        ctx.memory_allocated(requirements.size as usize);
+        let allocation = buffer.allocation.insert(allocation);
+        // SAFETY: memory and offset come from an allocation made for these requirements, kept
+        // alive by `buffer`.
+        unsafe {
             ctx.device
                 .bind_buffer_memory(handle, allocation.memory(), allocation.offset())
-        } {
-            unsafe { ctx.device.destroy_buffer(handle, None) };
-            let _ = ctx.allocator.lock().map(|mut a| a.free(allocation));
-            return Err(anyhow!("binding memory of buffer '{name}': {e}"));
         }
+        .map_err(|e| anyhow!("binding memory of buffer '{name}': {e}"))?;
         ctx.set_name(handle, name);
-        ctx.object_created();
-        ctx.memory_allocated(requirements.size as usize);
-        Ok(Self {
-            ctx: Arc::clone(ctx),
-            handle,
-            allocation: Some(allocation),
-            size: desc.size,
-            name: name.to_string(),
-        })
+        Ok(buffer)
     }
 
     /// Creates a host-visible buffer holding `data`.

@@ -33,43 +33,35 @@ impl Commands {
         let pool_info = vk::CommandPoolCreateInfo::default()
             .queue_family_index(ctx.queue_family)
             .flags(vk::CommandPoolCreateFlags::TRANSIENT);
-        // SAFETY: valid create infos; all handles are owned by the returned value.
-        unsafe {
-            let pool = ctx
-                .device
-                .create_command_pool(&pool_info, None)
-                .context("creating command pool")?;
-            let alloc = vk::CommandBufferAllocateInfo::default()
-                .command_pool(pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            let cmd = match ctx.device.allocate_command_buffers(&alloc) {
-                Ok(c) => c[0],
-                Err(e) => {
-                    ctx.device.destroy_command_pool(pool, None);
-                    return Err(e).context("allocating command buffer");
-                }
-            };
-            let fence = match ctx
-                .device
+        // SAFETY: valid create info on a live device; the pool is owned by `commands` below.
+        let pool = unsafe { ctx.device.create_command_pool(&pool_info, None) }
+            .context("creating command pool")?;
+        ctx.object_created();
+        // From here `commands` owns what is made: an error below drops it, destroying the pool
+        // (which frees its command buffer) and the fence if there is one (a null fence is a
+        // no-op to destroy).
+        let mut commands = Self {
+            ctx: Arc::clone(ctx),
+            pool,
+            cmd: vk::CommandBuffer::null(),
+            fence: vk::Fence::null(),
+        };
+        let alloc = vk::CommandBufferAllocateInfo::default()
+            .command_pool(pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: the pool is alive; it owns and frees the buffer.
+        commands.cmd = unsafe { ctx.device.allocate_command_buffers(&alloc) }
+            .context("allocating command buffer")?[0];
+        // SAFETY: valid create info; the fence is owned by `commands`.
+        commands.fence = unsafe {
+            ctx.device
                 .create_fence(&vk::FenceCreateInfo::default(), None)
-            {
-                Ok(f) => f,
-                Err(e) => {
-                    ctx.device.destroy_command_pool(pool, None);
-                    return Err(e).context("creating fence");
-                }
-            };
-            ctx.set_name(pool, name);
-            ctx.set_name(cmd, name);
-            ctx.object_created();
-            Ok(Self {
-                ctx: Arc::clone(ctx),
-                pool,
-                cmd,
-                fence,
-            })
         }
+        .context("creating fence")?;
+        ctx.set_name(pool, name);
+        ctx.set_name(commands.cmd, name);
+        Ok(commands)
     }
 
     /// Starts recording. Opens with a full memory barrier so this submission sees every

@@ -34,46 +34,47 @@ impl BindingLayout {
                     .stage_flags(vk::ShaderStageFlags::ALL)
             })
             .collect();
-        // SAFETY: valid create infos; handles are owned by the result (or destroyed on error).
-        unsafe {
-            let d = &ctx.device;
-            let set_layout = d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
-                None,
-            )?;
-            let ranges = [vk::PushConstantRange::default()
-                .stage_flags(vk::ShaderStageFlags::ALL)
-                .size(PUSH_CONSTANT_BYTES)];
-            let layouts = [set_layout];
-            let pipeline_layout = d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&layouts)
-                    .push_constant_ranges(&ranges),
-                None,
-            )?;
-            let sizes = [vk::DescriptorPoolSize::default()
-                .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(storage_buffers.max(1))];
-            let pool = d.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
-                    .pool_sizes(&sizes),
-                None,
-            )?;
-            let set = d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&layouts),
-            )?[0];
-            ctx.object_created();
-            Ok(Self {
-                ctx: Arc::clone(ctx),
-                set_layout,
-                pipeline_layout,
-                pool,
-                set,
-            })
-        }
+        // From here `layout` owns what is made: an error below drops it, and Drop destroys
+        // the handles created so far (destroying a null handle is a no-op in Vulkan).
+        let mut layout = Self {
+            ctx: Arc::clone(ctx),
+            set_layout: vk::DescriptorSetLayout::null(),
+            pipeline_layout: vk::PipelineLayout::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+        };
+        ctx.object_created();
+        let d = &ctx.device;
+        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: valid create info on a live device; the handle is owned by `layout`.
+        layout.set_layout = unsafe { d.create_descriptor_set_layout(&set_info, None) }
+            .context("creating the descriptor set layout")?;
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::ALL)
+            .size(PUSH_CONSTANT_BYTES)];
+        let layouts = [layout.set_layout];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: valid create info; the set layout it names is alive; owned by `layout`.
+        layout.pipeline_layout = unsafe { d.create_pipeline_layout(&layout_info, None) }
+            .context("creating the pipeline layout")?;
+        let sizes = [vk::DescriptorPoolSize::default()
+            .ty(vk::DescriptorType::STORAGE_BUFFER)
+            .descriptor_count(storage_buffers.max(1))];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        // SAFETY: valid create info; the pool is owned by `layout`.
+        layout.pool = unsafe { d.create_descriptor_pool(&pool_info, None) }
+            .context("creating the descriptor pool")?;
+        let set_alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(layout.pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool was sized for exactly this one set; the pool frees it.
+        layout.set = unsafe { d.allocate_descriptor_sets(&set_alloc) }
+            .context("allocating the descriptor set")?[0];
+        Ok(layout)
     }
 
     /// Points `binding` at the whole of `buffer`. Call only while no submission uses the set.
@@ -129,20 +130,23 @@ impl ComputePipeline {
         spirv: &[u32],
         name: &str,
     ) -> Result<Self> {
-        let module = shader_module(ctx, spirv, name)?;
+        let module = ShaderModules {
+            ctx,
+            raw: vec![shader_module(ctx, spirv, name)?],
+        };
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
-            .module(module)
+            .module(module.raw[0])
             .name(c"main");
         let info = [vk::ComputePipelineCreateInfo::default()
             .stage(stage)
             .layout(layout.pipeline_layout)];
-        // SAFETY: valid create info; the module may be destroyed once the pipeline exists.
+        // SAFETY: valid create info; the module lives until the call returns.
         let result = unsafe {
             ctx.device
                 .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
         };
-        unsafe { ctx.device.destroy_shader_module(module, None) };
+        drop(module); // not needed once the pipeline exists (or failed)
         let handle = result
             .map_err(|(_, e)| e)
             .with_context(|| format!("creating compute pipeline '{name}'"))?[0];
