@@ -30,10 +30,16 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
 
 /// RGBA float32 EXR; RGB = E/π (linear), A = coverage. Row y = 0 is the top of the image,
 /// as it is the top row of the light map (glTF v = 0).
+///
+/// The blocks are written in increasing order: the exr crate compresses them on several
+/// threads, and with its default `LineOrder::Unspecified` it writes each block (and its
+/// offset-table entry) as soon as its thread finishes, so the same pixels gave files that
+/// differed from run to run. Same seed, same bytes.
 pub fn write_exr(path: &Path, image: &LightmapImage) -> Result<()> {
+    use exr::prelude::*;
     write_atomically(path, |tmp| {
         let w = image.width as usize;
-        exr::prelude::write_rgba_file(tmp, w, image.height as usize, |x, y| {
+        let channels = SpecificChannels::rgba(|Vec2(x, y)| {
             let i = 4 * (y * w + x);
             (
                 image.rgba[i],
@@ -41,8 +47,15 @@ pub fn write_exr(path: &Path, image: &LightmapImage) -> Result<()> {
                 image.rgba[i + 2],
                 image.rgba[i + 3],
             )
-        })
-        .with_context(|| format!("writing EXR '{}'", tmp.display()))
+        });
+        let encoding = Encoding {
+            line_order: LineOrder::Increasing,
+            ..Encoding::FAST_LOSSLESS
+        };
+        Image::from_encoded_channels((w, image.height as usize), encoding, channels)
+            .write()
+            .to_file(tmp)
+            .with_context(|| format!("writing EXR '{}'", tmp.display()))
     })
 }
 
@@ -178,6 +191,37 @@ mod tests {
         let decoder = png::Decoder::new(std::fs::File::open(dir.join("map.png")).unwrap());
         let info = decoder.read_info().unwrap().info().clone();
         assert_eq!((info.width, info.height), (3, 2));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The exr crate compresses blocks on several threads; the file must not depend on
+    /// which finishes first (it did with `LineOrder::Unspecified`: bakes in separate
+    /// processes gave equal pixels but different files). Several 64² tiles of different
+    /// content, written repeatedly, must give the same bytes every time.
+    #[test]
+    fn exr_bytes_do_not_depend_on_thread_timing() {
+        let dir = std::env::temp_dir().join(format!("bundlebake-io-order-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (width, height) = (320, 256);
+        let image = LightmapImage {
+            width,
+            height,
+            rgba: (0..4 * width * height)
+                .map(|i| ((i as u64 * 2654435761) % 1000) as f32 * (i % 7) as f32)
+                .collect(),
+            covered_texels: (width * height) as usize,
+            filled_texels: 0,
+        };
+        let path = dir.join("map.exr");
+        write_exr(&path, &image).unwrap();
+        let first = std::fs::read(&path).unwrap();
+        for attempt in 1..16 {
+            write_exr(&path, &image).unwrap();
+            assert!(
+                std::fs::read(&path).unwrap() == first,
+                "write {attempt} of the same image gave a different file"
+            );
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 
