@@ -67,7 +67,8 @@ fn triangle_scene(uv1: bool, position_x: f32) -> SceneBuilder {
 
 #[test]
 fn bad_input_fails_with_a_named_problem_and_writes_nothing() {
-    let dir = common::temp_dir("cli-bad");
+    let tmp = common::temp_dir("cli-bad");
+    let dir = tmp.path();
     let out = dir.join("out");
 
     assert_fails_cleanly(
@@ -101,7 +102,8 @@ fn bad_input_fails_with_a_named_problem_and_writes_nothing() {
 
 #[test]
 fn overlapping_atlas_charts_name_both_nodes() {
-    let dir = common::temp_dir("cli-overlap");
+    let tmp = common::temp_dir("cli-overlap");
+    let dir = tmp.path();
     let mut s = triangle_scene(true, 0.0);
     // A second node with the same mesh in the same atlas: identical charts.
     let mut a = NodeDesc::new("first", Some(0));
@@ -118,7 +120,8 @@ fn overlapping_atlas_charts_name_both_nodes() {
 
 #[test]
 fn bake_writes_exr_png_and_manifest() {
-    let dir = common::temp_dir("cli-bake");
+    let tmp = common::temp_dir("cli-bake");
+    let dir = tmp.path();
     let scene = dir.join("open_sky.gltf");
     library::open_sky(32).write_gltf(&scene).unwrap();
     let out = dir.join("out");
@@ -201,7 +204,8 @@ fn assert_sweep_files(out: &Path) {
 
 #[test]
 fn sweep_measures_analytic_scenes_and_writes_table_and_chart() {
-    let dir = common::temp_dir("cli-sweep");
+    let tmp = common::temp_dir("cli-sweep");
+    let dir = tmp.path();
     let grid = ["--directions", "16,64", "--bundle-res", "64"];
 
     let furnace = dir.join("furnace.gltf");
@@ -250,7 +254,8 @@ fn sweep_measures_analytic_scenes_and_writes_table_and_chart() {
 
 #[test]
 fn bad_sweep_options_name_the_option_and_write_nothing() {
-    let dir = common::temp_dir("cli-sweep-bad");
+    let tmp = common::temp_dir("cli-sweep-bad");
+    let dir = tmp.path();
     let scene = dir.join("furnace.gltf");
     library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
     let no_expected = dir.join("triangle.gltf");

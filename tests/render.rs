@@ -94,7 +94,8 @@ fn bake_and_render_run_the_same_tessellation_spirv() {
 /// `bundlebake render` writes the PNG (and EXR) of a bake, and names a missing camera.
 #[test]
 fn render_command_writes_the_picture_and_rejects_unknown_cameras() {
-    let dir = common::temp_dir("render_cli");
+    let tmp = common::temp_dir("render_cli");
+    let dir = tmp.path();
     let scene_path = dir.join("open_sky.gltf");
     library::open_sky(16).write_gltf(&scene_path).unwrap();
     let baked = dir.join("baked");

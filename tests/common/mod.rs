@@ -22,17 +22,19 @@ pub fn context() -> Arc<Context> {
     ctx
 }
 
-/// A fresh, empty directory under the system temp dir.
-pub fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bundlebake-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty directory under the system temp dir, removed when the result is dropped.
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("bundlebake-test-{name}-"))
+        .tempdir()
+        .expect("creating a temporary directory")
 }
 
-/// Writes `builder` as glTF and loads it back through the real loader.
+/// Writes `builder` as glTF and loads it back through the real loader (the scene keeps no
+/// file open, so the directory goes when it returns).
 pub fn scene(builder: &SceneBuilder, name: &str) -> Scene {
-    let path = temp_dir(name).join(format!("{name}.gltf"));
+    let dir = temp_dir(name);
+    let path = dir.path().join(format!("{name}.gltf"));
     builder.write_gltf(&path).unwrap();
     load(&path, &LoadOptions::default()).unwrap()
 }
@@ -138,6 +140,7 @@ pub fn scene_with_map(
     f: impl Fn(glam::Vec3) -> f32,
 ) -> Scene {
     let dir = temp_dir(name);
+    let dir = dir.path();
     write_map(&dir.join("sky.exr"), size.0, size.1, f);
     builder.root_extra(
         "environment",
