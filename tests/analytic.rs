@@ -8,28 +8,38 @@ use bundlebake::scene::library;
 fn open_sky_plane_sees_the_whole_environment() {
     let scene = common::scene(&library::open_sky(32), "open_sky");
     let out = common::bake_checked(&scene, &common::small(64, 128));
-    let (mean, worst, n) = common::deviation(&out, 1.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 1.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!("open sky: mean {mean:.5}, worst relative deviation {worst:.5} over {n} texels");
-    assert!(n > 500);
-    assert!(
+    cmp.check(n > 500, format!("only {n} texels"));
+    cmp.check(
         (mean - 1.0).abs() < 0.01,
-        "mean E/pi {mean}, expected 1 within 1%"
+        format!("mean E/pi {mean}, expected 1 within 1%"),
     );
-    assert!(worst < 0.05, "a texel deviates by {worst} (> 5%)");
+    cmp.check(worst < 0.05, format!("a texel deviates by {worst} (> 5%)"));
 }
 
 #[test]
 fn furnace_half_albedo_converges_to_two() {
     let scene = common::scene(&library::furnace(0.5, 1.0, 16), "furnace05");
     let out = common::bake_checked(&scene, &common::small(256, 128));
-    let (mean, worst, n) = common::deviation(&out, 2.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 2.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!(
         "furnace 0.5: mean {mean:.5}, worst {worst:.5}, {n} texels, burn-in {}",
         out.stats.burn_in
     );
-    assert!(
+    cmp.check(
         (mean - 2.0).abs() / 2.0 < 0.01,
-        "mean {mean}, expected 2 within 1%"
+        format!("mean {mean}, expected 2 within 1%"),
     );
 }
 
@@ -39,16 +49,21 @@ fn furnace_half_albedo_converges_to_two() {
 fn furnace_high_albedo_converges_within_1024_directions() {
     let scene = common::scene(&library::furnace(0.9, 1.0, 16), "furnace09");
     let out = common::bake_checked(&scene, &common::small(1024, 64));
-    let (mean, worst, n) = common::deviation(&out, 10.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 10.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!(
         "furnace 0.9: mean {mean:.4}, worst {worst:.4}, {n} texels, burn-in {}",
         out.stats.burn_in
     );
-    assert!(
+    cmp.check(
         (mean - 10.0).abs() / 10.0 < 0.02,
-        "mean {mean}, expected 10 within 2%"
+        format!("mean {mean}, expected 10 within 2%"),
     );
-    assert!(worst < 0.03, "worst texel off by {worst}");
+    cmp.check(worst < 0.03, format!("worst texel off by {worst}"));
 }
 
 /// A black square above a black floor under a white sky: E/π = 1 - F(point → square).
@@ -56,29 +71,25 @@ fn furnace_high_albedo_converges_within_1024_directions() {
 fn occluder_shadow_matches_the_form_factor() {
     let scene = common::scene(&library::occluder(128), "occluder");
     let out = common::bake_checked(&scene, &common::small(2048, 256));
-    let lm = &out.lightmaps[0];
-    let floor = &scene.lightmaps[0];
-    let (mut checked, mut worst, mut signed) = (0, 0.0f64, 0.0f64);
-    for y in 0..floor.height {
-        for x in 0..floor.width {
-            let Some(p) = common::texel_world_position(&scene, 0, x, y) else {
-                continue;
-            };
-            // Floor texels within 0.15 m of the point under the square's centre.
-            if p.y.abs() > 1e-4 || p.x.hypot(p.z) > 0.15 {
-                continue;
-            }
-            let expected = 1.0 - library::occluder_form_factor(p.x as f64, p.z as f64);
-            let got = lm.texel(x, y)[0] as f64;
-            let rel = (got - expected).abs() / expected;
-            worst = worst.max(rel);
-            signed += (got - expected) / expected;
-            checked += 1;
+    // Floor texels within 0.15 m of the point under the square's centre.
+    let cmp = common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
+        let p = common::texel_world_position(&scene, map, x, y)?;
+        if map != 0 || p.y.abs() > 1e-4 || p.x.hypot(p.z) > 0.15 {
+            return None;
         }
-    }
-    eprintln!("occluder: {checked} texels under the centre, mean signed error {:.4}, worst relative error {worst:.4} (1-F = {:.4} at the centre)", signed / checked as f64, 1.0 - library::occluder_form_factor(0.0, 0.0));
-    assert!(checked >= 9, "only {checked} texels checked");
-    assert!(worst < 0.03, "worst relative error {worst} > 3%");
+        Some([(1.0 - library::occluder_form_factor(p.x as f64, p.z as f64)) as f32; 3])
+    });
+    let common::Deviation {
+        worst,
+        texels: checked,
+        ..
+    } = cmp.deviation();
+    eprintln!(
+        "occluder: {checked} texels under the centre, worst relative error {worst:.4} (1-F = {:.4} at the centre)",
+        1.0 - library::occluder_form_factor(0.0, 0.0)
+    );
+    cmp.check(checked >= 9, format!("only {checked} texels checked"));
+    cmp.check(worst < 0.03, format!("worst relative error {worst} > 3%"));
 }
 
 /// The default scene bakes cleanly: finite, non-negative, nearly every covered texel reached.
@@ -113,7 +124,6 @@ fn cornell_box_bakes_finite_and_covered() {
 #[test]
 fn stratified_directions_beat_random_ones_on_the_cornell_box() {
     use bundlebake::bake::directions::Sampler;
-    use bundlebake::bake::post::relative_rmse;
     use bundlebake::bake::BakeSettings;
     let scene = common::scene(&library::cornell_box(), "cornell_strat");
     let with = |directions: u32, sampler: Sampler, seed: u64| BakeSettings {
@@ -126,7 +136,7 @@ fn stratified_directions_beat_random_ones_on_the_cornell_box() {
     for directions in [256u32, 1024] {
         let error = |sampler| {
             let out = common::bake_checked(&scene, &with(directions, sampler, 3));
-            relative_rmse(&out.lightmaps, &converged.lightmaps)
+            common::Comparison::reference(&out.lightmaps, &converged.lightmaps).relative_rmse()
         };
         let (stratified, random) = (error(Sampler::Stratified), error(Sampler::Random));
         eprintln!(

@@ -10,41 +10,26 @@ use bundlebake::scene::builder::{
 use bundlebake::scene::{library, Scene};
 use glam::Vec3;
 
-/// Relative errors of floor texels within `radius` of the centre against radiance × F.
-fn small_emitter_errors(scene: &Scene, out: &BakeOutput, radius: f32) -> Vec<f64> {
-    let lm = &out.lightmaps[0];
-    let desc = &scene.lightmaps[0];
-    let mut errors = Vec::new();
-    for y in 0..desc.height {
-        for x in 0..desc.width {
-            let Some(p) = common::texel_world_position(scene, 0, x, y) else {
-                continue;
-            };
-            if p.y.abs() > 1e-4 || p.x.hypot(p.z) > radius {
-                continue;
-            }
-            let expected = library::SMALL_EMITTER_RADIANCE as f64
-                * library::parallel_square_form_factor(
-                    p.x as f64,
-                    p.z as f64,
-                    library::SMALL_EMITTER_SIDE as f64,
-                    library::SMALL_EMITTER_HEIGHT as f64,
-                );
-            let got = lm.texel(x, y);
-            for c in &got[..3] {
-                errors.push((*c as f64 - expected) / expected);
-            }
+/// Floor texels within `radius` of the centre against radiance × F (RGB: the light is white).
+fn small_emitter_comparison<'a>(
+    scene: &Scene,
+    out: &'a BakeOutput,
+    radius: f32,
+) -> common::Comparison<'a> {
+    common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
+        let p = common::texel_world_position(scene, map, x, y)?;
+        if map != 0 || p.y.abs() > 1e-4 || p.x.hypot(p.z) > radius {
+            return None;
         }
-    }
-    errors
-}
-
-fn rms(errors: &[f64]) -> f64 {
-    (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt()
-}
-
-fn worst(errors: &[f64]) -> f64 {
-    errors.iter().fold(0.0f64, |w, e| w.max(e.abs()))
+        let expected = library::SMALL_EMITTER_RADIANCE as f64
+            * library::parallel_square_form_factor(
+                p.x as f64,
+                p.z as f64,
+                library::SMALL_EMITTER_SIDE as f64,
+                library::SMALL_EMITTER_HEIGHT as f64,
+            );
+        Some([expected as f32; 3])
+    })
 }
 
 /// The floor under a small emitter gets radiance × form factor from 64 light samples within
@@ -61,8 +46,13 @@ fn small_emitter_direct_light_matches_the_form_factor() {
         },
     );
     assert_eq!(direct.plan.running(), vec![pass::DIRECT_EMITTERS]);
-    let errors = small_emitter_errors(&scene, &direct, 0.8);
-    let (direct_rms, direct_worst) = (rms(&errors), worst(&errors));
+    let direct_cmp = small_emitter_comparison(&scene, &direct, 0.8);
+    let common::Deviation {
+        worst: direct_worst,
+        texels,
+        ..
+    } = direct_cmp.deviation();
+    let direct_rms = direct_cmp.relative_rmse();
 
     let bundles = common::bake_checked(
         &scene,
@@ -72,19 +62,21 @@ fn small_emitter_direct_light_matches_the_form_factor() {
         },
     );
     assert_eq!(bundles.plan.running(), vec![pass::BUNDLES]);
-    let bundle_errors = small_emitter_errors(&scene, &bundles, 0.8);
-    let bundle_rms = rms(&bundle_errors);
+    let bundle_cmp = small_emitter_comparison(&scene, &bundles, 0.8);
+    let bundle_rms = bundle_cmp.relative_rmse();
     eprintln!(
-        "small emitter, {} floor texels: light sampling ({samples} samples) rms {direct_rms:.4}, worst {direct_worst:.4}; bundles alone ({} directions) rms {bundle_rms:.4}, worst {:.4}",
-        errors.len() / 3,
+        "small emitter, {texels} floor texels: light sampling ({samples} samples) relative RMSE {direct_rms:.4}, worst {direct_worst:.4}; bundles alone ({} directions) relative RMSE {bundle_rms:.4}, worst {:.4}",
         10 * samples,
-        worst(&bundle_errors)
+        bundle_cmp.deviation().worst
     );
-    assert!(errors.len() > 3 * 500, "{} texels", errors.len() / 3);
-    assert!(direct_worst < 0.02, "worst texel off by {direct_worst}");
-    assert!(
+    direct_cmp.check(texels > 500, format!("{texels} texels"));
+    direct_cmp.check(
+        direct_worst < 0.02,
+        format!("worst texel off by {direct_worst}"),
+    );
+    bundle_cmp.check(
         bundle_rms > 2.0 * direct_rms && bundle_rms > 0.02,
-        "bundles alone at 10x the count: rms {bundle_rms} vs {direct_rms}"
+        format!("bundles alone at 10x the count: relative RMSE {bundle_rms} vs {direct_rms}"),
     );
 }
 
@@ -218,10 +210,33 @@ fn check_floor(
         "{name}: {checked} lit floor texels, worst relative error {worst:.4}; {} shadowed texels, largest value {darkest_shadow:e}",
         texels.shadowed.len()
     );
-    assert!(checked > 1000, "{name}: only {checked} lit texels checked");
-    assert!(worst < tolerance, "{name}: worst relative error {worst}");
-    assert!(texels.shadowed.len() > 30, "{name}: no shadow to check");
-    assert_eq!(darkest_shadow, 0.0, "{name}: light inside the box's shadow");
+    // The same texels as images, for a failed check: lit ones against `expected`, shadowed
+    // ones against 0.
+    let wanted: std::collections::HashMap<(u32, u32), f32> = texels
+        .lit
+        .iter()
+        .map(|(t, p)| ((t.x, t.y), expected(*p) as f32))
+        .chain(texels.shadowed.iter().map(|t| ((t.x, t.y), 0.0)))
+        .collect();
+    let cmp = common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
+        (map == 0).then(|| wanted.get(&(x, y)).map(|&e| [e; 3]))?
+    });
+    cmp.check(
+        checked > 1000,
+        format!("{name}: only {checked} lit texels checked"),
+    );
+    cmp.check(
+        worst < tolerance,
+        format!("{name}: worst relative error {worst}"),
+    );
+    cmp.check(
+        texels.shadowed.len() > 30,
+        format!("{name}: no shadow to check"),
+    );
+    cmp.check(
+        darkest_shadow == 0.0,
+        format!("{name}: light inside the box's shadow: {darkest_shadow}"),
+    );
 }
 
 const LAMP: [f32; 3] = [0.0, 2.0, 0.0];

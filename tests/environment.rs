@@ -21,10 +21,15 @@ fn plane_under_an_upper_hemisphere_map_sees_one() {
     let out = common::bake_checked(&scene, &common::small(256, 128));
     assert!(out.plan.runs(pass::ENVIRONMENT));
     assert!(out.plan.runs(pass::ENV_IMPORTANCE));
-    let (mean, worst, n) = common::deviation(&out, 1.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 1.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!("half sky map: mean E/pi {mean:.5}, worst relative deviation {worst:.5}, {n} texels");
-    assert!((mean - 1.0).abs() < 0.01, "mean {mean}");
-    assert!(worst < 0.02, "worst {worst}");
+    cmp.check((mean - 1.0).abs() < 0.01, format!("mean {mean}"));
+    cmp.check(worst < 0.02, format!("worst {worst}"));
 }
 
 /// The sun: a disc of `radius_deg` at 50° elevation, radiance `radiance`, over a dim sky of
@@ -42,18 +47,11 @@ fn sun_and_sky(radius_deg: f32, radiance: f32) -> impl Fn(Vec3) -> f32 {
     }
 }
 
+/// Relative RMSE of `out` against `reference` (red channel).
 fn rms_against(out: &BakeOutput, reference: &BakeOutput) -> f64 {
-    let (a, b) = (&out.lightmaps[0], &reference.lightmaps[0]);
-    let (mut sum, mut norm, mut n) = (0.0f64, 0.0f64, 0usize);
-    for (x, r) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
-        if r[3] == 0.0 {
-            continue;
-        }
-        sum += ((x[0] - r[0]) as f64).powi(2);
-        norm += r[0] as f64;
-        n += 1;
-    }
-    (sum / n as f64).sqrt() / (norm / n as f64)
+    common::Comparison::reference(&out.lightmaps, &reference.lightmaps)
+        .only_maps(&[0])
+        .relative_rmse_red()
 }
 
 fn directions(directions: u32, importance: bool, seed: u64) -> BakeSettings {
@@ -122,17 +120,23 @@ fn importance_sampled_and_uniform_bakes_converge_to_the_same_light() {
         sun_and_sky(15.0, 40.0),
     );
     let expected = plane_irradiance(scene.environment_map.as_ref().unwrap());
-    let mean_of = |importance: bool, seed: u64| {
-        let out = common::bake_checked(&scene, &directions(2048, importance, seed));
-        common::deviation(&out, expected as f32).0
+    let bake = |importance: bool, seed: u64| {
+        common::bake_checked(&scene, &directions(2048, importance, seed)).lightmaps
     };
-    let is = mean_of(true, 1);
-    let uniform = [1u64, 2, 3].map(|seed| mean_of(false, seed));
+    let mean_of = |maps: &[_]| {
+        common::Comparison::constant(maps, expected as f32)
+            .deviation()
+            .mean
+    };
+    let importance = bake(true, 1);
+    let importance_cmp = common::Comparison::constant(&importance, expected as f32);
+    let is = importance_cmp.deviation().mean;
+    let uniform = [1u64, 2, 3].map(|seed| mean_of(&bake(false, seed)));
     let uniform_mean = uniform.iter().sum::<f64>() / 3.0;
     eprintln!("wide sun, 2048 directions: quadrature {expected:.4}; importance {is:.4}; uniform {uniform:?} (mean {uniform_mean:.4})");
-    assert!(
+    importance_cmp.check(
         (is - expected).abs() / expected < 0.015,
-        "importance {is} vs {expected}"
+        format!("importance {is} vs {expected}"),
     );
     assert!(
         (uniform_mean - expected).abs() / expected < 0.03,

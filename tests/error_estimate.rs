@@ -3,7 +3,6 @@
 
 mod common;
 
-use bundlebake::bake::post::relative_rmse;
 use bundlebake::bake::BakeSettings;
 use bundlebake::scene::library;
 
@@ -24,12 +23,15 @@ fn self_estimated_error_tracks_the_measured_error() {
         let converged = common::bake_checked(&scene, &with(converged_directions, 99));
         for directions in [256u32, 1024] {
             let out = common::bake_checked(&scene, &with(directions, 1));
-            let measured = relative_rmse(&out.lightmaps, &converged.lightmaps);
+            let cmp = common::Comparison::reference(&out.lightmaps, &converged.lightmaps);
+            let measured = cmp.relative_rmse();
             let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
             eprintln!("{name}, {directions} directions: estimated {estimated:.4}, measured {measured:.4} (ratio {:.2})", estimated / measured);
-            assert!(
+            cmp.check(
                 estimated > 0.5 * measured && estimated < 2.0 * measured,
-                "{name}, {directions} directions: estimated {estimated}, measured {measured}"
+                format!(
+                    "{name}, {directions} directions: estimated {estimated}, measured {measured}"
+                ),
             );
         }
     }
@@ -49,7 +51,8 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
     };
     let a = common::bake_checked(&scene, &with(1));
     let b = common::bake_checked(&scene, &with(2));
-    let spread = relative_rmse(&a.lightmaps, &b.lightmaps) / 2f64.sqrt();
+    let spread =
+        common::Comparison::reference(&a.lightmaps, &b.lightmaps).relative_rmse() / 2f64.sqrt();
     for out in [&a, &b] {
         let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
         eprintln!(

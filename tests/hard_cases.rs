@@ -27,32 +27,31 @@ fn tiny_very_bright_emitter_stays_finite_and_accurate() {
         lm.rgba.iter().all(|v| v.is_finite()),
         "NaN or Inf in the light map"
     );
-    let (mut worst, mut checked) = (0.0f64, 0);
-    for y in 0..lm.height {
-        for x in 0..lm.width {
-            let Some(p) = common::texel_world_position(&scene, 0, x, y) else {
-                continue;
-            };
-            if p.y.abs() > 1e-4 || p.x.hypot(p.z) > 0.5 {
-                continue;
-            }
-            let expected = radiance as f64
-                * library::parallel_square_form_factor(
-                    p.x as f64,
-                    p.z as f64,
-                    side as f64,
-                    library::SMALL_EMITTER_HEIGHT as f64,
-                );
-            let got = lm.texel(x, y)[0] as f64;
-            worst = worst.max((got - expected).abs() / expected);
-            checked += 1;
+    // Floor texels within 0.5 m of the centre (the light is white: all three channels).
+    let cmp = common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
+        let p = common::texel_world_position(&scene, map, x, y)?;
+        if map != 0 || p.y.abs() > 1e-4 || p.x.hypot(p.z) > 0.5 {
+            return None;
         }
-    }
+        let expected = radiance as f64
+            * library::parallel_square_form_factor(
+                p.x as f64,
+                p.z as f64,
+                side as f64,
+                library::SMALL_EMITTER_HEIGHT as f64,
+            );
+        Some([expected as f32; 3])
+    });
+    let common::Deviation {
+        worst,
+        texels: checked,
+        ..
+    } = cmp.deviation();
     eprintln!(
         "tiny bright emitter: {checked} floor texels within 0.5 m, worst relative error {worst:.5}"
     );
-    assert!(checked > 300);
-    assert!(worst < 0.05, "worst relative error {worst}");
+    cmp.check(checked > 300, format!("only {checked} texels"));
+    cmp.check(worst < 0.05, format!("worst relative error {worst}"));
 }
 
 /// Furnace of albedo 0.99: E/π = 100. The iterative scheme's bias goes like ρ^i, so this
@@ -67,14 +66,19 @@ fn furnace_albedo_099_reaches_one_hundred() {
             ..common::small(2400, 64)
         },
     );
-    let (mean, worst, n) = common::deviation(&out, 100.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 100.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!(
         "furnace 0.99: mean {mean:.3}, worst {worst:.4}, {n} texels, burn-in {} of {} directions",
         out.stats.burn_in, out.stats.directions
     );
     assert!(out.plan.burn_in_wanted.is_none(), "burn-in was capped");
-    assert!((mean - 100.0).abs() / 100.0 < 0.03, "mean {mean}");
-    assert!(worst < 0.05, "worst texel {worst}");
+    cmp.check((mean - 100.0).abs() / 100.0 < 0.03, format!("mean {mean}"));
+    cmp.check(worst < 0.05, format!("worst texel {worst}"));
 }
 
 /// Coplanar overlapping surfaces (z-fighting): a second square lying exactly on one wall of
@@ -164,13 +168,18 @@ fn grazing_sliver_plane_sees_the_whole_sky() {
     s.node(NodeDesc::new("slivers", Some(m)).with_lightmap("slivers", 32));
     let scene = common::scene(&s, "grazing");
     let out = common::bake_checked(&scene, &common::small(256, 128));
-    let (mean, worst, n) = common::deviation(&out, 1.0);
+    let cmp = common::Comparison::constant(&out.lightmaps, 1.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
     eprintln!("grazing sliver plane: {n} texels, mean {mean:.5}, worst {worst:.5}");
     assert!(out.lightmaps[0].rgba.iter().all(|v| v.is_finite()));
-    assert!(n > 500);
-    assert!(
+    cmp.check(n > 500, format!("only {n} texels"));
+    cmp.check(
         (mean - 1.0).abs() < 0.01 && worst < 0.05,
-        "mean {mean}, worst {worst}"
+        format!("mean {mean}, worst {worst}"),
     );
 }
 
@@ -279,11 +288,7 @@ fn box_faces_of(
 
 /// Relative RMS of `values` against `expected`.
 fn rms_from(values: &[f32], expected: f64) -> f64 {
-    let sq: f64 = values
-        .iter()
-        .map(|&v| (v as f64 / expected - 1.0).powi(2))
-        .sum();
-    (sq / values.len() as f64).sqrt()
+    common::relative_rmse(values.iter().map(|&v| (v as f64, expected)))
 }
 
 /// Huge extents: the 1 m box over a 1 km black ground, under a white sky. With one window
@@ -338,13 +343,10 @@ fn huge_ground_keeps_a_small_box_accurate() {
     let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
     // Texel by texel against the small-plane bake (both light maps have the same layout).
     let against_reference = |a: &[f32], b: &[f32]| -> f64 {
-        let sq: f64 = a
-            .iter()
-            .zip(b)
-            .map(|(&x, &y)| (x as f64 / y as f64 - 1.0).powi(2))
-            .sum();
-        (sq / a.len() as f64).sqrt()
+        common::relative_rmse(a.iter().zip(b).map(|(&x, &y)| (x as f64, y as f64)))
     };
+    let box_map =
+        common::Comparison::reference(&focused.lightmaps, &reference.lightmaps).only_maps(&[1]);
     let analytic = [rms_from(&top, 1.0), rms_from(&sides, 0.5005)];
     let referenced = [
         against_reference(&top, &ref_top),
@@ -374,9 +376,9 @@ fn huge_ground_keeps_a_small_box_accurate() {
         ("top against the small plane", referenced[0]),
         ("sides against the small plane", referenced[1]),
     ] {
-        assert!(rms < 0.05, "{what}: relative RMS {rms}");
+        box_map.check(rms < 0.05, format!("{what}: relative RMS {rms}"));
     }
-    assert!(bottom_worst < 0.005, "bottom reads {bottom_worst}");
+    box_map.check(bottom_worst < 0.005, format!("bottom reads {bottom_worst}"));
     assert!(focused
         .lightmaps
         .iter()

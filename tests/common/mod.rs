@@ -1,11 +1,15 @@
 //! Shared GPU test setup: one headless device with validation on; every bake asserts that
 //! the validation layer stayed silent and that no Vulkan object leaked.
+//!
+//! Light-map comparisons go through [`Comparison`]: one definition of the relative RMSE and
+//! of the per-texel deviation for every test, and on a failed check the actual, expected and
+//! difference images under `target/test-output/<test name>/`, so a person can look.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use bundlebake::bake::{bake, BakeOutput, BakeSettings};
+use bundlebake::bake::{bake, BakeOutput, BakeSettings, LightmapImage};
 use bundlebake::scene::builder::SceneBuilder;
 use bundlebake::scene::{load, LoadOptions, Scene};
 use bundlebake::vk::{Context, ContextDesc};
@@ -62,23 +66,207 @@ pub fn small(directions: u32, bundle_res: u32) -> BakeSettings {
     }
 }
 
-/// Mean and worst relative deviation from `expected` over covered texels of all maps (RGB).
-pub fn deviation(out: &BakeOutput, expected: f32) -> (f64, f64, usize) {
-    let (mut sum, mut worst, mut n) = (0.0f64, 0.0f64, 0usize);
-    for lm in &out.lightmaps {
-        for t in lm.rgba.chunks_exact(4) {
-            if t[3] == 0.0 {
-                continue;
+/// Relative RMSE of `(value, expected)` pairs: RMS of `value - expected` over the mean of
+/// `expected` (the bake's own error measure, `stats.estimated_rel_rmse`, and the sweep's).
+/// For a constant `expected` it is the RMS of the relative errors. NaN without pairs.
+pub fn relative_rmse(pairs: impl IntoIterator<Item = (f64, f64)>) -> f64 {
+    let (mut squares, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (value, expected) in pairs {
+        squares += (value - expected).powi(2);
+        sum += expected;
+        n += 1;
+    }
+    if n == 0 || sum <= 0.0 {
+        return f64::NAN;
+    }
+    (squares / n as f64).sqrt() / (sum / n as f64)
+}
+
+/// Light maps set against what they should be, texel by texel. Texels whose `expected` alpha
+/// is 0 are not compared (uncovered, or outside the region a test checks). A failed
+/// [`Comparison::check`] writes the images before it panics.
+pub struct Comparison<'a> {
+    /// Names the output folder: `target/test-output/<test>/`.
+    pub test: String,
+    pub actual: &'a [LightmapImage],
+    pub expected: Vec<LightmapImage>,
+}
+
+/// Mean of the compared values, worst relative deviation |actual − expected| / expected, and
+/// the number of texels compared (RGB channels each count once in the first two).
+#[derive(Clone, Copy, Debug)]
+pub struct Deviation {
+    pub mean: f64,
+    pub worst: f64,
+    pub texels: usize,
+}
+
+impl<'a> Comparison<'a> {
+    /// Against `expected_rgb(map, x, y)` where it is `Some`, not compared elsewhere; only
+    /// texels covered in `actual` are asked about.
+    pub fn per_texel(
+        actual: &'a [LightmapImage],
+        expected_rgb: impl Fn(usize, u32, u32) -> Option<[f32; 3]>,
+    ) -> Self {
+        let expected = actual
+            .iter()
+            .enumerate()
+            .map(|(map, lm)| {
+                let mut rgba = vec![0.0; lm.rgba.len()];
+                for y in 0..lm.height {
+                    for x in 0..lm.width {
+                        if lm.texel(x, y)[3] == 0.0 {
+                            continue;
+                        }
+                        if let Some(rgb) = expected_rgb(map, x, y) {
+                            let i = 4 * (y * lm.width + x) as usize;
+                            rgba[i..i + 4].copy_from_slice(&[rgb[0], rgb[1], rgb[2], 1.0]);
+                        }
+                    }
+                }
+                image(lm.width, lm.height, rgba)
+            })
+            .collect();
+        Self {
+            test: test_name(),
+            actual,
+            expected,
+        }
+    }
+
+    /// Against one value on every covered texel of every map.
+    pub fn constant(actual: &'a [LightmapImage], value: f32) -> Self {
+        Self::per_texel(actual, |_, _, _| Some([value; 3]))
+    }
+
+    /// Against a reference bake (or other maps) of the same layout, where those are covered.
+    pub fn reference(actual: &'a [LightmapImage], reference: &[LightmapImage]) -> Self {
+        assert_eq!(actual.len(), reference.len(), "different numbers of maps");
+        Self {
+            test: test_name(),
+            actual,
+            expected: reference.to_vec(),
+        }
+    }
+
+    /// Only the maps in `maps` (indices), the others left out of every measure.
+    pub fn only_maps(mut self, maps: &[usize]) -> Self {
+        for (i, e) in self.expected.iter_mut().enumerate() {
+            if !maps.contains(&i) {
+                e.rgba.iter_mut().for_each(|v| *v = 0.0);
             }
-            for &c in &t[..3] {
-                let rel = (c as f64 - expected as f64) / expected as f64;
-                sum += c as f64;
-                worst = worst.max(rel.abs());
-                n += 1;
+        }
+        self
+    }
+
+    /// (actual, expected) per compared channel: RGB, or red alone.
+    fn pairs(&self, rgb: bool) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let channels = if rgb { 3 } else { 1 };
+        self.actual
+            .iter()
+            .zip(&self.expected)
+            .flat_map(|(a, e)| a.rgba.chunks_exact(4).zip(e.rgba.chunks_exact(4)))
+            .filter(|(_, e)| e[3] > 0.0)
+            .flat_map(move |(a, e)| (0..channels).map(move |k| (a[k] as f64, e[k] as f64)))
+    }
+
+    /// [`relative_rmse`] over the compared texels (RGB).
+    pub fn relative_rmse(&self) -> f64 {
+        relative_rmse(self.pairs(true))
+    }
+
+    /// [`relative_rmse`] over the compared texels, red channel only.
+    pub fn relative_rmse_red(&self) -> f64 {
+        relative_rmse(self.pairs(false))
+    }
+
+    /// Mean and worst relative deviation over the compared texels (RGB).
+    pub fn deviation(&self) -> Deviation {
+        let (mut sum, mut worst, mut n) = (0.0f64, 0.0f64, 0usize);
+        for (a, e) in self.pairs(true) {
+            sum += a;
+            worst = worst.max(((a - e) / e).abs());
+            n += 1;
+        }
+        Deviation {
+            mean: sum / n as f64,
+            worst,
+            texels: n / 3,
+        }
+    }
+
+    /// Panics with `message` unless `ok`, after writing the images of the comparison.
+    #[track_caller]
+    pub fn check(&self, ok: bool, message: impl std::fmt::Display) {
+        if !ok {
+            let dir = write_comparison_images(&self.test, self.actual, &self.expected);
+            panic!(
+                "{message}\n(actual, expected and difference images in {})",
+                dir.display()
+            );
+        }
+    }
+}
+
+fn image(width: u32, height: u32, rgba: Vec<f32>) -> LightmapImage {
+    LightmapImage {
+        width,
+        height,
+        covered_texels: 0,
+        filled_texels: 0,
+        rgba,
+    }
+}
+
+/// The running test's name (libtest names each test's thread after it).
+pub fn test_name() -> String {
+    let name = std::thread::current()
+        .name()
+        .unwrap_or("unnamed")
+        .to_string();
+    name.rsplit("::").next().unwrap().to_string()
+}
+
+/// `target/test-output/<test>/`, emptied.
+pub fn test_output_dir(test: &str) -> PathBuf {
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR")).parent().unwrap();
+    let dir = target.join("test-output").join(test);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes `map<i>-actual.exr`, `map<i>-expected.exr` and `map<i>-difference.exr` (actual −
+/// expected, signed, zero where nothing was compared) for each map, under
+/// `target/test-output/<test>/`, and returns that folder.
+pub fn write_comparison_images(
+    test: &str,
+    actual: &[LightmapImage],
+    expected: &[LightmapImage],
+) -> PathBuf {
+    let dir = test_output_dir(test);
+    for (i, (a, e)) in actual.iter().zip(expected).enumerate() {
+        let difference: Vec<f32> = a
+            .rgba
+            .chunks_exact(4)
+            .zip(e.rgba.chunks_exact(4))
+            .flat_map(|(a, e)| {
+                let d = |k: usize| if e[3] > 0.0 { a[k] - e[k] } else { 0.0 };
+                [d(0), d(1), d(2), e[3]]
+            })
+            .collect();
+        for (what, img) in [
+            ("actual", a),
+            ("expected", e),
+            ("difference", &image(a.width, a.height, difference)),
+        ] {
+            let path = dir.join(format!("map{i}-{what}.exr"));
+            if let Err(err) = bundlebake::io::write_exr(&path, img) {
+                eprintln!("could not write {}: {err:#}", path.display());
             }
         }
     }
-    (sum / n as f64, worst, n / 3)
+    dir
 }
 
 /// World position of the centre of texel (x, y) of light map `lightmap`, if a triangle's
@@ -122,14 +310,7 @@ pub fn write_map(path: &std::path::Path, width: u32, height: u32, f: impl Fn(gla
             rgba.extend_from_slice(&[l, l, l, 1.0]);
         }
     }
-    let image = bundlebake::bake::LightmapImage {
-        width,
-        height,
-        rgba,
-        covered_texels: 0,
-        filled_texels: 0,
-    };
-    bundlebake::io::write_exr(path, &image).unwrap();
+    bundlebake::io::write_exr(path, &image(width, height, rgba)).unwrap();
 }
 
 /// `builder` under the map `f`, written next to the glTF and loaded through the real loader.
