@@ -34,13 +34,17 @@ fn furnace_half_albedo_converges_to_two() {
         texels: n,
     } = cmp.deviation();
     eprintln!(
-        "furnace 0.5: mean {mean:.5}, worst {worst:.5}, {n} texels, burn-in {}",
+        "furnace 0.5: mean {mean:.5}, worst {worst:.2e}, {n} texels, burn-in {}",
         out.stats.burn_in
     );
     cmp.check(
         (mean - 2.0).abs() / 2.0 < 0.01,
         format!("mean {mean}, expected 2 within 1%"),
     );
+    // Every texel, too: a closed furnace has no noise to speak of, only the burn-in's residual
+    // bias and float rounding. Measured worst 7.4e-5, mean 6.5e-5 low (lavapipe, 256 directions, 128²
+    // bundles, 24 texels); bound 1e-3 leaves room for other devices' rounding.
+    cmp.check(worst < 1e-3, format!("worst texel off by {worst}"));
 }
 
 /// Albedo 0.9: E/π = 10. The paper's running-mean lookups would still be ~45% low after
