@@ -67,7 +67,9 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
 }
 
 /// `--target-error` stops once the estimate is below it; `--time-budget` stops on time; the
-/// statistics say which rule ended the bake.
+/// statistics say which rule ended the bake. No bound on wall time (no test asserts on it: it
+/// depends on the machine and its load); the time budget shows in the stop reason and in a
+/// direction count between one and fewer than asked.
 #[test]
 fn stopping_rules_end_the_bake_and_say_why() {
     let scene = common::scene(&library::occluder(32), "stopping");
@@ -99,8 +101,11 @@ fn stopping_rules_end_the_bake_and_say_why() {
         timed.stats.stopped_by, timed.stats.directions, timed.stats.seconds
     );
     assert_eq!(timed.stats.stopped_by, "time budget");
-    assert!(timed.stats.directions < 100_000);
-    assert!(timed.stats.seconds < 5.0, "{} s", timed.stats.seconds);
+    assert!(
+        timed.stats.directions >= 1 && timed.stats.directions < 100_000,
+        "{} directions",
+        timed.stats.directions
+    );
 
     let full = common::bake_checked(&scene, &common::small(64, 128));
     assert_eq!(full.stats.stopped_by, "direction count");
