@@ -4,12 +4,11 @@ mod common;
 
 use std::process::Command;
 
-use bundlebake::bake::bundle;
+use bundlebake::bake::LightmapImage;
 use bundlebake::render::{self, View};
 use bundlebake::scene::library;
-use bundlebake::vk::shaders::shared;
-use bundlebake::vk::BindingLayout;
 use glam::Vec3;
+use serde_json::json;
 
 /// A flat plane of albedo 0.5 under a constant sky of 1 (E/π = 1): every pixel that shows the
 /// plane's front is 0.5 before tone mapping, within 1 %.
@@ -57,38 +56,129 @@ fn render_shows_albedo_times_the_light_map() {
     assert!(picture.rgba[..4 * 160].chunks_exact(4).all(|p| p[3] == 0.0));
 }
 
-/// The bake's tessellated bundle pipeline and the preview's tessellated pipeline are built
-/// from byte-identical control and evaluation stages.
+/// The preview runs the tessellation the bake runs. Both build their tessellated pipeline
+/// from the shared stages (`bake::surface::tessellation_stages`, the SPIR-V build.rs emits
+/// for `glsl/tess/`); what can be checked independently is what those stages draw. A
+/// displaced, Phong-tessellated dome rendered through the hardware stages must match the
+/// same surface refined on the CPU (`scene::tessellation`, the oracle the bake's
+/// tessellation is held to in tests/tessellation.rs) and drawn as a plain mesh, and differ
+/// clearly from the untessellated control mesh. The light map is a ramp over its texels, so
+/// each pixel's colour says which surface point it shows.
 #[test]
-fn bake_and_render_run_the_same_tessellation_spirv() {
+fn render_draws_the_tessellated_surface_the_cpu_refines() {
+    let level = 16;
+    let scene = common::scene(
+        &library::displaced_ground(
+            Some(
+                json!({"mode": "phong", "level": level, "displacement": {"scale": 0.15, "bias": -0.05}}),
+            ),
+            4,
+            1.5,
+            32,
+        ),
+        "render_tess",
+    );
+    assert!(scene.materials.iter().any(|m| m.tessellation.is_some()));
+    let refined = common::refined_on_cpu(&scene, level);
+    let mut control = scene.clone();
+    for m in &mut control.materials {
+        m.tessellation = None;
+    }
+    let ramp: Vec<LightmapImage> = scene
+        .lightmaps
+        .iter()
+        .map(|d| LightmapImage {
+            width: d.width,
+            height: d.height,
+            rgba: (0..d.height)
+                .flat_map(|y| {
+                    (0..d.width).flat_map(move |x| {
+                        [
+                            (x as f32 + 0.5) / d.width as f32,
+                            (y as f32 + 0.5) / d.height as f32,
+                            1.0,
+                            1.0,
+                        ]
+                    })
+                })
+                .collect(),
+            covered_texels: 0,
+            filled_texels: 0,
+        })
+        .collect();
     let ctx = common::context();
-    let layout = BindingLayout::new(&ctx, shared::BINDING_COUNT).unwrap();
-    let bake = bundle::raster_pipelines(&ctx, &layout, [64, 64], true).unwrap();
-    let preview = render::pipelines(&ctx, &layout, [64, 48], true).unwrap();
-    let bake_stages = bake
-        .tessellated
-        .as_ref()
-        .unwrap()
-        .tessellation_spirv
-        .clone()
-        .unwrap();
-    let preview_stages = preview
-        .tessellated
-        .as_ref()
-        .unwrap()
-        .tessellation_spirv
-        .clone()
-        .unwrap();
-    assert!(bake_stages[0].len() > 100 && bake_stages[1].len() > 100);
-    assert_eq!(bake_stages, preview_stages);
-    assert!(bake.plain.tessellation_spirv.is_none());
-    drop((bake, preview, layout));
+    let eye = Vec3::new(0.0, 0.6, 2.2);
+    let view = View {
+        eye,
+        forward: (Vec3::new(0.0, 0.1, 0.0) - eye).normalize(),
+        up: Vec3::Y,
+        yfov: 50f32.to_radians(),
+        znear: 0.01,
+    };
+    let draw = |s: &bundlebake::scene::Scene| {
+        render::render(&ctx, s, &ramp, &view, [160, 120])
+            .unwrap()
+            .to_image()
+    };
+    let (hardware, oracle, plain) = (draw(&scene), draw(&refined), draw(&control));
     assert!(
         ctx.validation_messages().is_empty(),
         "{:?}",
         ctx.validation_messages()
     );
-    assert_eq!(ctx.live_objects(), 0);
+    // Mean |difference| of the ramp's two coordinates over pixels drawn in both, and the
+    // share of pixels drawn in one picture only.
+    let difference = |a: &LightmapImage, b: &LightmapImage| {
+        let (mut sum, mut both, mut one) = (0.0f64, 0usize, 0usize);
+        for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
+            match (p[3] > 0.0, q[3] > 0.0) {
+                (true, true) => {
+                    sum += ((p[0] - q[0]).abs() + (p[1] - q[1]).abs()) as f64 / 2.0;
+                    both += 1;
+                }
+                (false, false) => {}
+                _ => one += 1,
+            }
+        }
+        (
+            sum / both as f64,
+            one as f64 / (a.rgba.len() / 4) as f64,
+            both,
+        )
+    };
+    let (to_oracle, oracle_only, drawn) = difference(&hardware, &oracle);
+    let (to_plain, plain_only, _) = difference(&hardware, &plain);
+    eprintln!(
+        "tessellated preview, {drawn} pixels: mean ramp difference to the CPU refinement {to_oracle:.5} ({oracle_only:.4} of pixels drawn in one only), to the control mesh {to_plain:.5} ({plain_only:.4})"
+    );
+    let check = |ok: bool, message: String| {
+        if !ok {
+            let dir = common::write_comparison_images(
+                &common::test_name(),
+                std::slice::from_ref(&hardware),
+                std::slice::from_ref(&oracle),
+            );
+            panic!("{message}\n(pictures in {})", dir.display());
+        }
+    };
+    // Measured (lavapipe, 160 × 120): 5e-5 mean difference and 1e-4 of pixels (two) drawn in
+    // one picture only, against 0.041 and 0.003 for the control mesh. One light-map texel is
+    // 1/32 = 0.031 of the ramp: the bound 1e-3 asks for agreement well inside a texel, and
+    // 0.002 of pixels (38) leaves room for another rasterizer's silhouette rounding.
+    check(drawn > 5000, format!("only {drawn} pixels drawn"));
+    check(
+        to_oracle < 1e-3 && oracle_only < 0.002,
+        format!("preview vs CPU refinement: {to_oracle} mean difference, {oracle_only} of pixels drawn in one only"),
+    );
+    check(
+        to_plain > 0.02,
+        format!("the view cannot tell tessellated from untessellated: the control mesh differs by {to_plain} only"),
+    );
+    assert_eq!(
+        ctx.live_objects(),
+        0,
+        "Vulkan objects leaked by the preview"
+    );
 }
 
 /// `bundlebake render` writes the PNG (and EXR) of a bake, and names a missing camera.

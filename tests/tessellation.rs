@@ -6,27 +6,11 @@ mod common;
 use bundlebake::bake::{pass, BakeOutput};
 use bundlebake::scene::builder::SceneBuilder;
 use bundlebake::scene::library;
-use bundlebake::scene::tessellation::tessellate_on_cpu;
 use bundlebake::scene::Scene;
 use serde_json::{json, Value};
 
 fn tessellated_ground(tessellation: Value, grid_n: u32, dome: f32) -> SceneBuilder {
     library::displaced_ground(Some(tessellation), grid_n, dome, 32)
-}
-
-/// The same scene with every tessellated instance refined on the CPU (`n` × `n` per
-/// triangle) and its material's tessellation removed: the oracle.
-fn refined_on_cpu(scene: &Scene, n: u32) -> Scene {
-    let mut out = scene.clone();
-    for instance in &mut out.instances {
-        if let Some(t) = scene.materials[instance.material].tessellation {
-            *instance = tessellate_on_cpu(instance, &t, &scene.height_maps, n);
-        }
-    }
-    for m in &mut out.materials {
-        m.tessellation = None;
-    }
-    out
 }
 
 /// Per covered texel, |a - b| / b (red channel).
@@ -83,7 +67,7 @@ fn hardware_tessellation_matches_the_cpu_refined_surface() {
     );
     let settings = common::small(512, 256);
     let hardware = common::bake_checked(&scene, &settings);
-    let oracle_scene = refined_on_cpu(&scene, level);
+    let oracle_scene = common::refined_on_cpu(&scene, level);
     let oracle = common::bake_checked(&oracle_scene, &settings);
     assert!(hardware.plan.runs(pass::TESSELLATION));
     assert!(!oracle.plan.runs(pass::TESSELLATION));

@@ -190,9 +190,6 @@ pub struct RasterPipeline {
     pub(crate) framebuffer: vk::Framebuffer,
     pub(crate) handle: vk::Pipeline,
     pub extent: [u32; 2],
-    /// The SPIR-V of the tessellation stages it was built with (control, evaluation), so
-    /// callers can check that two pipelines run the very same code.
-    pub tessellation_spirv: Option<[Vec<u32>; 2]>,
 }
 
 impl RasterPipeline {
@@ -218,10 +215,6 @@ impl RasterPipeline {
             framebuffer: vk::Framebuffer::null(),
             handle: vk::Pipeline::null(),
             extent: desc.extent,
-            tessellation_spirv: desc
-                .tess_control
-                .zip(desc.tess_evaluation)
-                .map(|(c, e)| [c.to_vec(), e.to_vec()]),
         };
         ctx.object_created();
         pipeline.create_framebuffer(desc.extent)?;

@@ -331,3 +331,23 @@ pub fn scene_with_map(
     builder.write_gltf(&path).unwrap();
     load(&path, &LoadOptions::default()).unwrap()
 }
+
+/// The same scene with every tessellated instance refined on the CPU (`n` × `n` per
+/// triangle) and its material's tessellation removed: the oracle for the hardware stages.
+pub fn refined_on_cpu(scene: &Scene, n: u32) -> Scene {
+    let mut out = scene.clone();
+    for instance in &mut out.instances {
+        if let Some(t) = scene.materials[instance.material].tessellation {
+            *instance = bundlebake::scene::tessellation::tessellate_on_cpu(
+                instance,
+                &t,
+                &scene.height_maps,
+                n,
+            );
+        }
+    }
+    for m in &mut out.materials {
+        m.tessellation = None;
+    }
+    out
+}
