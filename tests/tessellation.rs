@@ -45,10 +45,12 @@ fn tessellated_flat_plane_keeps_its_winding() {
     let mean = values.iter().sum::<f64>() / n as f64;
     let worst = values.iter().fold(0.0f64, |w, v| w.max((v - 1.0).abs()));
     eprintln!("tessellated flat plane: mean {mean:.5}, worst {worst:.5}, {n} texels");
-    assert!(
-        (mean - 1.0).abs() < 0.01 && worst < 0.05,
-        "mean {mean}, worst {worst}"
-    );
+    common::Comparison::constant(&out.lightmaps, 1.0)
+        .only_maps(&[0])
+        .check(
+            (mean - 1.0).abs() < 0.01 && worst < 0.05,
+            format!("mean {mean}, worst {worst}"),
+        );
 }
 
 /// Oracle: a displaced, Phong-tessellated dome through the hardware stages against the same
@@ -87,13 +89,14 @@ fn hardware_tessellation_matches_the_cpu_refined_surface() {
         "tessellation oracle, {} texels: mean relative difference {mean:.4}, 95th percentile {p95:.4} (mean E/pi {hw_mean:.4})",
         d.len()
     );
-    assert!(d.len() > 500);
-    assert!(
+    let cmp = common::Comparison::reference(&hardware.lightmaps, &oracle.lightmaps).only_maps(&[0]);
+    cmp.check(d.len() > 500, format!("only {} texels", d.len()));
+    cmp.check(
         hw_mean < 0.99,
-        "the bumps should shadow each other (mean {hw_mean})"
+        format!("the bumps should shadow each other (mean {hw_mean})"),
     );
-    assert!(mean <= 0.02, "mean relative difference {mean}");
-    assert!(p95 <= 0.05, "95th percentile {p95}");
+    cmp.check(mean <= 0.02, format!("mean relative difference {mean}"));
+    cmp.check(p95 <= 0.05, format!("95th percentile {p95}"));
 }
 
 /// A sphere of radius 0.5 m resting on a floor under a white sky, as `segments` × `rings`
@@ -191,17 +194,18 @@ fn tessellated_coarse_sphere_approaches_a_fine_one() {
     );
     // Measured: coarse 9.6 % (floor) / 5.0 % (ball); Phong 3.2 % / 3.9 %; PN 1.7 % / 1.1 %.
     // PN reproduces a sphere closely; Phong (alpha 0.75) on 45° patches less so.
-    for (name, floor, ball, bound) in [
-        ("phong", p_floor, p_ball, 0.05),
-        ("pn", n_floor, n_ball, 0.025),
+    for (name, out, floor, ball, bound) in [
+        ("phong", &phong, p_floor, p_ball, 0.05),
+        ("pn", &pn, n_floor, n_ball, 0.025),
     ] {
-        assert!(
+        let cmp = common::Comparison::reference(&out.lightmaps, &fine.lightmaps);
+        cmp.check(
             floor < c_floor && ball < c_ball,
-            "{name} is not closer than the coarse mesh"
+            format!("{name} is not closer than the coarse mesh"),
         );
-        assert!(
+        cmp.check(
             floor < bound && ball < bound,
-            "{name}: floor {floor}, ball {ball} (bound {bound})"
+            format!("{name}: floor {floor}, ball {ball} (bound {bound})"),
         );
     }
 }
