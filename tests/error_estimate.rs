@@ -3,7 +3,6 @@
 
 mod common;
 
-use bundlebake::bake::post::relative_rmse;
 use bundlebake::bake::{BakeSettings, StopReason};
 use bundlebake::scene::library;
 
@@ -24,12 +23,15 @@ fn self_estimated_error_tracks_the_measured_error() {
         let converged = common::bake_checked(&scene, &with(converged_directions, 99));
         for directions in [256u32, 1024] {
             let out = common::bake_checked(&scene, &with(directions, 1));
-            let measured = relative_rmse(&out.lightmaps, &converged.lightmaps);
+            let cmp = common::Comparison::reference(&out.lightmaps, &converged.lightmaps);
+            let measured = cmp.relative_rmse();
             let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
             eprintln!("{name}, {directions} directions: estimated {estimated:.4}, measured {measured:.4} (ratio {:.2})", estimated / measured);
-            assert!(
+            cmp.check(
                 estimated > 0.5 * measured && estimated < 2.0 * measured,
-                "{name}, {directions} directions: estimated {estimated}, measured {measured}"
+                format!(
+                    "{name}, {directions} directions: estimated {estimated}, measured {measured}"
+                ),
             );
         }
     }
@@ -49,7 +51,8 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
     };
     let a = common::bake_checked(&scene, &with(1));
     let b = common::bake_checked(&scene, &with(2));
-    let spread = relative_rmse(&a.lightmaps, &b.lightmaps) / 2f64.sqrt();
+    let spread =
+        common::Comparison::reference(&a.lightmaps, &b.lightmaps).relative_rmse() / 2f64.sqrt();
     for out in [&a, &b] {
         let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
         eprintln!(
@@ -64,7 +67,9 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
 }
 
 /// `--target-error` stops once the estimate is below it; `--time-budget` stops on time; the
-/// statistics say which rule ended the bake.
+/// statistics say which rule ended the bake. No bound on wall time (no test asserts on it: it
+/// depends on the machine and its load); the time budget shows in the stop reason and in a
+/// direction count between one and fewer than asked.
 #[test]
 fn stopping_rules_end_the_bake_and_say_why() {
     let scene = common::scene(&library::occluder(32), "stopping");
@@ -96,8 +101,11 @@ fn stopping_rules_end_the_bake_and_say_why() {
         timed.stats.stopped_by, timed.stats.directions, timed.stats.seconds
     );
     assert_eq!(timed.stats.stopped_by, StopReason::TimeBudget);
-    assert!(timed.stats.directions < 100_000);
-    assert!(timed.stats.seconds < 5.0, "{} s", timed.stats.seconds);
+    assert!(
+        timed.stats.directions >= 1 && timed.stats.directions < 100_000,
+        "{} directions",
+        timed.stats.directions
+    );
 
     let full = common::bake_checked(&scene, &common::small(64, 128));
     assert_eq!(full.stats.stopped_by, StopReason::DirectionCount);

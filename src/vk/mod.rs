@@ -35,4 +35,3 @@ pub use pipeline::{
 pub mod shaders {
     include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 }
-
