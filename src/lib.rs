@@ -1,10 +1,11 @@
 //! bundlebake: light-map baking with global ray-bundles on Vulkan.
 //!
-//! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing) and [`scene`]
-//! (glTF, materials, light-map layout) → [`bake`] (the passes) → [`io`] (EXR, PNG, manifest)
+//! Layers, each depending only on those before it: [`vk`] (Vulkan plumbing), [`scene`]
+//! (glTF, materials, light-map layout) and [`io`] (the [`io::Image`] type, EXR, PNG, JSON)
+//! → [`gpu`] (the scene on the GPU, surface pipelines) → [`bake`] (the passes, the manifest)
 //! → [`render`] (the runtime preview of baked maps) and [`sweep`] (accuracy against time,
 //! judged by the CPU [`reference`], an independent estimator for tests and benchmarks) → the
-//! command line in `main.rs`.
+//! command line in `main.rs` and `cli/`.
 //!
 //! Raw Vulkan calls are confined to [`vk`]: the rest of the crate is safe Rust, which the
 //! compiler enforces.

@@ -103,16 +103,11 @@ fn cornell_box_bakes_finite_and_covered() {
     let out = common::bake_checked(&scene, &common::small(64, 256));
     let lm = &out.lightmaps[0];
     assert!(lm.rgba.iter().all(|v| v.is_finite() && *v >= 0.0));
+    let (covered, filled) = (lm.covered_texels(), out.stats.filled_texels[0]);
+    assert!(covered > 10_000, "{covered} covered texels");
     assert!(
-        lm.covered_texels > 10_000,
-        "{} covered texels",
-        lm.covered_texels
-    );
-    assert!(
-        (lm.filled_texels as f64) < 0.02 * lm.covered_texels as f64,
-        "{} of {} covered texels got no fragment",
-        lm.filled_texels,
-        lm.covered_texels
+        (filled as f64) < 0.02 * covered as f64,
+        "{filled} of {covered} covered texels got no fragment"
     );
     let brightest = lm.rgba.chunks_exact(4).map(|t| t[0]).fold(0.0f32, f32::max);
     // Nothing can receive more than a full hemisphere of the light's radiance (17 in red).

@@ -134,9 +134,9 @@ fn bake_writes_exr_png_and_manifest() {
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     let file = manifest["lightmaps"][0]["file"].as_str().unwrap();
-    let (w, h, rgba) = bundlebake::io::read_exr(&out.join(file)).unwrap();
-    assert_eq!((w, h), (32, 32));
-    let covered: Vec<_> = rgba.chunks_exact(4).filter(|t| t[3] == 1.0).collect();
+    let map = bundlebake::io::read_exr(&out.join(file)).unwrap();
+    assert_eq!((map.width, map.height), (32, 32));
+    let covered: Vec<_> = map.rgba.chunks_exact(4).filter(|t| t[3] == 1.0).collect();
     assert_eq!(
         covered.len() as u64,
         manifest["lightmaps"][0]["covered_texels"].as_u64().unwrap()

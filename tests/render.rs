@@ -4,7 +4,7 @@ mod common;
 
 use std::process::Command;
 
-use bundlebake::bake::LightmapImage;
+use bundlebake::io::Image;
 use bundlebake::render::{self, View};
 use bundlebake::scene::library;
 use glam::Vec3;
@@ -84,13 +84,11 @@ fn render_draws_the_tessellated_surface_the_cpu_refines() {
     for m in &mut control.materials {
         m.tessellation = None;
     }
-    let ramp: Vec<LightmapImage> = scene
+    let ramp: Vec<Image> = scene
         .lightmaps
         .iter()
-        .map(|d| LightmapImage {
-            width: d.width,
-            height: d.height,
-            rgba: (0..d.height)
+        .map(|d| {
+            let rgba = (0..d.height)
                 .flat_map(|y| {
                     (0..d.width).flat_map(move |x| {
                         [
@@ -101,9 +99,8 @@ fn render_draws_the_tessellated_surface_the_cpu_refines() {
                         ]
                     })
                 })
-                .collect(),
-            covered_texels: 0,
-            filled_texels: 0,
+                .collect();
+            Image::new(d.width, d.height, rgba)
         })
         .collect();
     let ctx = common::context();
@@ -115,11 +112,8 @@ fn render_draws_the_tessellated_surface_the_cpu_refines() {
         yfov: 50f32.to_radians(),
         znear: 0.01,
     };
-    let draw = |s: &bundlebake::scene::Scene| {
-        render::render(&ctx, s, &ramp, &view, [160, 120])
-            .unwrap()
-            .to_image()
-    };
+    let draw =
+        |s: &bundlebake::scene::Scene| render::render(&ctx, s, &ramp, &view, [160, 120]).unwrap();
     let (hardware, oracle, plain) = (draw(&scene), draw(&refined), draw(&control));
     assert!(
         ctx.validation_messages().is_empty(),
@@ -128,7 +122,7 @@ fn render_draws_the_tessellated_surface_the_cpu_refines() {
     );
     // Mean |difference| of the ramp's two coordinates over pixels drawn in both, and the
     // share of pixels drawn in one picture only.
-    let difference = |a: &LightmapImage, b: &LightmapImage| {
+    let difference = |a: &Image, b: &Image| {
         let (mut sum, mut both, mut one) = (0.0f64, 0usize, 0usize);
         for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
             match (p[3] > 0.0, q[3] > 0.0) {
@@ -233,8 +227,8 @@ fn render_command_writes_the_picture_and_rejects_unknown_cameras() {
     ]);
     assert!(ok, "{text}");
     assert!(png.exists() && exr.exists());
-    let (w, h, _) = bundlebake::io::read_exr(&exr).unwrap();
-    assert_eq!((w, h), (64, 48));
+    let picture = bundlebake::io::read_exr(&exr).unwrap();
+    assert_eq!((picture.width, picture.height), (64, 48));
 
     let other = dir.join("other.png");
     let (ok, text) = run(&[

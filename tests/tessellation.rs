@@ -84,7 +84,7 @@ fn hardware_tessellation_matches_the_cpu_refined_surface() {
         .filter(|t| t[3] > 0.0)
         .map(|t| t[0] as f64)
         .sum::<f64>()
-        / ground.covered_texels as f64;
+        / ground.covered_texels() as f64;
     eprintln!(
         "tessellation oracle, {} texels: mean relative difference {mean:.4}, 95th percentile {p95:.4} (mean E/pi {hw_mean:.4})",
         d.len()

@@ -23,6 +23,7 @@ mod directions;
 mod exchange;
 pub mod lights;
 mod lists;
+pub mod manifest;
 pub mod plan;
 pub mod post;
 mod push;
@@ -47,6 +48,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
+use crate::io::Image;
 use crate::scene::lightmap::{self, TexelGbuffer};
 use crate::scene::Scene;
 use crate::vk::Context;
@@ -79,7 +81,12 @@ pub fn bake(
         false => TexelResults::default(),
     };
     progress(settings.directions, settings.directions);
-    let lightmaps = results.finish(scene, &coverage);
+    let (lightmaps, filled): (Vec<_>, Vec<_>) = results
+        .finish(scene, &coverage)
+        .into_iter()
+        .map(|f| (f.image, f.filled_texels))
+        .unzip();
+    stats.filled_texels = filled;
     stats.seconds = started.elapsed().as_secs_f64();
     stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
     Ok(BakeOutput {
@@ -137,7 +144,7 @@ struct TexelResults {
 
 impl TexelResults {
     /// The finished light maps, one per `scene.lightmaps` entry (`coverage`: their masks).
-    fn finish(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Vec<LightmapImage> {
+    fn finish(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Vec<post::Finished> {
         let mut offset = 0usize;
         scene
             .lightmaps
@@ -184,6 +191,8 @@ pub struct BakeStats {
     /// when at least two directions were accumulated.
     pub estimated_rel_rmse: Option<f64>,
     pub direct: DirectStats,
+    /// Per light map: covered texels no fragment reached, filled from their neighbours.
+    pub filled_texels: Vec<usize>,
     pub peak_device_bytes: u64,
     /// Per traced texel ([`BakeSettings::trace_texels`]): its accumulated (radiance sum,
     /// count) as the GPU summed them, and as the host summed the same samples in f64.
@@ -201,31 +210,9 @@ impl BakeStats {
     }
 }
 
-/// One finished light map: RGBA f32, row y = 0 first; RGB = E/π, A = coverage.
-#[derive(Clone, Debug)]
-pub struct LightmapImage {
-    pub width: u32,
-    pub height: u32,
-    pub rgba: Vec<f32>,
-    pub covered_texels: usize,
-    /// Covered texels no fragment reached, filled from their neighbours.
-    pub filled_texels: usize,
-}
-
-impl LightmapImage {
-    pub fn texel(&self, x: u32, y: u32) -> [f32; 4] {
-        let i = 4 * (y * self.width + x) as usize;
-        [
-            self.rgba[i],
-            self.rgba[i + 1],
-            self.rgba[i + 2],
-            self.rgba[i + 3],
-        ]
-    }
-}
-
 pub struct BakeOutput {
-    pub lightmaps: Vec<LightmapImage>,
+    /// One per light map of the scene, in its order: RGB = E/π, A = 1 on covered texels.
+    pub lightmaps: Vec<Image>,
     pub plan: BakePlan,
     pub stats: BakeStats,
 }

@@ -6,7 +6,7 @@
 //! charts get the same dilation so that bilinear filtering at chart edges does not pull in
 //! black; they keep alpha 0 so tools can still tell coverage.
 
-use super::LightmapImage;
+use crate::io::Image;
 
 /// How many texel rings of gutter are dilated into.
 pub const GUTTER_DILATION: usize = 4;
@@ -20,8 +20,15 @@ pub struct TexelResults<'a> {
     pub direct: Option<&'a [[f32; 4]]>,
 }
 
+/// One finished light map and how many of its covered texels were filled from neighbours.
+pub struct Finished {
+    /// RGB = E/π, A = 1 on covered texels (0 on gutters, which hold dilated values).
+    pub image: Image,
+    pub filled_texels: usize,
+}
+
 /// E/π per covered texel = bundles' Σ radiance / Σ count + direct; then holes and gutters.
-pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) -> LightmapImage {
+pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) -> Finished {
     let (w, h) = (width as usize, height as usize);
     let n = w * h;
     // The bundles' part: None where a covered texel got no fragment (a hole).
@@ -87,18 +94,15 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
         rgba[4 * i..4 * i + 3].copy_from_slice(&v);
         rgba[4 * i + 3] = if covered[i] { 1.0 } else { 0.0 };
     }
-    LightmapImage {
-        width,
-        height,
-        rgba,
-        covered_texels: covered.iter().filter(|&&c| c).count(),
+    Finished {
+        image: Image::new(width, height, rgba),
         filled_texels,
     }
 }
 
 /// Relative RMSE of `baked` against `reference` over the reference's covered texels, all
 /// maps and RGB channels together: sqrt(mean (b - r)²) / mean(r).
-pub fn relative_rmse(baked: &[LightmapImage], reference: &[LightmapImage]) -> f64 {
+pub fn relative_rmse(baked: &[Image], reference: &[Image]) -> f64 {
     let (mut squares, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
     for (b, r) in baked.iter().zip(reference) {
         for (tb, tr) in b.rgba.chunks_exact(4).zip(r.rgba.chunks_exact(4)) {
@@ -169,8 +173,8 @@ mod tests {
             &covered,
         );
         // Texel 1 had no fragment: its bundle part comes from texel 0, its direct part is its own.
-        assert_eq!(both.texel(0, 0), [1.5, 1.25, 1.0, 1.0]);
-        assert_eq!(both.texel(1, 0), [4.0, 4.0, 4.0, 1.0]);
+        assert_eq!(both.image.texel(0, 0), [1.5, 1.25, 1.0, 1.0]);
+        assert_eq!(both.image.texel(1, 0), [4.0, 4.0, 4.0, 1.0]);
         let alone = finish(
             2,
             1,
@@ -180,7 +184,7 @@ mod tests {
             },
             &covered,
         );
-        assert_eq!(alone.texel(1, 0), [3.0, 3.0, 3.0, 1.0]);
+        assert_eq!(alone.image.texel(1, 0), [3.0, 3.0, 3.0, 1.0]);
         assert_eq!(alone.filled_texels, 0);
     }
 
@@ -190,10 +194,10 @@ mod tests {
         let texels = [[2.0, 4.0, 6.0, 2.0], [0.0; 4], [6.0, 6.0, 6.0, 3.0]];
         let covered = [true, true, true];
         let img = finish(3, 1, bundles_only(&texels), &covered);
-        assert_eq!(img.texel(0, 0), [1.0, 2.0, 3.0, 1.0]);
-        assert_eq!(img.texel(1, 0), [1.5, 2.0, 2.5, 1.0]);
+        assert_eq!(img.image.texel(0, 0), [1.0, 2.0, 3.0, 1.0]);
+        assert_eq!(img.image.texel(1, 0), [1.5, 2.0, 2.5, 1.0]);
         assert_eq!(img.filled_texels, 1);
-        assert_eq!(img.covered_texels, 3);
+        assert_eq!(img.image.covered_texels(), 3);
     }
 
     #[test]
@@ -204,8 +208,12 @@ mod tests {
         covered[0] = true;
         let img = finish(8, 1, bundles_only(&texels), &covered);
         for x in 1..=GUTTER_DILATION as u32 {
-            assert_eq!(img.texel(x, 0), [3.0, 3.0, 3.0, 0.0], "gutter texel {x}");
+            assert_eq!(
+                img.image.texel(x, 0),
+                [3.0, 3.0, 3.0, 0.0],
+                "gutter texel {x}"
+            );
         }
-        assert_eq!(img.texel(GUTTER_DILATION as u32 + 1, 0), [0.0; 4]);
+        assert_eq!(img.image.texel(GUTTER_DILATION as u32 + 1, 0), [0.0; 4]);
     }
 }

@@ -7,7 +7,7 @@ use anyhow::{Context as _, Result};
 use clap::ValueEnum;
 
 use super::{default_lightmap_res, load_scene, open_context, run_bake};
-use bundlebake::bake::{BakePlan, BakeSettings, Sampler};
+use bundlebake::bake::{manifest, BakePlan, BakeSettings, Sampler};
 use bundlebake::io;
 
 fn defaults() -> BakeSettings {
@@ -184,7 +184,7 @@ fn write_outputs(
     }
     io::write_json(
         &out_dir.join("manifest.json"),
-        &io::manifest(scene, settings, output, device),
+        &manifest::manifest(scene, settings, output, device),
     )
 }
 

@@ -52,9 +52,8 @@ impl RenderCommand {
         let view = self.view(&scene)?;
         let lightmaps = render::read_lightmaps(&scene, &self.lightmaps)?;
         let ctx = open_context(self.device.clone())?;
-        let picture = render::render(&ctx, &scene, &lightmaps, &view, size)?;
+        let image = render::render(&ctx, &scene, &lightmaps, &view, size)?;
         check_validation(&ctx)?;
-        let image = picture.to_image();
         io::write_preview_png(&self.output, &image)?;
         if let Some(exr) = &self.exr {
             io::write_exr(exr, &image)?;

@@ -1,17 +1,16 @@
-//! Output files: light maps as EXR, previews as PNG, the bake manifest as JSON.
+//! Files: images ([`Image`]) as EXR and PNG previews, JSON; nothing here knows about Vulkan
+//! or the bake.
 //!
 //! Every file is written to a temporary name beside its destination and renamed into place
 //! only when complete, so a failed or interrupted bake never leaves a partial file under the
-//! final name. Nothing here knows about Vulkan.
+//! final name.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result};
 
-use crate::bake::LightmapImage;
-
-mod manifest;
-pub use manifest::manifest;
+pub mod image;
+pub use image::Image;
 
 /// Writes `path` via `path.tmp` and a rename; `write` produces the temporary file.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
@@ -35,7 +34,7 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
 /// threads, and with its default `LineOrder::Unspecified` it writes each block (and its
 /// offset-table entry) as soon as its thread finishes, so the same pixels gave files that
 /// differed from run to run. Same seed, same bytes.
-pub fn write_exr(path: &Path, image: &LightmapImage) -> Result<()> {
+pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
     use exr::prelude::*;
     write_atomically(path, |tmp| {
         let w = image.width as usize;
@@ -60,7 +59,7 @@ pub fn write_exr(path: &Path, image: &LightmapImage) -> Result<()> {
 }
 
 /// Reads an RGBA EXR back (for tests and tools): (width, height, rgba).
-pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+pub fn read_exr(path: &Path) -> Result<Image> {
     use exr::prelude::*;
     let image = read_first_rgba_layer_from_file(
         path,
@@ -77,7 +76,8 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
     )
     .with_context(|| format!("reading EXR '{}'", path.display()))?;
     let size = image.layer_data.size;
-    Ok((
+    // (`exr::prelude` has an `Image` of its own.)
+    Ok(self::Image::new(
         size.width() as u32,
         size.height() as u32,
         image.layer_data.channel_data.pixels.1,
@@ -85,7 +85,7 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
 }
 
 /// Exposure that maps the 99th percentile of covered texels to 0.8 before tone mapping.
-fn preview_exposure(image: &LightmapImage) -> f32 {
+fn preview_exposure(image: &Image) -> f32 {
     let mut lum: Vec<f32> = image
         .rgba
         .chunks_exact(4)
@@ -118,7 +118,7 @@ fn srgb_encode(linear: f32) -> u8 {
 
 /// A tone-mapped sRGB preview: auto exposure, Reinhard, uncovered texels dimmed to a grey
 /// checkerboard so charts stand out.
-pub fn write_preview_png(path: &Path, image: &LightmapImage) -> Result<()> {
+pub fn write_preview_png(path: &Path, image: &Image) -> Result<()> {
     let exposure = preview_exposure(image);
     let (w, h) = (image.width as usize, image.height as usize);
     let mut rgb = Vec::with_capacity(w * h * 3);
@@ -167,14 +167,8 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
 mod tests {
     use super::*;
 
-    fn image() -> LightmapImage {
-        LightmapImage {
-            width: 3,
-            height: 2,
-            rgba: (0..24).map(|i| i as f32 * 0.25).collect(),
-            covered_texels: 6,
-            filled_texels: 0,
-        }
+    fn image() -> Image {
+        Image::new(3, 2, (0..24).map(|i| i as f32 * 0.25).collect())
     }
 
     #[test]
@@ -183,9 +177,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("map.exr");
         write_exr(&path, &image()).unwrap();
-        let (w, h, rgba) = read_exr(&path).unwrap();
-        assert_eq!((w, h), (3, 2));
-        assert_eq!(rgba, image().rgba);
+        assert_eq!(read_exr(&path).unwrap(), image());
         assert!(!dir.join("map.exr.tmp").exists());
         write_preview_png(&dir.join("map.png"), &image()).unwrap();
         let decoder = png::Decoder::new(std::fs::File::open(dir.join("map.png")).unwrap());
@@ -203,15 +195,13 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("bundlebake-io-order-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (width, height) = (320, 256);
-        let image = LightmapImage {
+        let image = Image::new(
             width,
             height,
-            rgba: (0..4 * width * height)
+            (0..4 * width * height)
                 .map(|i| ((i as u64 * 2654435761) % 1000) as f32 * (i % 7) as f32)
                 .collect(),
-            covered_texels: (width * height) as usize,
-            filled_texels: 0,
-        };
+        );
         let path = dir.join("map.exr");
         write_exr(&path, &image).unwrap();
         let first = std::fs::read(&path).unwrap();

@@ -12,9 +12,9 @@ use std::sync::Arc;
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat4, Vec3, Vec4};
 
-use crate::bake::LightmapImage;
 use crate::gpu::surface::{self, SurfacePipelines};
 use crate::gpu::{GpuScene, SurfacePush};
+use crate::io::Image;
 use crate::scene::{Camera, Scene};
 use crate::vk::shaders::{self, shared};
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, UploadUsage};
@@ -83,29 +83,7 @@ impl View {
     }
 }
 
-/// A rendered picture: linear radiance per pixel, row 0 at the top; A = 1 where a surface
-/// was drawn.
-pub struct Rendered {
-    pub width: u32,
-    pub height: u32,
-    pub rgba: Vec<f32>,
-}
-
-impl Rendered {
-    /// As a [`LightmapImage`] (the preview writers take one; alpha marks drawn pixels).
-    pub fn to_image(&self) -> LightmapImage {
-        LightmapImage {
-            width: self.width,
-            height: self.height,
-            rgba: self.rgba.clone(),
-            covered_texels: self.rgba.chunks_exact(4).filter(|p| p[3] > 0.0).count(),
-            filled_texels: 0,
-        }
-    }
-}
-
-/// The preview renderer's pipelines (exposed so tests can compare their SPIR-V with the
-/// bake's).
+/// The preview renderer's pipelines: the shared surface pipelines with `glsl/render.frag`.
 pub fn pipelines(
     ctx: &Arc<Context>,
     layout: &BindingLayout,
@@ -126,10 +104,10 @@ pub fn pipelines(
 pub fn render(
     ctx: &Arc<Context>,
     scene: &Scene,
-    lightmaps: &[LightmapImage],
+    lightmaps: &[Image],
     view: &View,
     size: [u32; 2],
-) -> Result<Rendered> {
+) -> Result<Image> {
     let [width, height] = size;
     let max = ctx
         .info
@@ -214,15 +192,11 @@ pub fn render(
     for y in (0..height as usize).rev() {
         rgba.extend_from_slice(&raw[y * row..(y + 1) * row]);
     }
-    Ok(Rendered {
-        width,
-        height,
-        rgba,
-    })
+    Ok(Image::new(width, height, rgba))
 }
 
 /// Reads a bake's light maps (`DIR/<name>.exr`) for `scene`, checking names and sizes.
-pub fn read_lightmaps(scene: &Scene, dir: &std::path::Path) -> Result<Vec<LightmapImage>> {
+pub fn read_lightmaps(scene: &Scene, dir: &std::path::Path) -> Result<Vec<Image>> {
     scene
         .lightmaps
         .iter()
@@ -236,16 +210,7 @@ pub fn read_lightmaps(scene: &Scene, dir: &std::path::Path) -> Result<Vec<Lightm
                     dir.display()
                 );
             }
-            let (w, h, rgba) =
-                crate::io::read_exr(&path).with_context(|| format!("light map '{}'", desc.name))?;
-            let covered_texels = rgba.chunks_exact(4).filter(|t| t[3] > 0.0).count();
-            Ok(LightmapImage {
-                width: w,
-                height: h,
-                rgba,
-                covered_texels,
-                filled_texels: 0,
-            })
+            crate::io::read_exr(&path).with_context(|| format!("light map '{}'", desc.name))
         })
         .collect()
 }

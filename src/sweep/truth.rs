@@ -21,8 +21,7 @@ use anyhow::{bail, Context as _, Result};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::bake::LightmapImage;
-use crate::io;
+use crate::io::{self, Image};
 use crate::reference::{self, ReferenceMap, ReferenceSettings};
 use crate::scene::{lightmap, Scene};
 
@@ -332,7 +331,11 @@ fn load_cache(dir: &Path, scene: &Scene, key: &CacheKey) -> Result<Vec<Reference
         .iter()
         .map(|lm| {
             let read = |file: String| -> Result<Vec<f32>> {
-                let (w, h, rgba) = io::read_exr(&dir.join(&file))?;
+                let Image {
+                    width: w,
+                    height: h,
+                    rgba,
+                } = io::read_exr(&dir.join(&file))?;
                 if (w, h) != (lm.width, lm.height) {
                     bail!(
                         "'{file}' is {w}x{h}, light map '{}' {}x{}",
@@ -368,16 +371,13 @@ fn store_cache(dir: &Path, scene: &Scene, key: &CacheKey, maps: &[ReferenceMap])
     }
     let mut entries = Vec::new();
     for (lm, map) in scene.lightmaps.iter().zip(maps) {
-        let image = |rgb: &[[f64; 3]], alpha: &dyn Fn(usize) -> f32| LightmapImage {
-            width: map.width,
-            height: map.height,
-            rgba: rgb
+        let image = |rgb: &[[f64; 3]], alpha: &dyn Fn(usize) -> f32| {
+            let rgba = rgb
                 .iter()
                 .enumerate()
                 .flat_map(|(i, v)| [v[0] as f32, v[1] as f32, v[2] as f32, alpha(i)])
-                .collect(),
-            covered_texels: map.covered.iter().filter(|&&c| c).count(),
-            filled_texels: 0,
+                .collect();
+            Image::new(map.width, map.height, rgba)
         };
         let covered = |i: usize| if map.covered[i] { 1.0 } else { 0.0 };
         let uv = |i: usize| map.uv_coverage[i] as f32;

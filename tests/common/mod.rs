@@ -9,7 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use bundlebake::bake::{bake, BakeOutput, BakeSettings, LightmapImage};
+use bundlebake::bake::{bake, BakeOutput, BakeSettings};
+use bundlebake::io::Image;
 use bundlebake::scene::builder::SceneBuilder;
 use bundlebake::scene::{load, LoadOptions, Scene};
 use bundlebake::vk::{Context, ContextDesc};
@@ -88,8 +89,8 @@ pub fn relative_rmse(pairs: impl IntoIterator<Item = (f64, f64)>) -> f64 {
 pub struct Comparison<'a> {
     /// Names the output folder: `target/test-output/<test>/`.
     pub test: String,
-    pub actual: &'a [LightmapImage],
-    pub expected: Vec<LightmapImage>,
+    pub actual: &'a [Image],
+    pub expected: Vec<Image>,
 }
 
 /// Mean of the compared values, worst relative deviation |actual − expected| / expected, and
@@ -105,7 +106,7 @@ impl<'a> Comparison<'a> {
     /// Against `expected_rgb(map, x, y)` where it is `Some`, not compared elsewhere; only
     /// texels covered in `actual` are asked about.
     pub fn per_texel(
-        actual: &'a [LightmapImage],
+        actual: &'a [Image],
         expected_rgb: impl Fn(usize, u32, u32) -> Option<[f32; 3]>,
     ) -> Self {
         let expected = actual
@@ -135,12 +136,12 @@ impl<'a> Comparison<'a> {
     }
 
     /// Against one value on every covered texel of every map.
-    pub fn constant(actual: &'a [LightmapImage], value: f32) -> Self {
+    pub fn constant(actual: &'a [Image], value: f32) -> Self {
         Self::per_texel(actual, |_, _, _| Some([value; 3]))
     }
 
     /// Against a reference bake (or other maps) of the same layout, where those are covered.
-    pub fn reference(actual: &'a [LightmapImage], reference: &[LightmapImage]) -> Self {
+    pub fn reference(actual: &'a [Image], reference: &[Image]) -> Self {
         assert_eq!(actual.len(), reference.len(), "different numbers of maps");
         Self {
             test: test_name(),
@@ -208,14 +209,8 @@ impl<'a> Comparison<'a> {
     }
 }
 
-fn image(width: u32, height: u32, rgba: Vec<f32>) -> LightmapImage {
-    LightmapImage {
-        width,
-        height,
-        covered_texels: 0,
-        filled_texels: 0,
-        rgba,
-    }
+fn image(width: u32, height: u32, rgba: Vec<f32>) -> Image {
+    Image::new(width, height, rgba)
 }
 
 /// The running test's name (libtest names each test's thread after it).
@@ -239,11 +234,7 @@ pub fn test_output_dir(test: &str) -> PathBuf {
 /// Writes `map<i>-actual.exr`, `map<i>-expected.exr` and `map<i>-difference.exr` (actual −
 /// expected, signed, zero where nothing was compared) for each map, under
 /// `target/test-output/<test>/`, and returns that folder.
-pub fn write_comparison_images(
-    test: &str,
-    actual: &[LightmapImage],
-    expected: &[LightmapImage],
-) -> PathBuf {
+pub fn write_comparison_images(test: &str, actual: &[Image], expected: &[Image]) -> PathBuf {
     let dir = test_output_dir(test);
     for (i, (a, e)) in actual.iter().zip(expected).enumerate() {
         let difference: Vec<f32> = a

@@ -1,10 +1,14 @@
-//! `manifest.json`: what was baked, from what, on which device, and how.
+//! `manifest.json`: what was baked, from what, on which device, and how. It lives with the
+//! bake it describes (`io` only writes JSON and knows nothing of the bake).
 //!
 //! The layout is a set of `#[derive(Serialize)]` structs borrowing from the bake, so the
 //! file's shape can be read from the types (and a typo in a key is a compile error in the
 //! readers that share them, not a silent `null`). Keys are written sorted, as before.
 
 use serde::Serialize;
+
+use super::{BakeOutput, BakeSettings};
+use crate::scene::Scene;
 
 const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
 const CONTENTS: &str = "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel";
@@ -90,9 +94,9 @@ struct Pass<'a> {
 }
 
 fn bake_section<'a>(
-    scene: &crate::scene::Scene,
-    settings: &crate::bake::BakeSettings,
-    output: &'a crate::bake::BakeOutput,
+    scene: &Scene,
+    settings: &BakeSettings,
+    output: &'a BakeOutput,
     device: &'a str,
 ) -> Bake<'a> {
     let s = &output.stats;
@@ -150,24 +154,25 @@ fn bake_section<'a>(
 /// The bake manifest: per light map its nodes, meshes, file and coverage; per bake the
 /// device, settings, plan and figures.
 pub fn manifest(
-    scene: &crate::scene::Scene,
-    settings: &crate::bake::BakeSettings,
-    output: &crate::bake::BakeOutput,
+    scene: &Scene,
+    settings: &BakeSettings,
+    output: &BakeOutput,
     device: &str,
 ) -> serde_json::Value {
     let lightmaps = scene
         .lightmaps
         .iter()
         .zip(&output.lightmaps)
-        .map(|(desc, image)| Lightmap {
+        .zip(&output.stats.filled_texels)
+        .map(|((desc, image), &filled_texels)| Lightmap {
             name: &desc.name,
             file: format!("{}.exr", desc.name),
             preview: format!("{}.png", desc.name),
             nodes: &desc.nodes,
             meshes: &desc.meshes,
             resolution: [desc.width, desc.height],
-            covered_texels: image.covered_texels,
-            filled_texels: image.filled_texels,
+            covered_texels: image.covered_texels(),
+            filled_texels,
             contents: CONTENTS,
         })
         .collect();
