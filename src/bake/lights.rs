@@ -11,9 +11,10 @@
 //! coordinate place the point, which keeps points on one quad evenly spread.
 
 use bytemuck::{Pod, Zeroable};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use super::sampling::directions::{radical_inverse, SplitMix64};
+use crate::scene::texture::TextureRef;
 use crate::scene::{LightKind, Scene};
 use crate::vk::shaders::shared;
 
@@ -62,8 +63,13 @@ struct EmissiveTriangle {
     corners: [Vec3; 3],
     normal: Vec3,
     area: f32,
+    /// The material's emitted radiance (its factor when textured).
     emission: Vec3,
     double_sided: bool,
+    /// An `emissiveTexture` and the corners' UVs it reads: a sample's radiance is the
+    /// factor times the texture at its point (the triangle is still picked by the factor,
+    /// an upper bound, so every emitting point keeps a non-zero density).
+    texture: Option<(TextureRef, [Vec2; 3])>,
 }
 
 /// The scene's emissive triangles, each once: an exact duplicate (same corners, same facing,
@@ -94,12 +100,17 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
             if !seen.insert(key(&corners, cross.normalize())) {
                 continue;
             }
+            let texture = material.emissive_texture.map(|t| {
+                let uv = t.uvs(instance);
+                (t, [tri[0], tri[1], tri[2]].map(|i| uv[i as usize]))
+            });
             out.push(EmissiveTriangle {
                 corners,
                 normal: cross.normalize(),
                 area,
                 emission: material.emission,
                 double_sided: material.double_sided,
+                texture,
             });
         }
     }
@@ -197,7 +208,14 @@ pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -
             // Lift the point off its own surface so the emitter does not shadow itself; the
             // near plane sits below the lift.
             let lift = 1e-3 * tri.area.sqrt() + 1e-6 * scene_scale;
-            let weight = tri.emission * (tri.area / (probability * n) as f32);
+            let emission = match &tri.texture {
+                Some((t, uv)) => {
+                    let at = uv[0] * (1.0 - a) + uv[1] * (a * (1.0 - b)) + uv[2] * (a * b);
+                    tri.emission * t.sample(&scene.textures, at)
+                }
+                None => tri.emission,
+            };
+            let weight = emission * (tri.area / (probability * n) as f32);
             let mut light = GpuLight {
                 position: [0.0; 4],
                 axis: [0.0, 0.0, 0.0, shared::LIGHT_AREA_SAMPLE as f32],
@@ -297,6 +315,8 @@ mod tests {
                 emission: Vec3::from(emission),
                 double_sided: false,
                 tessellation: None,
+                base_color_texture: None,
+                emissive_texture: None,
             }],
             instances: vec![Instance {
                 node: "light".into(),
@@ -320,6 +340,7 @@ mod tests {
             environment_map: None,
             lights: Vec::new(),
             height_maps: Vec::new(),
+            textures: Vec::new(),
             cameras: Vec::new(),
             bounds,
             expected: None,
@@ -366,6 +387,54 @@ mod tests {
         assert!(
             (mean.x - 1.0).abs() < 0.02 && (mean.z - 0.5).abs() < 0.02,
             "{mean}"
+        );
+    }
+
+    #[test]
+    fn samples_on_a_textured_emitter_carry_the_texture_at_their_points() {
+        use crate::scene::texture::{TextureImage, TextureRef, Wrap};
+        // The 2 x 1 m quad again, radiance factor 2, its emissive texture black for u < 1/2
+        // and white beyond (nearest): samples on the black half carry nothing, and the sum
+        // is the power of the white half, 2 · 1 m².
+        let corners = [
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
+        let mut scene = quad_scene([2.0; 3], corners);
+        scene.instances[0].uv0 = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+            .map(glam::Vec2::from)
+            .to_vec();
+        scene.textures.push(TextureImage {
+            name: "halves".into(),
+            width: 2,
+            height: 1,
+            texels: vec![Vec3::ZERO, Vec3::ONE],
+        });
+        scene.materials[0].emissive_texture = Some(TextureRef {
+            image: 0,
+            tex_coord: 0,
+            wrap: [Wrap::ClampToEdge; 2],
+            nearest: true,
+            transform: None,
+        });
+        let samples = emitter_samples(&scene, &[true], 256, 3);
+        let mut sum = Vec3::ZERO;
+        for s in &samples {
+            let power = Vec3::from_slice(&s.power[..3]);
+            let bright = s.position[0] > 1.0;
+            assert!(
+                bright == (power.x > 0.0),
+                "x {} power {power}",
+                s.position[0]
+            );
+            sum += power;
+        }
+        // Stratified points: within one sample's weight (2 · 2 m² / 256) of the exact 2.
+        assert!(
+            (sum - Vec3::splat(2.0)).abs().max_element() < 4.0 / 256.0 + 1e-4,
+            "{sum}"
         );
     }
 

@@ -47,6 +47,11 @@ pub struct MaterialDesc {
     pub double_sided: bool,
     /// Written verbatim as the material's `extras`.
     pub extras: Option<Value>,
+    /// glTF texture index (from [`SceneBuilder::rgb_texture`]) written as
+    /// `baseColorTexture`, read with TEXCOORD_0; `albedo` is then its factor.
+    pub base_color_texture: Option<usize>,
+    /// Likewise `emissiveTexture`, with `emission` its factor.
+    pub emissive_texture: Option<usize>,
 }
 
 impl MaterialDesc {
@@ -58,6 +63,8 @@ impl MaterialDesc {
             emission: [0.0; 3],
             double_sided: false,
             extras: None,
+            base_color_texture: None,
+            emissive_texture: None,
         }
     }
 
@@ -304,6 +311,22 @@ impl SceneBuilder {
             encoder.set_depth(png::BitDepth::Eight);
             let mut writer = encoder.write_header().expect("PNG header");
             writer.write_image_data(values).expect("PNG data");
+        }
+        self.textures.push(bytes);
+        self.textures.len() - 1
+    }
+
+    /// Adds an 8-bit sRGB colour texture (`rgb` row by row, three bytes a pixel, row 0 at
+    /// v = 0), embedded as a PNG data URI; returns its glTF texture index.
+    pub fn rgb_texture(&mut self, width: u32, height: u32, rgb: &[u8]) -> usize {
+        assert_eq!(rgb.len(), (3 * width * height) as usize, "texture size");
+        let mut bytes = Vec::new();
+        {
+            let mut encoder = png::Encoder::new(&mut bytes, width, height);
+            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_depth(png::BitDepth::Eight);
+            let mut writer = encoder.write_header().expect("PNG header");
+            writer.write_image_data(rgb).expect("PNG data");
         }
         self.textures.push(bytes);
         self.textures.len() - 1

@@ -183,7 +183,7 @@ struct Footprint {
 }
 
 /// Barycentric coordinates of `q` in triangle `t` (which must have area).
-fn barycentric(t: [Vec2; 3], q: Vec2) -> [f32; 3] {
+pub(super) fn barycentric(t: [Vec2; 3], q: Vec2) -> [f32; 3] {
     let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
     let b1 = (q - t[0]).perp_dot(t[2] - t[0]) / area;
     let b2 = (t[1] - t[0]).perp_dot(q - t[0]) / area;
@@ -246,7 +246,7 @@ fn clipped_to_texel(t: [Vec2; 3], x: u32, y: u32) -> (f32, Vec2) {
 
 /// Texels (x, y) of a `w` × `h` map whose square the triangle `t` (in texel units) touches:
 /// conservative rasterization, the one definition of coverage every pass shares.
-fn touched_texels(t: [Vec2; 3], w: u32, h: u32) -> impl Iterator<Item = (u32, u32)> {
+pub(super) fn touched_texels(t: [Vec2; 3], w: u32, h: u32) -> impl Iterator<Item = (u32, u32)> {
     let scale = Vec2::new(w as f32, h as f32);
     let lo = t[0].min(t[1]).min(t[2]).floor().max(Vec2::ZERO);
     let hi = t[0].max(t[1]).max(t[2]).ceil().min(scale);
@@ -260,7 +260,7 @@ fn touched_texels(t: [Vec2; 3], w: u32, h: u32) -> impl Iterator<Item = (u32, u3
 }
 
 /// The point of triangle `t` nearest `p` and its barycentric coordinates.
-fn closest_point_in_triangle(t: [Vec2; 3], p: Vec2) -> (Vec2, [f32; 3]) {
+pub(super) fn closest_point_in_triangle(t: [Vec2; 3], p: Vec2) -> (Vec2, [f32; 3]) {
     let inside = barycentric(t, p);
     if inside.iter().all(|&b| b >= 0.0) {
         return (p, inside);

@@ -14,6 +14,7 @@ pub mod gltf;
 pub mod library;
 pub mod lightmap;
 pub mod tessellation;
+pub mod texture;
 
 use std::path::PathBuf;
 
@@ -21,6 +22,7 @@ use glam::{Vec2, Vec3};
 
 use environment::EnvironmentMap;
 use tessellation::{HeightMap, Tessellation};
+use texture::{TextureImage, TextureRef};
 
 pub use self::gltf::{load, LoadOptions, MAX_LIGHTMAP_RES};
 
@@ -36,6 +38,10 @@ pub struct Material {
     pub double_sided: bool,
     /// Hardware tessellation the material asks for (its extras).
     pub tessellation: Option<Tessellation>,
+    /// `baseColorTexture`: the albedo is [`Material::albedo`] times this texture.
+    pub base_color_texture: Option<TextureRef>,
+    /// `emissiveTexture`: the emission is [`Material::emission`] times this texture.
+    pub emissive_texture: Option<TextureRef>,
 }
 
 /// One triangle primitive of one node, transformed to world space.
@@ -162,6 +168,8 @@ pub struct Scene {
     pub lights: Vec<PunctualLight>,
     /// Height maps that tessellated materials displace by.
     pub height_maps: Vec<HeightMap>,
+    /// Colour images that materials' textures read ([`TextureRef::image`]), linear.
+    pub textures: Vec<TextureImage>,
     /// Perspective cameras of the glTF (for the preview renderer).
     pub cameras: Vec<Camera>,
     pub bounds: Aabb,

@@ -439,6 +439,14 @@ pub fn scene_hash(scene: &Scene) -> u64 {
     for m in &scene.materials {
         h.f32s(m.albedo.to_array().into_iter().chain(m.emission.to_array()));
         h.u64(m.double_sided as u64);
+        // Textures only where there are some, so untextured scenes keep their cached hashes.
+        if m.base_color_texture.is_some() || m.emissive_texture.is_some() {
+            h.bytes(format!("{:?}", (m.base_color_texture, m.emissive_texture)).as_bytes());
+        }
+    }
+    for t in &scene.textures {
+        h.u64(((t.width as u64) << 32) | t.height as u64);
+        h.f32s(t.texels.iter().flat_map(|c| c.to_array()));
     }
     h.u64(scene.instances.len() as u64);
     for inst in &scene.instances {
@@ -446,6 +454,10 @@ pub fn scene_hash(scene: &Scene) -> u64 {
         h.u64(inst.positions.len() as u64);
         h.f32s(inst.positions.iter().flat_map(|p| p.to_array()));
         h.f32s(inst.lightmap_uvs.iter().flat_map(|p| p.to_array()));
+        let m = &scene.materials[inst.material];
+        if m.base_color_texture.is_some() || m.emissive_texture.is_some() {
+            h.f32s(inst.uv0.iter().flat_map(|p| p.to_array()));
+        }
         h.u64(inst.indices.len() as u64);
         for &i in &inst.indices {
             h.bytes(&i.to_le_bytes());

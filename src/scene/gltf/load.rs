@@ -14,8 +14,10 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat4, Vec3};
 
 use super::extras::{bundlebake_extras, environment, expected};
+use super::textures::{with_material_names, Textures};
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
+use crate::scene::texture::TextureImage;
 use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
 
 /// Options that come from the command line rather than the file.
@@ -42,8 +44,10 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     if !path.exists() {
         bail!("scene file '{display}' does not exist");
     }
-    let gltf = gltf::Gltf::open(path)
-        .map_err(|e| anyhow!("'{display}' is not a readable glTF 2.0 file: {e}"))?;
+    let gltf = gltf::Gltf::open(path).map_err(|e| {
+        let e = with_material_names(path, &e.to_string());
+        anyhow!("'{display}' is not a readable glTF 2.0 file: {e}")
+    })?;
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&gltf.document, Some(base), gltf.blob.clone())
         .map_err(|e| anyhow!("'{display}': cannot load buffers: {e}"))?;
@@ -56,7 +60,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         Some(v) => environment(v, base).with_context(|| format!("'{display}'"))?,
         None => (Vec3::ZERO, None),
     };
-    let (materials, height_maps) = materials(doc, base, &buffers, &display)?;
+    let (materials, height_maps, textures) = materials(doc, base, &buffers, &display)?;
 
     let scene = doc
         .default_scene()
@@ -107,6 +111,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         environment_map,
         lights,
         height_maps,
+        textures,
         cameras,
         bounds,
         expected,
@@ -114,13 +119,15 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
 }
 
 /// The document's materials followed by glTF's default one (white, not emissive,
-/// single-sided), and the height maps their tessellation extras refer to.
+/// single-sided), the height maps their tessellation extras refer to and the colour images
+/// their textures read ([`super::textures`]).
 fn materials(
     doc: &gltf::Document,
     base: &Path,
     buffers: &[gltf::buffer::Data],
     display: &str,
-) -> Result<(Vec<Material>, Vec<HeightMap>)> {
+) -> Result<(Vec<Material>, Vec<HeightMap>, Vec<TextureImage>)> {
+    let mut textures = Textures::new(base, buffers);
     let mut height_maps: Vec<HeightMap> = Vec::new();
     let mut height_map_of = |texture_index: usize| -> Result<usize> {
         if let Some(k) = height_maps.iter().position(|h| h.texture == texture_index) {
@@ -157,12 +164,24 @@ fn materials(
                 ),
                 None => None,
             };
+            let mut texture = |info: Option<gltf::texture::Info>, slot: &str| {
+                info.map(|info| textures.reference(&info, slot))
+                    .transpose()
+                    .with_context(|| format!("'{display}': material '{name}'"))
+            };
+            let base_color_texture = texture(
+                m.pbr_metallic_roughness().base_color_texture(),
+                "baseColorTexture",
+            )?;
+            let emissive_texture = texture(m.emissive_texture(), "emissiveTexture")?;
             Ok(Material {
                 name,
                 albedo: albedo.clamp(Vec3::ZERO, Vec3::ONE),
                 emission,
                 double_sided: m.double_sided(),
                 tessellation,
+                base_color_texture,
+                emissive_texture,
             })
         })
         .collect::<Result<_>>()?;
@@ -172,8 +191,10 @@ fn materials(
         emission: Vec3::ZERO,
         double_sided: false,
         tessellation: None,
+        base_color_texture: None,
+        emissive_texture: None,
     });
-    Ok((materials, height_maps))
+    Ok((materials, height_maps, textures.images))
 }
 
 /// Groups instances into light maps, by atlas name when given, else one per node; names

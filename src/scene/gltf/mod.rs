@@ -9,6 +9,7 @@
 
 mod extras;
 pub mod load;
+mod textures;
 mod walk;
 pub mod write;
 

@@ -213,11 +213,13 @@ fn material(m: &MaterialDesc) -> Material {
         name: Some(m.name.clone()),
         pbr_metallic_roughness: PbrMetallicRoughness {
             base_color_factor: PbrBaseColorFactor([r, g, b, 1.0].map(exact)),
+            base_color_texture: m.base_color_texture.map(texture_info),
             metallic_factor: StrengthFactor(0.0),
             roughness_factor: StrengthFactor(1.0),
             ..Default::default()
         },
         emissive_factor: EmissiveFactor(factor.map(exact)),
+        emissive_texture: m.emissive_texture.map(texture_info),
         double_sided: m.double_sided,
         extensions: strength.map(|s| extensions::material::Material {
             emissive_strength: Some(EmissiveStrength {
@@ -309,6 +311,16 @@ fn png_image(png: &[u8]) -> image::Image {
         mime_type: None,
         name: None,
         uri: Some(format!("data:image/png;base64,{}", base64::encode(png))),
+        extensions: None,
+        extras: Default::default(),
+    }
+}
+
+/// A material's reference to texture `texture`, read with TEXCOORD_0.
+fn texture_info(texture: usize) -> texture::Info {
+    texture::Info {
+        index: index(texture),
+        tex_coord: 0,
         extensions: None,
         extras: Default::default(),
     }
