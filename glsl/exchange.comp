@@ -63,14 +63,13 @@ vec3 irradiance_estimate(uint texel) {
 // Radiance that `source` sends along the line towards `receiver`, which looks at it.
 vec3 radiance_towards(Fragment receiver, Fragment source) {
     uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
-    vec4 albedo = materials[2u * material];
     // Emitters the direct pass sampled (w = 1) reach receivers through light sampling.
-    vec4 emitted = materials[2u * material + 1u];
-    vec3 emission = emitted.w != 0.0 ? vec3(0.0) : emitted.xyz;
+    vec3 emission = materials[2u * material + 1u].w != 0.0
+        ? vec3(0.0) : surface_emission(material, source.texel);
     if (faces_camera(source) != faces_camera(receiver)) {
-        return emission + albedo.rgb * irradiance_estimate(source.texel);
+        return emission + surface_albedo(material, source.texel) * irradiance_estimate(source.texel);
     }
-    return albedo.w != 0.0 ? emission : vec3(0.0);
+    return (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
 }
 
 // Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.

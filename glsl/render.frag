@@ -4,7 +4,8 @@
 //   pass 0 keeps the nearest depth per pixel (reversed Z: larger is nearer) with atomicMax
 //          on the bit patterns (positive floats order like their bits);
 //   pass 1 shades the fragment that won: albedo x light map (E / pi, bilinear) + emission
-//          on front faces; back faces are black (emission only if double-sided).
+//          on front faces; back faces are black (emission only if double-sided). Textured
+//          albedo and emission are the light-map texel's footprint means (nearest texel).
 #include "surface.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
@@ -36,13 +37,16 @@ void main() {
         return;
     }
     uint material = sp.draw.w & ~DRAW_DEPOSITS;
-    vec4 albedo = materials[2u * material];
-    vec3 emission = materials[2u * material + 1u].rgb;
+    // Textured materials read the texel's footprint mean (the albedo the bake used).
+    ivec2 size = ivec2(sp.draw.y, sp.draw.z);
+    ivec2 t = clamp(ivec2(floor(lightmap_uv * vec2(size))), ivec2(0), size - 1);
+    uint texel = sp.draw.x + uint(t.y * size.x + t.x);
+    vec3 emission = surface_emission(material, texel);
     vec3 radiance;
     if (gl_FrontFacing) {
-        radiance = albedo.rgb * lightmap_lookup(lightmap_uv) + emission;
+        radiance = surface_albedo(material, texel) * lightmap_lookup(lightmap_uv) + emission;
     } else {
-        radiance = albedo.w != 0.0 ? emission : vec3(0.0);
+        radiance = (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
     }
     render_color[index] = vec4(radiance, 1.0);
 }

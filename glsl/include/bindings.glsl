@@ -10,8 +10,9 @@
 #define BINDING_NODES 1
 // One fragment counter per tile; values above the node capacity mean overflow.
 #define BINDING_COUNTERS 2
-// Per material: vec4(albedo, double_sided), vec4(emitted radiance, 1 if the direct pass
-// samples it, else 0).
+// Per material: vec4(albedo, flags: MATERIAL_* bits as a float), vec4(emitted radiance, 1
+// if the direct pass samples it, else 0). A textured material's albedo or emission is
+// read per texel instead (BINDING_TEXEL_ALBEDO, BINDING_TEXEL_EMISSION).
 #define BINDING_MATERIALS 3
 // Per texel: vec4(EMA of gathered radiance sums, EMA of fragment counts); lookups read it.
 #define BINDING_ESTIMATE 4
@@ -52,7 +53,14 @@
 // directions only; against the whole sum it gives two half-bakes whose spread estimates
 // the bake's own error.
 #define BINDING_ACCUM_HALF 20
-#define BINDING_COUNT 21
+// Per texel: vec4(albedo, 0), the material's factor times its baseColorTexture's mean over
+// the texel's footprint (src/scene/texture.rs). Read only for materials with
+// MATERIAL_TEXTURED_ALBEDO; a one-entry dummy when no material is textured.
+#define BINDING_TEXEL_ALBEDO 21
+// Per texel: vec4(emitted radiance, 0), likewise from emissiveTexture, read only for
+// materials with MATERIAL_TEXTURED_EMISSION.
+#define BINDING_TEXEL_EMISSION 22
+#define BINDING_COUNT 23
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
@@ -83,6 +91,10 @@
 #define PASS_ENVIRONMENT_MAP 4u
 // This accumulated direction belongs to the odd half (self-estimated error).
 #define PASS_ODD_HALF 8u
+// Material flags (the w of a material's first vec4, as a float).
+#define MATERIAL_DOUBLE_SIDED 1u
+#define MATERIAL_TEXTURED_ALBEDO 2u
+#define MATERIAL_TEXTURED_EMISSION 4u
 // Shadow-map pixels that no surface reached.
 #define SHADOW_EMPTY 0xffffffffu
 

@@ -18,6 +18,25 @@ layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[];
 layout(std430, set = 0, binding = BINDING_TEXEL_POSITION) readonly buffer TexelPosition { vec4 texel_position[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_NORMAL) readonly buffer TexelNormal { vec4 texel_normal[]; };
 layout(std430, set = 0, binding = BINDING_DIRECT) buffer Direct { vec4 direct[]; };
+layout(std430, set = 0, binding = BINDING_TEXEL_ALBEDO) readonly buffer TexelAlbedo { vec4 texel_albedo[]; };
+layout(std430, set = 0, binding = BINDING_TEXEL_EMISSION) readonly buffer TexelEmission { vec4 texel_emission[]; };
+
+// The material flags (MATERIAL_* bits) of material m.
+uint material_flags(uint m) {
+    return uint(materials[2u * m].w);
+}
+
+// Albedo of the surface texel `texel` of material `m` stands for.
+vec3 surface_albedo(uint m, uint texel) {
+    vec4 a = materials[2u * m];
+    return (uint(a.w) & MATERIAL_TEXTURED_ALBEDO) != 0u ? texel_albedo[texel].rgb : a.rgb;
+}
+
+// Emitted radiance of the surface texel `texel` of material `m` stands for.
+vec3 surface_emission(uint m, uint texel) {
+    return (material_flags(m) & MATERIAL_TEXTURED_EMISSION) != 0u
+        ? texel_emission[texel].rgb : materials[2u * m + 1u].rgb;
+}
 
 // One light sample of the direct pass (mirrored by `bake::lights::GpuLight`).
 struct Light {

@@ -35,6 +35,8 @@ impl GpuBake {
         layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
         layout.bind(shared::BINDING_ENVIRONMENT, &gpu_scene.environment);
         layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
+        layout.bind(shared::BINDING_TEXEL_ALBEDO, &gpu_scene.texel_albedo);
+        layout.bind(shared::BINDING_TEXEL_EMISSION, &gpu_scene.texel_emission);
         texels.bind(&layout);
         let mut commands = Commands::new(ctx, "bake")?;
         texels.clear(&mut commands)?;

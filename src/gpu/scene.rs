@@ -6,7 +6,9 @@ use anyhow::{bail, Result};
 
 use super::surface::VERTEX_FLOATS;
 use crate::scene::tessellation::Tessellation;
-use crate::scene::Scene;
+use crate::scene::texture::{self, TexelMaterials};
+use crate::scene::{Material, Scene};
+use crate::vk::shaders::shared;
 use crate::vk::{Buffer, Context, UploadUsage};
 
 /// One draw of a surface pass: an instance's index range and where its texels live.
@@ -30,6 +32,10 @@ pub struct GpuScene {
     pub materials: Buffer,
     pub environment: Buffer,
     pub height_maps: Buffer,
+    /// Per texel albedo and emission of textured materials (`BINDING_TEXEL_ALBEDO`,
+    /// `BINDING_TEXEL_EMISSION`); one-entry dummies when nothing is textured.
+    pub texel_albedo: Buffer,
+    pub texel_emission: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
 }
@@ -88,12 +94,7 @@ impl GpuScene {
             .zip(sampled)
             .flat_map(|(m, &sampled)| {
                 [
-                    [
-                        m.albedo.x,
-                        m.albedo.y,
-                        m.albedo.z,
-                        if m.double_sided { 1.0 } else { 0.0 },
-                    ],
+                    [m.albedo.x, m.albedo.y, m.albedo.z, material_flags(m) as f32],
                     [
                         m.emission.x,
                         m.emission.y,
@@ -104,16 +105,48 @@ impl GpuScene {
             })
             .collect();
 
+        let texel_materials = texture::texel_materials(scene).unwrap_or_else(|| TexelMaterials {
+            albedo: vec![[0.0; 4]],
+            emission: vec![[0.0; 4]],
+        });
+
         Ok(Self {
             vertices: Buffer::with_data(ctx, "scene vertices", UploadUsage::Vertices, &vertices)?,
             indices: Buffer::with_data(ctx, "scene indices", UploadUsage::Indices, &indices)?,
             materials: Buffer::with_data(ctx, "materials", UploadUsage::Storage, &materials)?,
             environment: environment_buffer(ctx, scene)?,
             height_maps: height_map_buffer(ctx, scene)?,
+            texel_albedo: Buffer::with_data(
+                ctx,
+                "texel albedo",
+                UploadUsage::Storage,
+                &texel_materials.albedo,
+            )?,
+            texel_emission: Buffer::with_data(
+                ctx,
+                "texel emission",
+                UploadUsage::Storage,
+                &texel_materials.emission,
+            )?,
             draws,
             texel_count: texel_count as u32,
         })
     }
+}
+
+/// The `MATERIAL_*` flags of `BINDING_MATERIALS`.
+fn material_flags(m: &Material) -> u32 {
+    let mut flags = 0;
+    if m.double_sided {
+        flags |= shared::MATERIAL_DOUBLE_SIDED;
+    }
+    if m.base_color_texture.is_some() {
+        flags |= shared::MATERIAL_TEXTURED_ALBEDO;
+    }
+    if m.emissive_texture.is_some() {
+        flags |= shared::MATERIAL_TEXTURED_EMISSION;
+    }
+    flags
 }
 
 /// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first
