@@ -33,7 +33,8 @@ impl Tracer<'_> {
             let s = &self.surfaces[hit.triangle as usize];
             let cos_y = -s.normal.dot(dir);
             let front = cos_y > 0.0;
-            let emitted = self.emitted(s, front);
+            let y = origin + dir * hit.t;
+            let emitted = self.emitted(s, y, front);
             if emitted != DVec3::ZERO {
                 // MIS weight of the cosine-sampled direction against next-event estimation.
                 let p_bsdf = n.dot(dir) / PI;
@@ -45,7 +46,7 @@ impl Tracer<'_> {
             if !front || bounce >= self.max_bounces {
                 break;
             }
-            throughput *= self.materials[s.material].albedo;
+            throughput *= self.albedo(s, y);
             bounce += 1;
             if bounce > RR_START {
                 let survive = throughput.max_element().min(RR_MAX_SURVIVAL);
@@ -56,7 +57,7 @@ impl Tracer<'_> {
             } else if throughput == DVec3::ZERO {
                 break;
             }
-            x = origin + dir * hit.t;
+            x = y;
             n = s.normal;
         }
         sum
@@ -91,7 +92,7 @@ impl Tracer<'_> {
         if cos_x <= 0.0 || cos_y.abs() < 1e-12 {
             return DVec3::ZERO;
         }
-        let emitted = self.emitted(s, cos_y > 0.0);
+        let emitted = self.emitted(s, y, cos_y > 0.0);
         if emitted == DVec3::ZERO {
             return DVec3::ZERO;
         }

@@ -8,6 +8,7 @@ use glam::{DVec2, DVec3};
 use super::bvh::Bvh;
 use super::sampling::area;
 use super::Lighting;
+use crate::scene::texture::{TextureImage, TextureRef};
 use crate::scene::Scene;
 
 /// Ray origins move this far (times the scene's size) off their surface along its normal.
@@ -23,6 +24,8 @@ pub(super) struct Surface {
     pub(super) normal: DVec3,
     /// Light-map UVs.
     pub(super) uv: [DVec2; 3],
+    /// TEXCOORD_0, where colour textures are read (with `uv` for TEXCOORD_1).
+    pub(super) uv0: [DVec2; 3],
     pub(super) lightmap: usize,
     pub(super) material: usize,
     /// Density per unit area with which next-event estimation picks points on this
@@ -35,6 +38,9 @@ pub(super) struct Material {
     pub(super) albedo: DVec3,
     pub(super) emission: DVec3,
     pub(super) double_sided: bool,
+    /// Textures that multiply `albedo` and `emission`, read at each point's own UVs.
+    pub(super) albedo_texture: Option<TextureRef>,
+    pub(super) emission_texture: Option<TextureRef>,
 }
 
 /// The scene as the path tracer sees it.
@@ -48,6 +54,8 @@ pub(super) struct Tracer<'a> {
     pub(super) offset: f64,
     pub(super) max_bounces: u32,
     pub(super) lighting: &'a Lighting<'a>,
+    /// The scene's colour images (what [`Material`]'s textures index).
+    pub(super) textures: Vec<TextureImage>,
 }
 
 impl<'a> Tracer<'a> {
@@ -59,6 +67,8 @@ impl<'a> Tracer<'a> {
                 albedo: m.albedo.as_dvec3(),
                 emission: m.emission.as_dvec3().max(DVec3::ZERO),
                 double_sided: m.double_sided,
+                albedo_texture: m.base_color_texture,
+                emission_texture: m.emissive_texture,
             })
             .collect();
         let mut surfaces = surfaces_of(scene, materials.len())?;
@@ -79,18 +89,53 @@ impl<'a> Tracer<'a> {
             offset: OFFSET_SCALE * scale,
             max_bounces,
             lighting,
+            textures: scene.textures.clone(),
         })
     }
 
-    /// Radiance the surface sends towards a viewer on its front (`front`) or back side.
-    pub(super) fn emitted(&self, s: &Surface, front: bool) -> DVec3 {
+    /// Radiance the surface sends from its point `x` towards a viewer on its front
+    /// (`front`) or back side.
+    pub(super) fn emitted(&self, s: &Surface, x: DVec3, front: bool) -> DVec3 {
         let m = &self.materials[s.material];
-        if front || m.double_sided {
-            m.emission
-        } else {
-            DVec3::ZERO
+        if !(front || m.double_sided) {
+            return DVec3::ZERO;
+        }
+        match &m.emission_texture {
+            Some(t) => m.emission * self.texture_at(t, s, x),
+            None => m.emission,
         }
     }
+
+    /// Albedo of the surface at its point `x`.
+    pub(super) fn albedo(&self, s: &Surface, x: DVec3) -> DVec3 {
+        let m = &self.materials[s.material];
+        match &m.albedo_texture {
+            Some(t) => m.albedo * self.texture_at(t, s, x),
+            None => m.albedo,
+        }
+    }
+
+    /// Texture `t` read at the UVs of point `x` of surface `s`.
+    fn texture_at(&self, t: &TextureRef, s: &Surface, x: DVec3) -> DVec3 {
+        let b = barycentric(&s.p, x);
+        let uv = if t.tex_coord == 1 { &s.uv } else { &s.uv0 };
+        let uv = uv[0] * b[0] + uv[1] * b[1] + uv[2] * b[2];
+        t.sample(&self.textures, uv.as_vec2()).as_dvec3()
+    }
+}
+
+/// Barycentric coordinates of `x` (on or near the triangle's plane) in triangle `p`.
+fn barycentric(p: &[DVec3; 3], x: DVec3) -> [f64; 3] {
+    let (e1, e2, d) = (p[1] - p[0], p[2] - p[0], x - p[0]);
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (d1, d2) = (d.dot(e1), d.dot(e2));
+    let det = d11 * d22 - d12 * d12;
+    if det <= 0.0 {
+        return [1.0, 0.0, 0.0];
+    }
+    let b1 = (d22 * d1 - d12 * d2) / det;
+    let b2 = (d11 * d2 - d12 * d1) / det;
+    [1.0 - b1 - b2, b1, b2]
 }
 
 /// Every triangle of the scene with area, in world space; fails on an instance whose
@@ -138,6 +183,7 @@ fn surfaces_of(scene: &Scene, materials: usize) -> Result<Vec<Surface>> {
                 p,
                 normal,
                 uv: [0, 1, 2].map(|k| inst.lightmap_uvs[at(k)].as_dvec2()),
+                uv0: [0, 1, 2].map(|k| inst.uv0[at(k)].as_dvec2()),
                 lightmap: inst.lightmap,
                 material: inst.material,
                 emit_pdf_area: 0.0,
