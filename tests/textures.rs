@@ -244,3 +244,102 @@ fn bad_textures_are_errors_naming_image_and_material() {
         "{out_of_range}"
     );
 }
+
+/// A 0.4 m square light 0.5 m above a black 2 m floor, factor 10, its emissive texture
+/// black on one half (u < 1/2, nearest) and white on the other; one 48² atlas. Small enough
+/// (3.8 % of the area) for the direct pass to sample it.
+fn half_lit_emitter() -> SceneBuilder {
+    let mut s = SceneBuilder::new();
+    let halves = s.rgb_texture(2, 1, &[0, 0, 0, 255, 255, 255]);
+    let floor_m = s.material(MaterialDesc::diffuse("floor", [0.0; 3]));
+    let light_m = s.material(MaterialDesc {
+        emissive_texture: Some(halves),
+        ..MaterialDesc::emissive("half lit", [0.0; 3], [10.0; 3])
+    });
+    let square = bundlebake::scene::library::horizontal_square;
+    let g = chart_quads(
+        &[
+            vec![square(2.0, 0.0, Vec3::Y)],
+            vec![square(0.4, 0.5, Vec3::NEG_Y)],
+        ],
+        48,
+        GUTTER_TEXELS,
+    )
+    .expect("two charts fit");
+    let floor = s.mesh(g[0].to_mesh("floor", floor_m));
+    let mut lamp = g[1].to_mesh("light", light_m);
+    assert_eq!(lamp.positions.len(), 4, "a planar quad");
+    lamp.uv0 = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+    let lamp = s.mesh(lamp);
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("room", 48));
+    s.node(NodeDesc::new("light", Some(lamp)).with_lightmap("room", 48));
+    s
+}
+
+/// The direct pass's light samples carry the emissive texture at their points: the floor
+/// under a half-lit emitter matches the reference, whose light is brighter on the lit side.
+#[test]
+fn half_lit_emitter_lights_the_floor_like_the_reference() {
+    let scene = common::scene(&half_lit_emitter(), "half_lit_emitter");
+    let settings = ReferenceSettings {
+        samples_per_texel: 2048,
+        ..Default::default()
+    };
+    let truth = reference_images(&reference(&scene, &settings).unwrap());
+    let out = common::bake_checked(
+        &scene,
+        &bundlebake::bake::BakeSettings {
+            light_samples: 1024,
+            ..common::small(1, 128)
+        },
+    );
+    assert_eq!(
+        out.plan.running(),
+        vec![bundlebake::bake::Pass::DirectEmitters]
+    );
+    // Floor texels within 0.6 m of the centre, where the light is strong.
+    let floor = |map: usize, x: u32, y: u32| {
+        let p = common::texel_world_position(&scene, map, x, y)?;
+        (p.y.abs() < 1e-4 && p.x.hypot(p.z) < 0.6).then_some(p)
+    };
+    let cmp = common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
+        floor(map, x, y)?;
+        let t = truth[map].texel(x, y);
+        (t[3] > 0.0).then_some([t[0], t[1], t[2]])
+    });
+    // How lopsided the light is: mean E/π over floor texels with x > 0.05 over those with
+    // x < −0.05 (the emitter's u runs along x here), in the reference and in the bake.
+    let lopsided = |maps: &[Image]| {
+        let (mut sides, mut counts) = ([0.0f64; 2], [0usize; 2]);
+        for y in 0..48 {
+            for x in 0..48 {
+                if let Some(p) = floor(0, x, y) {
+                    if p.x.abs() > 0.05 && truth[0].texel(x, y)[3] > 0.0 {
+                        let k = usize::from(p.x > 0.0);
+                        sides[k] += maps[0].texel(x, y)[0] as f64;
+                        counts[k] += 1;
+                    }
+                }
+            }
+        }
+        (sides[1] / counts[1] as f64) / (sides[0] / counts[0] as f64)
+    };
+    let (truth_ratio, bake_ratio) = (lopsided(&truth), lopsided(&out.lightmaps));
+    let rmse = cmp.relative_rmse();
+    let common::Deviation { worst, texels, .. } = cmp.deviation();
+    eprintln!("half-lit emitter: rel. RMSE {rmse:.4}, worst {worst:.4} over {texels} texels; lit / dark side {truth_ratio:.4} (reference), {bake_ratio:.4} (bake)");
+    // Measured (lavapipe, 1024 light samples; reference 2048 paths a texel, 332 texels): rel.
+    // RMSE 1.8 %, worst 6.0 %, sides 1.266 in both. Uniform emission would give a ratio of 1
+    // (or, at the factor, twice the light); bounds about twice the measured errors.
+    cmp.check(texels > 300, format!("only {texels} texels compared"));
+    cmp.check(
+        truth_ratio > 1.15,
+        format!("the reference's lit side is only {truth_ratio} times the dark one"),
+    );
+    cmp.check(
+        (bake_ratio / truth_ratio - 1.0).abs() < 0.03,
+        format!("lit / dark side {bake_ratio} in the bake, {truth_ratio} in the reference"),
+    );
+    cmp.check(rmse < 0.04, format!("relative RMSE {rmse} (> 4%)"));
+    cmp.check(worst < 0.12, format!("a texel is off by {worst} (> 12%)"));
+}
