@@ -204,6 +204,33 @@ fn load_edited(name: &str, edit: impl Fn(&mut serde_json::Value)) -> String {
     format!("{err:#}")
 }
 
+/// A JPEG in a file next to the glTF (no mime type: known by its extension) decodes, and
+/// its sRGB 188 grey becomes linear 0.5029 (within JPEG's ±1 of a uniform image).
+#[test]
+fn jpeg_file_next_to_the_gltf_is_decoded_to_linear() {
+    let dir = common::temp_dir("tex_jpeg");
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+        .encode(&[188u8; 3 * 64], 8, 8, image::ExtendedColorType::Rgb8)
+        .unwrap();
+    std::fs::write(dir.path().join("grey.jpg"), jpeg).unwrap();
+    let mut json = checker_box().to_gltf_json();
+    json["images"][0] = serde_json::json!({ "uri": "grey.jpg" });
+    let path = dir.path().join("scene.gltf");
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let scene = load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(scene.textures.len(), 1);
+    let (lo, hi) = (srgb(187), srgb(189));
+    for t in &scene.textures[0].texels {
+        for c in t.to_array() {
+            assert!(
+                (lo..=hi).contains(&f64::from(c)),
+                "{c} outside [{lo}, {hi}]"
+            );
+        }
+    }
+}
+
 #[test]
 fn bad_textures_are_errors_naming_image_and_material() {
     let missing = load_edited("tex_missing", |j| {
