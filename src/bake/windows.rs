@@ -176,14 +176,10 @@ mod tests {
     use crate::scene::{load, LoadOptions};
 
     fn load_builder(builder: &SceneBuilder, name: &str) -> Scene {
-        let dir =
-            std::env::temp_dir().join(format!("bundlebake-windows-{}-{name}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(format!("{name}.gltf"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(format!("{name}.gltf"));
         builder.write_gltf(&path).unwrap();
-        let scene = load(&path, &LoadOptions::default()).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
-        scene
+        load(&path, &LoadOptions::default()).unwrap()
     }
 
     /// A 1 m box on a `ground`-metre square under a white sky.

@@ -536,9 +536,8 @@ mod tests {
         let json = serde_json::to_value(&key).unwrap();
         assert_eq!(CacheKey::deserialize(&json).ok(), Some(key));
 
-        let dir = std::env::temp_dir().join(format!("bundlebake-truth-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("s.gltf");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.gltf");
         crate::scene::library::furnace(0.5, 1.0, 16)
             .write_gltf(&path)
             .unwrap();
@@ -554,14 +553,12 @@ mod tests {
         let mut d = load();
         d.source = "elsewhere.gltf".into();
         assert_eq!(scene_hash(&a), scene_hash(&d), "the path does not matter");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn a_stored_reference_reads_back_only_under_its_own_key() {
-        let dir = std::env::temp_dir().join(format!("bundlebake-cache-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path().to_path_buf();
         let path = dir.join("s.gltf");
         crate::scene::library::open_sky(8)
             .write_gltf(&path)
@@ -590,6 +587,5 @@ mod tests {
         };
         let why = format!("{:#}", load_cache(&dir, &scene, &other).unwrap_err());
         assert!(why.contains("4 paths per texel"), "{why}");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

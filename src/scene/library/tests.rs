@@ -1,25 +1,12 @@
 //! Every bundled scene read back from its file: winding, charts, texel density.
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glam::Vec3;
 
 use super::*;
 use crate::scene::builder::SceneBuilder;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos();
-    let dir = std::env::temp_dir().join(format!(
-        "bundlebake-library-{tag}-{}-{nanos}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// One mesh node read back from a file.
 struct ReadMesh {
@@ -200,14 +187,12 @@ fn check_uniform_density(meshes: &[ReadMesh]) {
 }
 
 fn write_both(tag: &str, scene: &SceneBuilder) -> Vec<(gltf::Document, Vec<ReadMesh>)> {
-    let dir = temp_dir(tag);
-    let gltf_path = dir.join(format!("{tag}.gltf"));
-    let glb_path = dir.join(format!("{tag}.glb"));
+    let dir = tempfile::tempdir().unwrap();
+    let gltf_path = dir.path().join(format!("{tag}.gltf"));
+    let glb_path = dir.path().join(format!("{tag}.glb"));
     scene.write_gltf(&gltf_path).unwrap();
     scene.write_glb(&glb_path).unwrap();
-    let out = vec![read_back(&gltf_path), read_back(&glb_path)];
-    std::fs::remove_dir_all(&dir).ok();
-    out
+    vec![read_back(&gltf_path), read_back(&glb_path)]
 }
 
 #[test]
@@ -333,8 +318,8 @@ fn occluder_form_factor_matches_integration() {
 
 #[test]
 fn write_bundled_writes_five_files() {
-    let dir = temp_dir("bundled");
-    let paths = write_bundled(&dir.join("scenes")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let paths = write_bundled(&dir.path().join("scenes")).unwrap();
     assert_eq!(paths.len(), 5);
     for p in &paths {
         let (doc, meshes) = read_back(p);
@@ -342,5 +327,4 @@ fn write_bundled_writes_five_files() {
         check_winding(&meshes);
     }
     assert!(paths[2].ends_with("furnace.gltf"));
-    std::fs::remove_dir_all(&dir).ok();
 }
