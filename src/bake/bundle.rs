@@ -3,7 +3,7 @@
 //!
 //! The scene window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
 //! widened a little so jitter never pushes geometry out), `R × R` pixels. It can be cut into
-//! `T × T` tiles that are rasterized one after another into the same list buffers: every tile
+//! `T × T` tiles (`lists::Tiling`) rasterized one after another into the same list buffers: every tile
 //! uses the same viewport over the whole window and a scissor rectangle, so a tiled direction
 //! produces exactly the fragments of an untiled one. Focus windows (see `windows`) are
 //! smaller squares with the scene window's depth range, rasterized the same way.
@@ -113,36 +113,6 @@ impl Window {
     /// constants (the raster passes get the whole window as [`Window::view_projection`]).
     pub fn apply(&self, push: &mut Push, weight: f32) {
         push.forward = [self.forward.x, self.forward.y, self.forward.z, weight];
-    }
-}
-
-/// How a `resolution²` window is cut into `tiles_per_side²` tiles.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Tiling {
-    pub resolution: u32,
-    pub tiles_per_side: u32,
-}
-
-impl Tiling {
-    /// Side of a full tile in pixels (edge tiles may be smaller).
-    pub fn tile_side(&self) -> u32 {
-        self.resolution.div_ceil(self.tiles_per_side)
-    }
-
-    pub fn tile_count(&self) -> u32 {
-        self.tiles_per_side * self.tiles_per_side
-    }
-
-    /// Origin and size of tile `index`, in pixels (empty when the tiles overhang the window).
-    pub fn tile(&self, index: u32) -> ([u32; 2], [u32; 2]) {
-        let side = self.tile_side();
-        let (tx, ty) = (index % self.tiles_per_side, index / self.tiles_per_side);
-        let origin = [tx * side, ty * side];
-        let size = [
-            side.min(self.resolution.saturating_sub(origin[0])),
-            side.min(self.resolution.saturating_sub(origin[1])),
-        ];
-        (origin, size)
     }
 }
 
@@ -281,26 +251,6 @@ mod tests {
                 "{clip} vs {expect}"
             );
             assert_eq!(clip.w, 1.0);
-        }
-    }
-
-    #[test]
-    fn tiles_cover_the_window_exactly_once() {
-        for (res, t) in [(256, 1), (256, 3), (1000, 7), (17, 4), (5, 4)] {
-            let tiling = Tiling {
-                resolution: res,
-                tiles_per_side: t,
-            };
-            let mut hits = vec![0u8; (res * res) as usize];
-            for i in 0..tiling.tile_count() {
-                let (o, s) = tiling.tile(i);
-                for y in o[1]..o[1] + s[1] {
-                    for x in o[0]..o[0] + s[0] {
-                        hits[(y * res + x) as usize] += 1;
-                    }
-                }
-            }
-            assert!(hits.iter().all(|&h| h == 1), "res {res}, tiles {t}");
         }
     }
 }

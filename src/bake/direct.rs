@@ -11,8 +11,8 @@ use bytemuck::{Pod, Zeroable};
 use super::lights::{self, GpuLight, CUBE_FACES};
 use super::plan::{BakePlan, Pass};
 use super::resources::GpuBake;
-use super::settings::BakeSettings;
-use crate::gpu::surface::vertex_layout;
+use super::settings::{BakeSettings, ShadowBias};
+use crate::gpu::scene::vertex_layout;
 use crate::gpu::{workgroups_for, GpuScene};
 use crate::scene::lightmap::TexelGbuffer;
 use crate::scene::Scene;
@@ -29,24 +29,6 @@ struct LightPush {
     batch: [u32; 4],
     info: [u32; 4],
     bias: [f32; 4],
-}
-
-/// Shadow-test margins, in shadow-map pixels and light-map texels (see direct.comp).
-#[derive(Clone, Copy, Debug)]
-pub struct ShadowBias {
-    pub constant_pixels: f32,
-    pub slope_pixels: f32,
-    pub normal_offset_texels: f32,
-}
-
-impl Default for ShadowBias {
-    fn default() -> Self {
-        Self {
-            constant_pixels: 0.25,
-            slope_pixels: 0.0,
-            normal_offset_texels: 0.5,
-        }
-    }
 }
 
 /// The bake's direct step: light samples on the small emitters and the punctual lights, as

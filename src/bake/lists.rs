@@ -14,10 +14,39 @@ use std::sync::Arc;
 
 use anyhow::{bail, Context as _, Result};
 
-use super::bundle::Tiling;
 use super::settings::BakeSettings;
 use crate::vk::shaders::shared;
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
+
+/// How a `resolution²` window is cut into `tiles_per_side²` tiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiling {
+    pub resolution: u32,
+    pub tiles_per_side: u32,
+}
+
+impl Tiling {
+    /// Side of a full tile in pixels (edge tiles may be smaller).
+    pub fn tile_side(&self) -> u32 {
+        self.resolution.div_ceil(self.tiles_per_side)
+    }
+
+    pub fn tile_count(&self) -> u32 {
+        self.tiles_per_side * self.tiles_per_side
+    }
+
+    /// Origin and size of tile `index`, in pixels (empty when the tiles overhang the window).
+    pub fn tile(&self, index: u32) -> ([u32; 2], [u32; 2]) {
+        let side = self.tile_side();
+        let (tx, ty) = (index % self.tiles_per_side, index / self.tiles_per_side);
+        let origin = [tx * side, ty * side];
+        let size = [
+            side.min(self.resolution.saturating_sub(origin[0])),
+            side.min(self.resolution.saturating_sub(origin[1])),
+        ];
+        (origin, size)
+    }
+}
 
 /// Bytes of one list node: uvec4(depth bits, texel, flags, next).
 pub const NODE_BYTES: u64 = 16;
@@ -148,5 +177,30 @@ impl ListBuffers {
             self.capacity = self.limit;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_cover_the_window_exactly_once() {
+        for (res, t) in [(256, 1), (256, 3), (1000, 7), (17, 4), (5, 4)] {
+            let tiling = Tiling {
+                resolution: res,
+                tiles_per_side: t,
+            };
+            let mut hits = vec![0u8; (res * res) as usize];
+            for i in 0..tiling.tile_count() {
+                let (o, s) = tiling.tile(i);
+                for y in o[1]..o[1] + s[1] {
+                    for x in o[0]..o[0] + s[0] {
+                        hits[(y * res + x) as usize] += 1;
+                    }
+                }
+            }
+            assert!(hits.iter().all(|&h| h == 1), "res {res}, tiles {t}");
+        }
     }
 }

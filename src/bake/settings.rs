@@ -3,7 +3,6 @@
 
 use anyhow::{bail, Result};
 
-use super::direct::ShadowBias;
 use super::sampling::Sampler;
 use crate::gpu::surface;
 use crate::vk::Context;
@@ -146,5 +145,23 @@ impl BakeSettings {
             );
         }
         Ok(())
+    }
+}
+
+/// Shadow-test margins, in shadow-map pixels and light-map texels (see direct.comp).
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowBias {
+    pub constant_pixels: f32,
+    pub slope_pixels: f32,
+    pub normal_offset_texels: f32,
+}
+
+impl Default for ShadowBias {
+    fn default() -> Self {
+        Self {
+            constant_pixels: 0.25,
+            slope_pixels: 0.0,
+            normal_offset_texels: 0.5,
+        }
     }
 }

@@ -4,10 +4,27 @@ use std::sync::Arc;
 
 use anyhow::{bail, Result};
 
-use super::surface::VERTEX_FLOATS;
 use crate::scene::tessellation::Tessellation;
 use crate::scene::Scene;
-use crate::vk::{Buffer, Context, UploadUsage};
+use crate::vk::{Buffer, Context, UploadUsage, VertexFormat, VertexLayout};
+
+/// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
+pub const VERTEX_FLOATS: usize = 10;
+
+/// The first `attributes` of the scene's vertex format (1: position; 2: position and
+/// light-map UV, what plain draws read; 4: everything, for tessellated draws).
+pub fn vertex_layout(attributes: usize) -> VertexLayout {
+    let all = [
+        (0, VertexFormat::Float3, 0),
+        (1, VertexFormat::Float2, 12),
+        (2, VertexFormat::Float3, 20),
+        (3, VertexFormat::Float2, 32),
+    ];
+    VertexLayout {
+        stride: (VERTEX_FLOATS * 4) as u32,
+        attributes: all[..attributes].to_vec(),
+    }
+}
 
 /// One draw of a surface pass: an instance's index range and where its texels live.
 #[derive(Clone, Copy, Debug)]

@@ -8,32 +8,11 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 
 use super::push::SurfacePush;
-use super::scene::GpuScene;
+use super::scene::{vertex_layout, GpuScene};
 use crate::scene::tessellation::{Tessellation, TessellationDensity};
 use crate::vk::shaders;
 use crate::vk::shaders::shared;
-use crate::vk::{
-    BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc, VertexFormat,
-    VertexLayout,
-};
-
-/// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
-pub const VERTEX_FLOATS: usize = 10;
-
-/// The first `attributes` of the scene's vertex format (1: position; 2: position and
-/// light-map UV, what plain draws read; 4: everything, for tessellated draws).
-pub fn vertex_layout(attributes: usize) -> VertexLayout {
-    let all = [
-        (0, VertexFormat::Float3, 0),
-        (1, VertexFormat::Float2, 12),
-        (2, VertexFormat::Float3, 20),
-        (3, VertexFormat::Float2, 32),
-    ];
-    VertexLayout {
-        stride: (VERTEX_FLOATS * 4) as u32,
-        attributes: all[..attributes].to_vec(),
-    }
-}
+use crate::vk::{BindingLayout, Commands, Context, RasterPipeline, RasterPipelineDesc};
 
 /// The shared stages of tessellated draws: vertex, control, evaluation. Every pipeline
 /// that draws tessellated surfaces takes them from here.
