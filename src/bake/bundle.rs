@@ -3,9 +3,9 @@
 //!
 //! The scene window is a square of side `2 r` around the scene's bounding sphere (radius `r`,
 //! widened a little so jitter never pushes geometry out), `R × R` pixels. It can be cut into
-//! `T × T` tiles (`lists::Tiling`) rasterized one after another into the same list buffers: every tile
-//! uses the same viewport over the whole window and a scissor rectangle, so a tiled direction
-//! produces exactly the fragments of an untiled one. Focus windows (see `windows`) are
+//! `T × T` tiles (`lists::Tiling`) rasterized one after another into the same list buffers:
+//! every tile uses the same viewport over the whole window and a scissor rectangle, so a
+//! tiled direction produces exactly the fragments of an untiled one. Focus windows (see `windows`) are
 //! smaller squares with the scene window's depth range, rasterized the same way.
 
 use std::sync::Arc;
