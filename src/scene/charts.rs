@@ -160,6 +160,22 @@ pub fn fit_texels_per_unit(
     Ok(s)
 }
 
+/// Packs rectangles of `sizes` texels (width, height) into a `res`² atlas, tallest first on
+/// shelves, with `gutter` free texels between rectangles and along the border. Returns each
+/// rectangle's texel rect `[x0, y0, x1, y1]` (exclusive ends) in the order given, or `None`
+/// when they do not fit. What [`pack_charts`] does for world sizes, for callers that have
+/// already snapped their charts to texels (generated light-map UVs).
+pub fn pack_texel_rects(sizes: &[(u32, u32)], res: u32, gutter: u32) -> Option<Vec<[u32; 4]>> {
+    let mut order: Vec<usize> = (0..sizes.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse((sizes[i].1, sizes[i].0)));
+    let mut packer = ChartPacker::new(res, gutter);
+    let mut rects = vec![[0; 4]; sizes.len()];
+    for i in order {
+        rects[i] = packer.place_texels(sizes[i].0, sizes[i].1).ok()?;
+    }
+    Some(rects)
+}
+
 /// Maps a quad's corners into a uv rect: `p0 -> (u0, v0)`, `p1 -> (u1, v0)`, `p2 -> (u1, v1)`,
 /// `p3 -> (u0, v1)` (chart u follows edge `p0 -> p1`, v follows `p0 -> p3`).
 pub fn quad_uvs(rect: [f32; 4]) -> [[f32; 2]; 4] {
@@ -305,6 +321,48 @@ pub fn chart_quads(
 mod tests {
     use super::*;
     use crate::scene::geometry::quad_normal;
+
+    #[test]
+    fn texel_rects_pack_inside_apart_and_without_overlap() {
+        // Sizes from a small LCG: tall, wide, tiny and one nearly as wide as the atlas.
+        let mut state = 12345u64;
+        let mut next = |n: u32| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            1 + ((state >> 33) % u64::from(n)) as u32
+        };
+        let mut sizes: Vec<(u32, u32)> = (0..300).map(|_| (next(24), next(24))).collect();
+        sizes.push((250, 3));
+        sizes.push((1, 1));
+        let (res, gutter) = (512, 2);
+        let rects = pack_texel_rects(&sizes, res, gutter).expect("fits");
+        for (i, (r, s)) in rects.iter().zip(&sizes).enumerate() {
+            assert_eq!((r[2] - r[0], r[3] - r[1]), *s, "chart {i} keeps its size");
+            assert!(
+                r[0] >= gutter && r[1] >= gutter,
+                "chart {i} {r:?} off the border"
+            );
+            assert!(
+                r[2] + gutter <= res && r[3] + gutter <= res,
+                "chart {i} {r:?}"
+            );
+            for (j, q) in rects.iter().enumerate().skip(i + 1) {
+                // Apart by at least the gutter along x or along y.
+                let gap_x = (q[0] as i64 - r[2] as i64).max(r[0] as i64 - q[2] as i64);
+                let gap_y = (q[1] as i64 - r[3] as i64).max(r[1] as i64 - q[3] as i64);
+                assert!(
+                    gap_x.max(gap_y) >= i64::from(gutter),
+                    "charts {i} {r:?} and {j} {q:?} are {gap_x}, {gap_y} texels apart"
+                );
+            }
+        }
+        assert!(pack_texel_rects(&[(509, 4)], 512, 2).is_none(), "too wide");
+        assert!(
+            pack_texel_rects(&[(200, 200); 6], 512, 2).is_none(),
+            "too many"
+        );
+    }
 
     /// Texel rects of packed charts: inside, `gutter` apart, no overlap.
     fn check_rects(rects: &[[f32; 4]], res: u32, gutter: u32) {
