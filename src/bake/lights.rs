@@ -315,6 +315,7 @@ mod tests {
                 height: 1,
                 nodes: vec!["light".into()],
                 meshes: vec!["light".into()],
+                generated_uvs: None,
             }],
             environment: Vec3::ZERO,
             environment_map: None,

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result};
 use clap::ValueEnum;
 
-use super::{default_lightmap_res, load_scene, open_context, run_bake};
+use super::{load_scene, open_context, run_bake, LightmapArgs};
 use bundlebake::bake::{BakePlan, BakeSettings, Sampler};
 use bundlebake::io;
 
@@ -64,9 +64,8 @@ pub struct BakeArgs {
     /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere).
     #[arg(long, default_value_t = defaults().bundle_res)]
     bundle_res: u32,
-    /// Light-map resolution for nodes whose extras don't set lightmap_res.
-    #[arg(long, default_value_t = default_lightmap_res())]
-    lightmap_res: u32,
+    #[command(flatten)]
+    lightmap: LightmapArgs,
     /// Seed of the direction sequence; the same seed gives the same light maps.
     #[arg(long, default_value_t = defaults().seed)]
     seed: u64,
@@ -147,7 +146,7 @@ impl BakeArgs {
 impl BakeCommand {
     pub fn run(&self) -> Result<()> {
         let (scene_path, out_dir, args) = (&self.scene, &self.output, &self.args);
-        let scene = load_scene(scene_path, args.lightmap_res)?;
+        let scene = load_scene(scene_path, &args.lightmap)?;
         let ctx = open_context(args.device.clone())?;
         let settings = args.settings().for_device(&ctx);
         for p in BakePlan::new(&scene, &settings).passes {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use super::{check_validation, default_lightmap_res, load_scene, open_context};
+use super::{check_validation, load_scene, open_context, LightmapArgs};
 use bundlebake::scene::Scene;
 use bundlebake::{io, render};
 
@@ -28,9 +28,8 @@ pub struct RenderCommand {
     /// Also write the linear radiance (before tone mapping) as an EXR.
     #[arg(long)]
     exr: Option<PathBuf>,
-    /// Light-map resolution the bake used for nodes without lightmap_res.
-    #[arg(long, default_value_t = default_lightmap_res())]
-    lightmap_res: u32,
+    #[command(flatten)]
+    lightmap: LightmapArgs,
     #[arg(long)]
     device: Option<String>,
 }
@@ -48,7 +47,7 @@ fn parse_size(size: &str) -> Result<[u32; 2]> {
 impl RenderCommand {
     pub fn run(&self) -> Result<()> {
         let size = parse_size(&self.size)?;
-        let scene = load_scene(&self.scene, self.lightmap_res)?;
+        let scene = load_scene(&self.scene, &self.lightmap)?;
         let view = self.view(&scene)?;
         let lightmaps = render::read_lightmaps(&scene, &self.lightmaps)?;
         let ctx = open_context(self.device.clone())?;

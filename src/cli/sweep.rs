@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use super::{default_lightmap_res, load_scene, open_context, run_bake};
+use super::{load_scene, open_context, run_bake, LightmapArgs};
 use bundlebake::bake::BakeSettings;
 use bundlebake::reference::ReferenceSettings;
 use bundlebake::sweep;
@@ -23,9 +23,8 @@ pub struct SweepCommand {
     /// Bundle resolutions to bake, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [256u32, 512, 1024])]
     bundle_res: Vec<u32>,
-    /// Light-map resolution for nodes whose extras don't set lightmap_res.
-    #[arg(long, default_value_t = default_lightmap_res())]
-    lightmap_res: u32,
+    #[command(flatten)]
+    lightmap: LightmapArgs,
     /// Paths per texel of the CPU reference (scenes without extras.bundlebake.expected);
     /// its noise falls as 1/sqrt(N): the Cornell box's floor is 0.5 % at 32768 (26 min on
     /// 2 shared cores, once: it is cached in the output directory).
@@ -60,7 +59,7 @@ impl SweepCommand {
                 ..Default::default()
             },
         };
-        let scene = load_scene(&self.scene, self.lightmap_res)?;
+        let scene = load_scene(&self.scene, &self.lightmap)?;
         let ctx = open_context(self.device.clone())?;
         let report = sweep::run(&ctx, &scene, &settings, &self.output, &mut |s| {
             run_bake(&ctx, &scene, s)

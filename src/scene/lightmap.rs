@@ -61,6 +61,34 @@ pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
     Ok(masks)
 }
 
+/// Overlap inside one node's charts (`instances` are its primitives in one `w` × `h` map):
+/// the number of texel centres strictly inside two of its triangles, and the first such
+/// texel. The same rule as between nodes in [`coverage`], applied between triangles.
+pub fn overlap_within(instances: &[&super::Instance], w: u32, h: u32) -> Option<(usize, [u32; 2])> {
+    let scale = Vec2::new(w as f32, h as f32);
+    let mut owner = vec![u32::MAX; w as usize * h as usize];
+    let mut found: Option<(usize, [u32; 2])> = None;
+    let mut triangle = 0u32;
+    for instance in instances {
+        for tri in instance.indices.chunks_exact(3) {
+            let t = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
+            for (x, y) in touched_texels(t, w, h) {
+                let centre = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                if point_strictly_inside(t, centre) {
+                    let i = (y * w + x) as usize;
+                    if owner[i] != u32::MAX && owner[i] != triangle {
+                        let f = found.get_or_insert((0, [x, y]));
+                        f.0 += 1;
+                    }
+                    owner[i] = triangle;
+                }
+            }
+            triangle += 1;
+        }
+    }
+    found
+}
+
 /// The texel G-buffer: for every texel of every light map (in [`Scene::lightmaps`] order,
 /// row y = 0 first), the surface point it stands for. Passes that work per texel (direct
 /// light) read it instead of rasterizing the scene in UV space on the GPU.

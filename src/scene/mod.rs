@@ -6,6 +6,7 @@
 //! them with one vertex format and no per-node matrices, and every later stage (coverage,
 //! output naming, the manifest) works from the same description.
 
+pub mod atlas;
 pub mod builder;
 pub mod charts;
 pub mod environment;
@@ -14,6 +15,7 @@ pub mod gltf;
 pub mod library;
 pub mod lightmap;
 pub mod tessellation;
+pub mod unwrap;
 
 use std::path::PathBuf;
 
@@ -22,7 +24,7 @@ use glam::{Vec2, Vec3};
 use environment::EnvironmentMap;
 use tessellation::{HeightMap, Tessellation};
 
-pub use self::gltf::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use self::gltf::{load, LoadOptions, UvMode, MAX_LIGHTMAP_RES};
 
 /// A Lambertian material with emission.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,6 +110,25 @@ pub struct LightmapDesc {
     pub nodes: Vec<String>,
     /// Their meshes, in the same order.
     pub meshes: Vec<String>,
+    /// Set when the loader generated this map's light-map UVs (`None`: as authored).
+    pub generated_uvs: Option<GeneratedUvs>,
+}
+
+/// How and why a light map's UVs were generated (see `scene::atlas`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeneratedUvs {
+    /// One line per mesh: "mesh 'a' (node 'b'): has no TEXCOORD_1", or "--uv regenerate".
+    pub reasons: Vec<String>,
+    /// Authored UVs were unusable and replaced (`--uv auto`): worth a warning.
+    pub replaced_unusable: bool,
+    pub charts: usize,
+    /// World size of a texel, metres.
+    pub texel_size: f32,
+    /// Fraction of the map's texels inside chart rectangles, and inside the charts proper.
+    pub rect_utilisation: f32,
+    pub chart_utilisation: f32,
+    /// Time spent charting and packing (all generated maps up to this one).
+    pub seconds: f32,
 }
 
 impl LightmapDesc {

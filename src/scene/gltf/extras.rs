@@ -112,11 +112,12 @@ pub(super) fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<
 }
 
 /// A node's light map from its `extras.bundlebake`: the atlas name (`lightmap`, `None` for a
-/// map of its own) and the resolution (`lightmap_res`, else the command line's default).
+/// map of its own), the resolution (`lightmap_res`, else the command line's default) and
+/// whether `lightmap_res` was given.
 pub(super) fn node_lightmap(
     node: &gltf::Node,
     options: &LoadOptions,
-) -> Result<(Option<String>, u32)> {
+) -> Result<(Option<String>, u32, bool)> {
     let extras = bundlebake_extras(node.extras())
         .context("extras")?
         .unwrap_or_default();
@@ -132,5 +133,5 @@ pub(super) fn node_lightmap(
             _ => bail!("extras.bundlebake.lightmap_res must be an integer in 1..={MAX_LIGHTMAP_RES}, got {v}"),
         },
     };
-    Ok((atlas, res))
+    Ok((atlas, res, extras.contains_key("lightmap_res")))
 }

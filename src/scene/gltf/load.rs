@@ -14,6 +14,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat4, Vec3};
 
 use super::extras::{bundlebake_extras, environment, expected};
+use super::uv::{settle, UvMode};
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
@@ -21,14 +22,23 @@ use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene}
 /// Options that come from the command line rather than the file.
 #[derive(Clone, Debug)]
 pub struct LoadOptions {
-    /// Light-map resolution for nodes whose extras don't set `lightmap_res`.
+    /// Light-map resolution for nodes whose extras don't set `lightmap_res`; for generated
+    /// UVs without `texel_size`, the budget: about this many texels squared per map.
     pub default_lightmap_res: u32,
+    /// World size of a texel in generated light maps, metres (`None`: from the budget
+    /// above). Typical 0.01 to 0.1 for rooms; maps whose nodes set `lightmap_res` keep that
+    /// resolution and take the finest texel that fits instead.
+    pub texel_size: Option<f32>,
+    /// Which light-map UVs are kept and which generated.
+    pub uv: UvMode,
 }
 
 impl Default for LoadOptions {
     fn default() -> Self {
         Self {
             default_lightmap_res: 256,
+            texel_size: None,
+            uv: UvMode::Auto,
         }
     }
 }
@@ -71,6 +81,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         lights: Vec::new(),
         cameras: Vec::new(),
         lightmap_keys: Vec::new(),
+        uv_problems: Vec::new(),
     };
     for node in scene.nodes() {
         walk.node(&node, Mat4::IDENTITY, options)?;
@@ -78,6 +89,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     let Walk {
         mut instances,
         lightmap_keys,
+        uv_problems,
         lights,
         cameras,
         ..
@@ -85,7 +97,15 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     if instances.is_empty() {
         bail!("'{display}' has no triangle meshes to bake");
     }
-    let lightmaps = group_lightmaps(&mut instances, &lightmap_keys, &display)?;
+    let mut lightmaps = group_lightmaps(&mut instances, &lightmap_keys, &display)?;
+    settle(
+        &mut instances,
+        &mut lightmaps,
+        &lightmap_keys,
+        &uv_problems,
+        options,
+        &display,
+    )?;
 
     let mut bounds = Aabb::empty();
     for instance in &instances {
@@ -218,6 +238,7 @@ fn group_lightmaps(
                     height: key.res,
                     nodes: Vec::new(),
                     meshes: Vec::new(),
+                    generated_uvs: None,
                 });
                 res_of.push((key.res, instance.node.clone()));
                 by_key.insert(key.key.clone(), lightmaps.len() - 1);

@@ -9,7 +9,9 @@
 
 mod extras;
 pub mod load;
+mod uv;
 mod walk;
 pub mod write;
 
 pub use load::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use uv::UvMode;

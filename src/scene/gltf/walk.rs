@@ -74,11 +74,14 @@ fn punctual_light(
 }
 
 /// Which light map a node bakes into, before names are assigned.
+#[derive(Clone)]
 pub(super) struct LightmapKey {
     /// Grouping key: `atlas:<name>` or `node:<index>`.
     pub key: String,
     pub atlas: Option<String>,
     pub res: u32,
+    /// The node's extras set `lightmap_res` (so generated UVs must fit that resolution).
+    pub explicit_res: bool,
 }
 
 /// The walk over the default scene's node tree, collecting what [`super::load::load`] needs.
@@ -92,6 +95,8 @@ pub(super) struct Walk<'a> {
     pub cameras: Vec<Camera>,
     /// One per instance.
     pub lightmap_keys: Vec<LightmapKey>,
+    /// One per instance: what is wrong with its TEXCOORD_1, if anything.
+    pub uv_problems: Vec<Option<String>>,
 }
 
 impl Walk<'_> {
@@ -166,7 +171,7 @@ impl Walk<'_> {
             .name()
             .map(str::to_string)
             .unwrap_or_else(|| format!("mesh {}", mesh.index()));
-        let (atlas, res) = node_lightmap(node, options)
+        let (atlas, res, explicit_res) = node_lightmap(node, options)
             .with_context(|| format!("'{display}': node '{node_name}'"))?;
         let key = LightmapKey {
             key: match &atlas {
@@ -175,6 +180,7 @@ impl Walk<'_> {
             },
             atlas,
             res,
+            explicit_res,
         };
         for (k, primitive) in mesh.primitives().enumerate() {
             use gltf::mesh::Mode;
@@ -188,7 +194,7 @@ impl Walk<'_> {
             let what =
                 format!("'{display}': mesh '{mesh_name}' (node '{node_name}', primitive {k})");
             let attributes = Attributes::read(&primitive, self.buffers, &what)?;
-            let mut instance = attributes.into_world(mode, world, &what)?;
+            let (mut instance, uv_problem) = attributes.into_world(mode, world, &what)?;
             instance.node = node_name.to_string();
             instance.mesh = mesh_name.clone();
             instance.material = primitive
@@ -196,11 +202,8 @@ impl Walk<'_> {
                 .index()
                 .unwrap_or(self.default_material);
             self.instances.push(instance);
-            self.lightmap_keys.push(LightmapKey {
-                key: key.key.clone(),
-                atlas: key.atlas.clone(),
-                res: key.res,
-            });
+            self.uv_problems.push(uv_problem);
+            self.lightmap_keys.push(key.clone());
         }
         Ok(())
     }
@@ -209,7 +212,8 @@ impl Walk<'_> {
 /// One primitive's vertex attributes as stored, checked for length and finiteness.
 struct Attributes {
     positions: Vec<Vec3>,
-    lightmap_uvs: Vec<Vec2>,
+    /// TEXCOORD_1, or what is wrong with it.
+    lightmap_uvs: Result<Vec<Vec2>, String>,
     uv0: Vec<Vec2>,
     /// As stored (strip and fan order included), all in range.
     indices: Vec<u32>,
@@ -233,21 +237,24 @@ impl Attributes {
             bail!("{what} has a non-finite position (NaN or infinity) at vertex {bad}");
         }
         let n = positions.len();
-        let lightmap_uvs: Vec<Vec2> = reader
-            .read_tex_coords(1)
-            .ok_or_else(|| anyhow!("{what} has no TEXCOORD_1: bundlebake bakes into the second UV set (light-map UVs) and does not generate them yet"))?
-            .into_f32()
-            .map(Vec2::from)
-            .collect();
-        if lightmap_uvs.len() != n {
-            bail!(
-                "{what}: TEXCOORD_1 has {} entries for {n} positions",
-                lightmap_uvs.len()
-            );
-        }
-        if let Some(bad) = lightmap_uvs.iter().position(|p| !p.is_finite()) {
-            bail!("{what} has a non-finite TEXCOORD_1 at vertex {bad}");
-        }
+        // Light-map UV problems are not errors here: the loader decides (by `--uv`) whether
+        // to generate UVs instead, and reports every mesh at once.
+        let lightmap_uvs = match reader.read_tex_coords(1) {
+            None => Err("has no TEXCOORD_1".to_string()),
+            Some(t) => {
+                let uvs: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
+                if uvs.len() != n {
+                    Err(format!(
+                        "TEXCOORD_1 has {} entries for {n} positions",
+                        uvs.len()
+                    ))
+                } else if let Some(bad) = uvs.iter().position(|p| !p.is_finite()) {
+                    Err(format!("TEXCOORD_1 is not finite at vertex {bad}"))
+                } else {
+                    Ok(uvs)
+                }
+            }
+        };
         let uv0: Vec<Vec2> = match reader.read_tex_coords(0) {
             Some(t) => t.into_f32().map(Vec2::from).collect(),
             None => vec![Vec2::ZERO; n],
@@ -283,8 +290,14 @@ impl Attributes {
 
     /// The primitive as a triangle-list instance in world space (winding kept
     /// counter-clockwise under mirroring transforms, normals generated when missing). Node,
-    /// mesh, material and light map are left for the caller.
-    fn into_world(self, mode: gltf::mesh::Mode, world: Mat4, what: &str) -> Result<Instance> {
+    /// mesh, material and light map are left for the caller; the light-map UVs are empty
+    /// when the primitive's are unusable (the returned problem says why).
+    fn into_world(
+        self,
+        mode: gltf::mesh::Mode,
+        world: Mat4,
+        what: &str,
+    ) -> Result<(Instance, Option<String>)> {
         let mut indices = triangulate(mode, &self.indices);
         if Mat3::from_mat4(world).determinant() < 0.0 {
             for tri in indices.chunks_exact_mut(3) {
@@ -308,17 +321,22 @@ impl Attributes {
         if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
             bail!("{what}: vertex {bad} is not finite after the node transform");
         }
-        Ok(Instance {
+        let (lightmap_uvs, uv_problem) = match self.lightmap_uvs {
+            Ok(uvs) => (uvs, None),
+            Err(problem) => (Vec::new(), Some(problem)),
+        };
+        let instance = Instance {
             node: String::new(),
             mesh: String::new(),
             positions,
             normals,
-            lightmap_uvs: self.lightmap_uvs,
+            lightmap_uvs,
             uv0: self.uv0,
             indices,
             material: 0,
             lightmap: 0,
-        })
+        };
+        Ok((instance, uv_problem))
     }
 }
 
