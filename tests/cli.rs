@@ -22,20 +22,32 @@ fn bundlebake(args: &[&str]) -> (bool, String) {
 
 /// `bundlebake bake SCENE -o OUT --directions N --bundle-res 64`.
 fn bake(scene: &Path, out: &Path, directions: u32) -> (bool, String) {
-    bundlebake(&[
+    bake_with(scene, out, directions, &[])
+}
+
+/// [`bake`] with further arguments.
+fn bake_with(scene: &Path, out: &Path, directions: u32, more: &[&str]) -> (bool, String) {
+    let directions = directions.to_string();
+    let mut args = vec![
         "bake",
         scene.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
         "--directions",
-        &directions.to_string(),
+        &directions,
         "--bundle-res",
         "64",
-    ])
+    ];
+    args.extend_from_slice(more);
+    bundlebake(&args)
 }
 
 fn assert_fails_cleanly(scene: &Path, expected_words: &[&str], out: &Path) {
-    let (ok, text) = bake(scene, out, 4);
+    assert_fails_cleanly_with(scene, &[], expected_words, out);
+}
+
+fn assert_fails_cleanly_with(scene: &Path, more: &[&str], expected_words: &[&str], out: &Path) {
+    let (ok, text) = bake_with(scene, out, 4, more);
     assert!(!ok, "bake of {} succeeded:\n{text}", scene.display());
     for w in expected_words {
         assert!(text.contains(w), "message lacks '{w}':\n{text}");
@@ -83,7 +95,21 @@ fn bad_input_fails_with_a_named_problem_and_writes_nothing() {
 
     let no_uv = dir.join("no_uv1.gltf");
     triangle_scene(false, 0.0).write_gltf(&no_uv).unwrap();
-    assert_fails_cleanly(&no_uv, &["bad_mesh", "TEXCOORD_1"], &out);
+    assert_fails_cleanly_with(
+        &no_uv,
+        &["--uv", "keep"],
+        &[
+            "mesh 'bad_mesh' (node 'tri'): has no TEXCOORD_1",
+            "--uv keep",
+        ],
+        &out,
+    );
+    assert_fails_cleanly_with(
+        &no_uv,
+        &["--texel-size", "0"],
+        &["--texel-size must be a positive"],
+        &out,
+    );
 
     let nan = dir.join("nan.gltf");
     triangle_scene(true, f32::NAN).write_gltf(&nan).unwrap();
@@ -98,6 +124,17 @@ fn bad_input_fails_with_a_named_problem_and_writes_nothing() {
         "0",
     ]);
     assert!(!ok && !text.contains("panicked"), "{text}");
+
+    // By default the same file bakes, with generated UVs, and says so: the right triangle
+    // of 1 m legs lies along its hypotenuse, 142 texels + margins + 2 gutters of 2.
+    let (ok, text) = bake_with(&no_uv, &out, 4, &["--texel-size", "0.01"]);
+    assert!(ok, "{text}");
+    for words in [
+        "generated light-map UVs of light map 'tri': 1 charts, 146x146 texels of 0.0100 m",
+        "mesh 'bad_mesh' (node 'tri'): has no TEXCOORD_1",
+    ] {
+        assert!(text.contains(words), "'{words}' missing from:\n{text}");
+    }
 }
 
 #[test]

@@ -124,6 +124,9 @@ pub(super) fn node_lightmap(
     let atlas = match extras.get("lightmap") {
         None => None,
         Some(Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
+        Some(Value::Bool(false)) => bail!(
+            "extras.bundlebake.lightmap: false (no light map for this mesh) is not supported yet: every mesh bakes into a map"
+        ),
         Some(_) => bail!("extras.bundlebake.lightmap must be a non-empty string"),
     };
     let res = match extras.get("lightmap_res") {
