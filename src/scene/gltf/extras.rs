@@ -112,17 +112,21 @@ pub(super) fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<
 }
 
 /// A node's light map from its `extras.bundlebake`: the atlas name (`lightmap`, `None` for a
-/// map of its own) and the resolution (`lightmap_res`, else the command line's default).
+/// map of its own), the resolution (`lightmap_res`, else the command line's default) and
+/// whether `lightmap_res` was given.
 pub(super) fn node_lightmap(
     node: &gltf::Node,
     options: &LoadOptions,
-) -> Result<(Option<String>, u32)> {
+) -> Result<(Option<String>, u32, bool)> {
     let extras = bundlebake_extras(node.extras())
         .context("extras")?
         .unwrap_or_default();
     let atlas = match extras.get("lightmap") {
         None => None,
         Some(Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
+        Some(Value::Bool(false)) => bail!(
+            "extras.bundlebake.lightmap: false (no light map for this mesh) is not supported yet: every mesh bakes into a map"
+        ),
         Some(_) => bail!("extras.bundlebake.lightmap must be a non-empty string"),
     };
     let res = match extras.get("lightmap_res") {
@@ -132,5 +136,5 @@ pub(super) fn node_lightmap(
             _ => bail!("extras.bundlebake.lightmap_res must be an integer in 1..={MAX_LIGHTMAP_RES}, got {v}"),
         },
     };
-    Ok((atlas, res))
+    Ok((atlas, res, extras.contains_key("lightmap_res")))
 }
