@@ -5,7 +5,10 @@
 //! file's shape can be read from the types (and a typo in a key is a compile error in the
 //! readers that share them, not a silent `null`). Keys are written sorted, as before.
 
-use serde::Serialize;
+use std::path::Path;
+
+use anyhow::{Context as _, Result};
+use serde::{Deserialize, Serialize};
 
 use super::{BakeOutput, BakeSettings};
 use crate::scene::Scene;
@@ -13,11 +16,27 @@ use crate::scene::Scene;
 const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
 const CONTENTS: &str = "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel";
 
+/// What the command line adds to the bake's own record: where it ran and how its inputs
+/// and previews were set.
+#[derive(Clone, Copy, Debug)]
+pub struct Run<'a> {
+    pub device: &'a str,
+    /// `--lightmap-res`: the size of maps whose nodes don't set `lightmap_res`; `render`
+    /// loads the scene with it.
+    pub default_lightmap_res: u32,
+    /// The one scale every `<map>.png` of the bake was exposed by (linear × exposure, then
+    /// Reinhard); `render` uses it too unless told otherwise.
+    pub preview_exposure: f32,
+    /// Units the punctual lights were read in.
+    pub light_units: &'a str,
+}
+
 #[derive(Serialize)]
 struct Manifest<'a> {
     generator: &'static str,
     scene: String,
     lightmaps: Vec<Lightmap<'a>>,
+    preview_exposure: f32,
     bake: Bake<'a>,
 }
 
@@ -37,6 +56,8 @@ struct Lightmap<'a> {
 #[derive(Serialize)]
 struct Bake<'a> {
     device: &'a str,
+    default_lightmap_res: u32,
+    light_units: &'a str,
     directions: u32,
     burn_in_directions: u32,
     burn_in_wanted: Option<u32>,
@@ -97,11 +118,13 @@ fn bake_section<'a>(
     scene: &Scene,
     settings: &BakeSettings,
     output: &'a BakeOutput,
-    device: &'a str,
+    run: &Run<'a>,
 ) -> Bake<'a> {
     let s = &output.stats;
     Bake {
-        device,
+        device: run.device,
+        default_lightmap_res: run.default_lightmap_res,
+        light_units: run.light_units,
         directions: s.directions,
         burn_in_directions: s.burn_in,
         burn_in_wanted: output.plan.burn_in_wanted,
@@ -157,7 +180,7 @@ pub fn manifest(
     scene: &Scene,
     settings: &BakeSettings,
     output: &BakeOutput,
-    device: &str,
+    run: &Run,
 ) -> serde_json::Value {
     let lightmaps = scene
         .lightmaps
@@ -180,8 +203,46 @@ pub fn manifest(
         generator: GENERATOR,
         scene: scene.source.display().to_string(),
         lightmaps,
-        bake: bake_section(scene, settings, output, device),
+        preview_exposure: run.preview_exposure,
+        bake: bake_section(scene, settings, output, run),
     };
     // Plain structs of strings, numbers and options: serialising them cannot fail.
     serde_json::to_value(manifest).expect("the manifest serialises to JSON")
+}
+
+/// What `render` needs from a bake's `manifest.json`: each light map's size, and how the
+/// bake was loaded and previewed (absent in manifests older than these keys).
+#[derive(Clone, Debug, Deserialize)]
+pub struct Recorded {
+    pub lightmaps: Vec<RecordedLightmap>,
+    pub preview_exposure: Option<f32>,
+    pub bake: RecordedBake,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub struct RecordedLightmap {
+    pub name: String,
+    pub resolution: [u32; 2],
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub struct RecordedBake {
+    pub default_lightmap_res: Option<u32>,
+}
+
+/// Reads `DIR/manifest.json`; `None` when the directory has none.
+pub fn read(dir: &Path) -> Result<Option<Recorded>> {
+    let path = dir.join("manifest.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading '{}'", path.display()))?;
+    let recorded = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "'{}' is not a bundlebake manifest (lightmaps[].name/resolution, bake)",
+            path.display()
+        )
+    })?;
+    Ok(Some(recorded))
 }

@@ -8,7 +8,7 @@ use super::settings::BakeSettings;
 use super::update;
 use super::windows::{self, WindowPlan};
 use crate::scene::tessellation;
-use crate::scene::Scene;
+use crate::scene::{LightKind, Scene};
 
 /// A pass or effect the bake may run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -215,7 +215,24 @@ fn punctual_pass(scene: &Scene) -> PlannedPass {
         pass: Pass::Punctual,
         runs,
         why: if runs {
-            format!("{} KHR_lights_punctual light(s)", scene.lights.len())
+            let each: Vec<String> = scene
+                .lights
+                .iter()
+                .map(|l| {
+                    let kind = match l.kind {
+                        LightKind::Directional => "directional",
+                        LightKind::Point => "point",
+                        LightKind::Spot { .. } => "spot",
+                    };
+                    let [r, g, b] = l.intensity.to_array();
+                    format!("'{}' {kind} intensity [{r:.4}, {g:.4}, {b:.4}]", l.name)
+                })
+                .collect();
+            format!(
+                "{} KHR_lights_punctual light(s): {}",
+                scene.lights.len(),
+                each.join(", ")
+            )
         } else {
             "no KHR_lights_punctual lights".into()
         },

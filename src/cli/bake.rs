@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result};
 use clap::ValueEnum;
 
-use super::{default_lightmap_res, load_scene, open_context, run_bake};
+use super::{
+    default_lightmap_res, load_scene, open_context, report_light_units, require_light, run_bake,
+    LightingArgs,
+};
 use bundlebake::bake::{manifest, BakePlan, BakeSettings, Sampler};
 use bundlebake::io;
 
@@ -115,6 +118,8 @@ pub struct BakeArgs {
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
+    #[command(flatten)]
+    lighting: LightingArgs,
 }
 
 impl BakeArgs {
@@ -147,13 +152,16 @@ impl BakeArgs {
 impl BakeCommand {
     pub fn run(&self) -> Result<()> {
         let (scene_path, out_dir, args) = (&self.scene, &self.output, &self.args);
-        let scene = load_scene(scene_path, args.lightmap_res)?;
+        let scene = load_scene(scene_path, args.lightmap_res, &args.lighting)?;
+        report_light_units(scene_path, &scene, &args.lighting)?;
         let ctx = open_context(args.device.clone())?;
         let settings = args.settings().for_device(&ctx);
-        for p in BakePlan::new(&scene, &settings).passes {
+        let plan = BakePlan::new(&scene, &settings);
+        for p in &plan.passes {
             let mark = if p.runs { "+" } else { "-" };
             eprintln!("  {mark} {}: {}", p.pass, p.why);
         }
+        require_light(scene_path, &plan)?;
         let output = run_bake(&ctx, &scene, &settings)?;
         if let Some(wanted) = output.plan.burn_in_wanted {
             eprintln!(
@@ -163,7 +171,14 @@ impl BakeCommand {
                 settings.directions
             );
         }
-        write_outputs(out_dir, &scene, &settings, &output, &ctx.describe())?;
+        let device = ctx.describe();
+        let run = manifest::Run {
+            device: &device,
+            default_lightmap_res: args.lightmap_res,
+            preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
+            light_units: args.lighting.light_units().describe(),
+        };
+        write_outputs(out_dir, &scene, &settings, &output, &run)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
         Ok(())
     }
@@ -174,17 +189,21 @@ fn write_outputs(
     scene: &bundlebake::scene::Scene,
     settings: &BakeSettings,
     output: &bundlebake::bake::BakeOutput,
-    device: &str,
+    run: &manifest::Run,
 ) -> Result<()> {
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("creating output directory '{}'", out_dir.display()))?;
     for (desc, image) in scene.lightmaps.iter().zip(&output.lightmaps) {
         io::write_exr(&out_dir.join(format!("{}.exr", desc.name)), image)?;
-        io::write_preview_png(&out_dir.join(format!("{}.png", desc.name)), image)?;
+        io::write_preview_png(
+            &out_dir.join(format!("{}.png", desc.name)),
+            image,
+            run.preview_exposure,
+        )?;
     }
     io::write_json(
         &out_dir.join("manifest.json"),
-        &manifest::manifest(scene, settings, output, device),
+        &manifest::manifest(scene, settings, output, run),
     )
 }
 

@@ -44,7 +44,7 @@ impl BenchCommand {
             return bench_tessellation(&ctx, self.bundle_res[0], self.directions);
         }
         let scene = match &self.scene {
-            Some(path) => load_scene(path, 256)?,
+            Some(path) => load_scene(path, 256, &Default::default())?,
             None => bundled_scene(&library::cornell_box(), "cornell_box")?,
         };
         println!(
@@ -78,7 +78,7 @@ fn bundled_scene(builder: &SceneBuilder, name: &str) -> Result<Scene> {
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("{name}.gltf"));
     builder.write_gltf(&path)?;
-    let scene = load_scene(&path, 256);
+    let scene = load_scene(&path, 256, &Default::default());
     let _ = std::fs::remove_dir_all(&dir);
     scene
 }

@@ -7,13 +7,14 @@ pub mod bench;
 pub mod render;
 pub mod sweep;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
+use glam::Vec3;
 
-use bundlebake::bake::{BakeOutput, BakeSettings};
-use bundlebake::scene::{self, LoadOptions, Scene};
+use bundlebake::bake::{BakeOutput, BakePlan, BakeSettings};
+use bundlebake::scene::{self, EnvironmentOverride, LightUnits, LoadOptions, Scene};
 use bundlebake::vk::{Context, ContextDesc};
 
 /// The light-map resolution of nodes without `lightmap_res`, as every subcommand defaults it.
@@ -36,7 +37,82 @@ pub fn open_context(device: Option<String>) -> Result<Arc<Context>> {
     Ok(ctx)
 }
 
-pub fn load_scene(path: &Path, lightmap_res: u32) -> Result<Scene> {
+/// Scene options shared by `bake` and `sweep`: what to light the scene with when the file
+/// says nothing (or something else), and which units its punctual lights are in.
+#[derive(clap::Args, Clone, Default)]
+pub struct LightingArgs {
+    /// Environment replacing the scene's extras.bundlebake.environment: constant radiance
+    /// R,G,B (e.g. 1,1,1: an open plane then reads E/π = 1), or an equirectangular .hdr or
+    /// .exr map (path relative to the working directory; centre looks along −Z, row 0 the
+    /// zenith).
+    #[arg(long, value_name = "R,G,B|FILE")]
+    environment: Option<String>,
+    /// Scale of --environment (map or constant).
+    #[arg(long, value_name = "SCALE")]
+    environment_intensity: Option<f32>,
+    /// Rotation of an --environment map about +Y, degrees (counter-clockwise from above).
+    #[arg(long, value_name = "DEGREES")]
+    environment_rotation: Option<f32>,
+    /// Units of KHR_lights_punctual intensities: gltf (cd, lx: the spec) or blender (divide
+    /// by the 683 lm/W Blender's exporter multiplies light power by, leaving emission
+    /// strengths alone; use for files of "Khronos glTF Blender I/O" in its default
+    /// Standard lighting mode). Default gltf; a Blender file without it gets a warning.
+    #[arg(long, value_enum, value_name = "UNITS")]
+    light_units: Option<LightUnitsArg>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LightUnitsArg {
+    Gltf,
+    Blender,
+}
+
+impl LightingArgs {
+    fn environment(&self) -> Result<Option<EnvironmentOverride>> {
+        let intensity = self.environment_intensity.unwrap_or(1.0);
+        let Some(value) = &self.environment else {
+            if self.environment_intensity.is_some() || self.environment_rotation.is_some() {
+                bail!("--environment-intensity and --environment-rotation need --environment");
+            }
+            return Ok(None);
+        };
+        if !intensity.is_finite() || intensity < 0.0 {
+            bail!("--environment-intensity must be finite and non-negative, got {intensity}");
+        }
+        let numbers: Vec<&str> = value.split(',').map(str::trim).collect();
+        if numbers.len() == 3 {
+            let rgb: Option<Vec<f32>> = numbers.iter().map(|n| n.parse().ok()).collect();
+            let Some(rgb) = rgb.filter(|c| c.iter().all(|x| x.is_finite() && *x >= 0.0)) else {
+                bail!("--environment '{value}': R,G,B must be three finite non-negative numbers");
+            };
+            if self.environment_rotation.is_some() {
+                bail!("--environment-rotation turns a map; '{value}' is a constant");
+            }
+            return Ok(Some(EnvironmentOverride::Constant(
+                Vec3::from_slice(&rgb) * intensity,
+            )));
+        }
+        let path = PathBuf::from(value);
+        if !path.is_file() {
+            bail!("--environment '{value}': no such file (give R,G,B or an .hdr or .exr map)");
+        }
+        Ok(Some(EnvironmentOverride::Map {
+            path,
+            intensity,
+            rotation: self.environment_rotation.unwrap_or(0.0),
+        }))
+    }
+
+    fn light_units(&self) -> LightUnits {
+        match self.light_units {
+            Some(LightUnitsArg::Blender) => LightUnits::Blender,
+            Some(LightUnitsArg::Gltf) | None => LightUnits::Gltf,
+        }
+    }
+}
+
+/// Loads `path` with the command line's light-map resolution and lighting.
+pub fn load_scene(path: &Path, lightmap_res: u32, lighting: &LightingArgs) -> Result<Scene> {
     if lightmap_res == 0 || lightmap_res > scene::MAX_LIGHTMAP_RES {
         bail!(
             "--lightmap-res must be in 1..={}, got {lightmap_res}",
@@ -47,7 +123,38 @@ pub fn load_scene(path: &Path, lightmap_res: u32) -> Result<Scene> {
         path,
         &LoadOptions {
             default_lightmap_res: lightmap_res,
+            environment: lighting.environment()?,
+            light_units: lighting.light_units(),
         },
+    )
+}
+
+/// Says which units the punctual lights of `scene` were read in, warning when Blender wrote
+/// the file and `--light-units` was not given.
+pub fn report_light_units(path: &Path, scene: &Scene, lighting: &LightingArgs) -> Result<()> {
+    if !scene.lights.is_empty() {
+        eprintln!("light units: {}", lighting.light_units().describe());
+        let generator = scene::generator(path)?.unwrap_or_default();
+        if lighting.light_units.is_none() && generator.starts_with(scene::BLENDER_GENERATOR) {
+            eprintln!(
+                "warning: '{}' was written by '{generator}', whose exporter (Standard lighting mode) multiplies light power by 683 lm/W but leaves emission strengths as they are, so its lights bake about 683x too strong next to emissive surfaces; --light-units blender bakes them as Blender shows them (--light-units gltf keeps the file's units and silences this)",
+                path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Fails when nothing in the scene emits light. A bake of such a scene would accumulate
+/// nothing and write black maps with exit 0, which reads as success; like a bake that
+/// accumulated nothing, it writes nothing and says why.
+pub fn require_light(path: &Path, plan: &BakePlan) -> Result<()> {
+    if plan.needs_gpu() {
+        return Ok(());
+    }
+    bail!(
+        "nothing in '{}' emits light (no emissive material, no KHR_lights_punctual light with intensity, no environment): every light map would be black, so nothing was written; light it with --environment R,G,B or --environment sky.hdr, or give it an emitter",
+        path.display()
     )
 }
 

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 
 use super::{check_validation, default_lightmap_res, load_scene, open_context};
+use bundlebake::bake::manifest::{self, Recorded};
 use bundlebake::scene::Scene;
 use bundlebake::{io, render};
 
@@ -28,9 +29,17 @@ pub struct RenderCommand {
     /// Also write the linear radiance (before tone mapping) as an EXR.
     #[arg(long)]
     exr: Option<PathBuf>,
-    /// Light-map resolution the bake used for nodes without lightmap_res.
-    #[arg(long, default_value_t = default_lightmap_res())]
-    lightmap_res: u32,
+    /// Light-map resolution the bake used for nodes without lightmap_res. Read from the
+    /// bake's manifest.json; needed only for a bake without one (or from before the
+    /// manifest recorded it), and an error when it disagrees with the manifest.
+    #[arg(long)]
+    lightmap_res: Option<u32>,
+    /// Linear scale applied to the radiance before Reinhard tone mapping (not EV stops):
+    /// the same number gives comparable pictures. Default: the bake's preview exposure
+    /// from its manifest.json (so the picture matches the bake's light-map PNGs), else
+    /// one from this picture's 99th percentile.
+    #[arg(long, value_name = "SCALE")]
+    exposure: Option<f32>,
     #[arg(long)]
     device: Option<String>,
 }
@@ -48,13 +57,33 @@ fn parse_size(size: &str) -> Result<[u32; 2]> {
 impl RenderCommand {
     pub fn run(&self) -> Result<()> {
         let size = parse_size(&self.size)?;
-        let scene = load_scene(&self.scene, self.lightmap_res)?;
+        if let Some(e) = self.exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
+            bail!("--exposure must be a positive linear scale, got {e}");
+        }
+        let recorded = manifest::read(&self.lightmaps)?;
+        let scene = load_scene(
+            &self.scene,
+            self.lightmap_res(recorded.as_ref())?,
+            &Default::default(),
+        )?;
+        if let Some(recorded) = &recorded {
+            self.check_sizes(&scene, recorded)?;
+        }
         let view = self.view(&scene)?;
         let lightmaps = render::read_lightmaps(&scene, &self.lightmaps)?;
         let ctx = open_context(self.device.clone())?;
         let image = render::render(&ctx, &scene, &lightmaps, &view, size)?;
         check_validation(&ctx)?;
-        io::write_preview_png(&self.output, &image)?;
+        let (exposure, source) = match (self.exposure, recorded.and_then(|r| r.preview_exposure)) {
+            (Some(e), _) => (e, "--exposure"),
+            (None, Some(e)) => (e, "the bake's preview exposure"),
+            (None, None) => (
+                io::preview_exposure(&[&image]),
+                "this picture's 99th percentile",
+            ),
+        };
+        eprintln!("exposure: {exposure:.4} ({source})");
+        io::write_preview_png(&self.output, &image, exposure)?;
         if let Some(exr) = &self.exr {
             io::write_exr(exr, &image)?;
         }
@@ -65,6 +94,48 @@ impl RenderCommand {
             size[1],
             self.output.display()
         );
+        Ok(())
+    }
+
+    /// The default light-map resolution: the manifest's, unless `--lightmap-res` says
+    /// otherwise (an error: the maps were baked at the manifest's) or there is none.
+    fn lightmap_res(&self, recorded: Option<&Recorded>) -> Result<u32> {
+        let from_manifest = recorded.and_then(|r| r.bake.default_lightmap_res);
+        match (self.lightmap_res, from_manifest) {
+            (Some(flag), Some(baked)) if flag != baked => bail!(
+                "--lightmap-res {flag}: the bake in '{}' was made with --lightmap-res {baked} (manifest.json); drop the option",
+                self.lightmaps.display()
+            ),
+            (Some(res), _) | (None, Some(res)) => Ok(res),
+            (None, None) => Ok(default_lightmap_res()),
+        }
+    }
+
+    /// Every light map of the scene must be in the manifest at the size the scene gives it.
+    fn check_sizes(&self, scene: &Scene, recorded: &Recorded) -> Result<()> {
+        let dir = self.lightmaps.display();
+        for desc in &scene.lightmaps {
+            let Some(baked) = recorded.lightmaps.iter().find(|m| m.name == desc.name) else {
+                let names: Vec<&str> = recorded.lightmaps.iter().map(|m| m.name.as_str()).collect();
+                bail!(
+                    "'{}' has light map '{}', but the bake in '{dir}' has none of that name (manifest.json lists: {}); was it baked from another scene?",
+                    self.scene.display(),
+                    desc.name,
+                    names.join(", ")
+                );
+            };
+            if baked.resolution != [desc.width, desc.height] {
+                bail!(
+                    "light map '{}': the bake in '{dir}' made it {}x{} (manifest.json), but '{}' now gives it {}x{}; the scene changed since the bake (its lightmap_res extras, or --lightmap-res for a manifest that does not record it): bake it again",
+                    desc.name,
+                    baked.resolution[0],
+                    baked.resolution[1],
+                    self.scene.display(),
+                    desc.width,
+                    desc.height
+                );
+            }
+        }
         Ok(())
     }
 

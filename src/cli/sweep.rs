@@ -5,8 +5,11 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use super::{default_lightmap_res, load_scene, open_context, run_bake};
-use bundlebake::bake::BakeSettings;
+use super::{
+    default_lightmap_res, load_scene, open_context, report_light_units, require_light, run_bake,
+    LightingArgs,
+};
+use bundlebake::bake::{BakePlan, BakeSettings};
 use bundlebake::reference::ReferenceSettings;
 use bundlebake::sweep;
 
@@ -42,6 +45,8 @@ pub struct SweepCommand {
     light_samples: u32,
     #[arg(long)]
     device: Option<String>,
+    #[command(flatten)]
+    lighting: LightingArgs,
 }
 
 impl SweepCommand {
@@ -60,8 +65,13 @@ impl SweepCommand {
                 ..Default::default()
             },
         };
-        let scene = load_scene(&self.scene, self.lightmap_res)?;
+        let scene = load_scene(&self.scene, self.lightmap_res, &self.lighting)?;
+        report_light_units(&self.scene, &scene, &self.lighting)?;
         let ctx = open_context(self.device.clone())?;
+        require_light(
+            &self.scene,
+            &BakePlan::new(&scene, &settings.bake.for_device(&ctx)),
+        )?;
         let report = sweep::run(&ctx, &scene, &settings, &self.output, &mut |s| {
             run_bake(&ctx, &scene, s)
         })?;

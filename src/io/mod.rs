@@ -84,11 +84,15 @@ pub fn read_exr(path: &Path) -> Result<Image> {
     ))
 }
 
-/// Exposure that maps the 99th percentile of covered texels to 0.8 before tone mapping.
-fn preview_exposure(image: &Image) -> f32 {
-    let mut lum: Vec<f32> = image
-        .rgba
-        .chunks_exact(4)
+/// One exposure for a set of images (all light maps of a bake, or one picture): the scale
+/// that maps the 99th percentile of their covered texels' luminance, pooled, to 0.8 after
+/// Reinhard. Shared by all maps of a bake so their previews compare: a map twice as bright
+/// gives twice the linear value before tone mapping (each map exposed on its own made a
+/// map at E/π = 0.001 look as bright as one at 1).
+pub fn preview_exposure(images: &[&Image]) -> f32 {
+    let mut lum: Vec<f32> = images
+        .iter()
+        .flat_map(|image| image.rgba.chunks_exact(4))
         .filter(|t| t[3] > 0.0)
         .map(|t| 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2])
         .filter(|l| l.is_finite())
@@ -116,10 +120,10 @@ fn srgb_encode(linear: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// A tone-mapped sRGB preview: auto exposure, Reinhard, uncovered texels dimmed to a grey
-/// checkerboard so charts stand out.
-pub fn write_preview_png(path: &Path, image: &Image) -> Result<()> {
-    let exposure = preview_exposure(image);
+/// A tone-mapped sRGB preview: linear values × `exposure` (see [`preview_exposure`]), then
+/// Reinhard x/(1+x) and sRGB; uncovered texels dimmed to a grey checkerboard so charts
+/// stand out.
+pub fn write_preview_png(path: &Path, image: &Image, exposure: f32) -> Result<()> {
     let (w, h) = (image.width as usize, image.height as usize);
     let mut rgb = Vec::with_capacity(w * h * 3);
     for y in 0..h {
@@ -179,7 +183,7 @@ mod tests {
         write_exr(&path, &image()).unwrap();
         assert_eq!(read_exr(&path).unwrap(), image());
         assert!(!dir.join("map.exr.tmp").exists());
-        write_preview_png(&dir.join("map.png"), &image()).unwrap();
+        write_preview_png(&dir.join("map.png"), &image(), 1.0).unwrap();
         let decoder = png::Decoder::new(std::fs::File::open(dir.join("map.png")).unwrap());
         let info = decoder.read_info().unwrap().info().clone();
         assert_eq!((info.width, info.height), (3, 2));

@@ -22,7 +22,10 @@ use glam::{Vec2, Vec3};
 use environment::EnvironmentMap;
 use tessellation::{HeightMap, Tessellation};
 
-pub use self::gltf::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use self::gltf::{
+    generator, load, EnvironmentOverride, LightUnits, LoadOptions, BLENDER_GENERATOR,
+    MAX_LIGHTMAP_RES,
+};
 
 /// A Lambertian material with emission.
 #[derive(Clone, Debug, PartialEq)]

@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::Vec3;
 use serde_json::Value;
 
-use super::load::{LoadOptions, MAX_LIGHTMAP_RES};
+use super::load::{EnvironmentOverride, LoadOptions, MAX_LIGHTMAP_RES};
 use crate::scene::environment::{load_environment_map, EnvironmentMap};
 use crate::scene::LightmapDesc;
 
@@ -79,6 +79,32 @@ pub(super) fn environment(value: &Value, base: &Path) -> Result<(Vec3, Option<En
     let rotation = number("rotation", 0.0)?;
     let map = load_environment_map(&base.join(file), intensity, rotation)?;
     Ok((Vec3::ZERO, Some(map)))
+}
+
+/// The command line's `--environment`, which replaces the file's; errors name the option.
+pub(super) fn environment_override(
+    o: &EnvironmentOverride,
+) -> Result<(Vec3, Option<EnvironmentMap>)> {
+    match o {
+        EnvironmentOverride::Constant(rgb) => {
+            if !rgb.is_finite() || rgb.min_element() < 0.0 {
+                bail!("--environment must be finite and non-negative, got {rgb}");
+            }
+            Ok((*rgb, None))
+        }
+        EnvironmentOverride::Map {
+            path,
+            intensity,
+            rotation,
+        } => {
+            if !intensity.is_finite() || *intensity < 0.0 || !rotation.is_finite() {
+                bail!("--environment-intensity must be finite and non-negative and --environment-rotation finite, got {intensity} and {rotation}");
+            }
+            let map = load_environment_map(path, *intensity, *rotation)
+                .with_context(|| format!("--environment '{}'", path.display()))?;
+            Ok((Vec3::ZERO, Some(map)))
+        }
+    }
 }
 
 /// `extras.bundlebake.expected`: the analytic E/π of every light map, as one number for all

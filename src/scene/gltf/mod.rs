@@ -12,4 +12,7 @@ pub mod load;
 mod walk;
 pub mod write;
 
-pub use load::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use load::{
+    generator, load, EnvironmentOverride, LightUnits, LoadOptions, BLENDER_GENERATOR,
+    MAX_LIGHTMAP_RES,
+};
