@@ -40,9 +40,16 @@ impl View {
         }
     }
 
-    /// A view of the whole scene: from above and in front of its bounding sphere, looking at
-    /// its centre with a 45° vertical field of view, far enough that the sphere fits.
+    /// The view for a scene without a camera: from inside when the scene is an enclosure
+    /// (a room, a box with one open side), else from outside its bounding sphere.
     pub fn automatic(scene: &Scene) -> Self {
+        Self::inside(scene).unwrap_or_else(|| Self::outside(scene))
+    }
+
+    /// A view of the whole scene: from above and in front of its bounding sphere, looking at
+    /// its centre with a 45° vertical field of view, far enough that the sphere fits. Of a
+    /// closed room this shows the backs of its walls, which the preview draws black.
+    pub fn outside(scene: &Scene) -> Self {
         let centre = scene.bounds.center();
         let radius = scene.bounds.radius().max(1e-6);
         let yfov = 45f32.to_radians();
@@ -55,6 +62,52 @@ impl View {
             yfov,
             znear: (distance - radius).max(distance * 1e-3) * 0.5,
         }
+    }
+
+    /// A view from inside, when the scene encloses its bounding box's centre: at least
+    /// [`ENCLOSED_FRACTION`] of [`PROBE_RAYS`] rays from the centre (a Fibonacci sphere) meet
+    /// the front face of a triangle first (rays that meet back faces mean the centre is
+    /// inside a solid, not a room). The view then looks along the horizontal axis (±X, ±Z)
+    /// with the most room, a wall ahead and the far wall or an opening behind, from 90 % of
+    /// the way back to what is behind (at most the bounding box's face), with a 60° field.
+    /// The box with one open side is enclosed too (5/6 of the directions hit) and is seen
+    /// from its opening. Tessellation is ignored here: the control mesh decides.
+    pub fn inside(scene: &Scene) -> Option<Self> {
+        let triangles = world_triangles(scene);
+        if triangles.is_empty() || triangles.len() > MAX_PROBE_TRIANGLES {
+            return None;
+        }
+        let centre = scene.bounds.center();
+        let front_hits = (0..PROBE_RAYS)
+            .filter(|&k| {
+                let d = fibonacci_direction(k, PROBE_RAYS);
+                matches!(first_hit(&triangles, centre, d), Some((_, true)))
+            })
+            .count();
+        if (front_hits as f32) < ENCLOSED_FRACTION * PROBE_RAYS as f32 {
+            return None;
+        }
+        let half = 0.5 * (scene.bounds.max - scene.bounds.min);
+        let radius = scene.bounds.radius().max(1e-6);
+        let free = |d: Vec3| first_hit(&triangles, centre, d).map(|(t, _)| t);
+        let mut best: Option<(f32, Vec3, f32)> = None;
+        for forward in [Vec3::X, Vec3::NEG_X, Vec3::Z, Vec3::NEG_Z] {
+            let Some(ahead) = free(forward) else { continue };
+            let to_box_face = half.dot(forward.abs());
+            let behind = free(-forward).unwrap_or(radius).min(to_box_face);
+            let room = ahead + behind;
+            if best.map_or(true, |(r, _, _)| room > r) {
+                best = Some((room, forward, behind));
+            }
+        }
+        let (_, forward, behind) = best?;
+        Some(Self {
+            eye: centre - forward * (0.9 * behind),
+            forward,
+            up: Vec3::Y,
+            yfov: 60f32.to_radians(),
+            znear: radius * 1e-3,
+        })
     }
 
     /// World → clip with reversed, infinite Z (depth = znear / view depth), x to the right
@@ -81,6 +134,62 @@ impl View {
         )
         .transpose()
     }
+}
+
+/// Rays cast from the scene's centre to tell a room from an object.
+pub const PROBE_RAYS: usize = 256;
+/// Fraction of [`PROBE_RAYS`] that must meet a front face for the scene to count as enclosed.
+pub const ENCLOSED_FRACTION: f32 = 0.75;
+/// Above this many triangles the CPU probe (rays × triangles, no BVH) is skipped and the
+/// view is from outside: 256 × 10⁶ tests take about a second.
+const MAX_PROBE_TRIANGLES: usize = 1_000_000;
+
+/// Every triangle of the scene in world space.
+fn world_triangles(scene: &Scene) -> Vec<[Vec3; 3]> {
+    scene
+        .instances
+        .iter()
+        .flat_map(|i| {
+            i.indices
+                .chunks_exact(3)
+                .map(|t| [t[0], t[1], t[2]].map(|v| i.positions[v as usize]))
+        })
+        .collect()
+}
+
+/// Direction `k` of `n` spread evenly over the sphere (golden-angle spiral).
+fn fibonacci_direction(k: usize, n: usize) -> Vec3 {
+    let z = 1.0 - (2.0 * k as f32 + 1.0) / n as f32;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = k as f32 * std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    Vec3::new(r * phi.cos(), z, r * phi.sin())
+}
+
+/// The nearest triangle along the ray (Möller–Trumbore): its distance, and whether the ray
+/// meets its front face (counter-clockwise seen from the ray's origin, as glTF winds them).
+fn first_hit(triangles: &[[Vec3; 3]], origin: Vec3, d: Vec3) -> Option<(f32, bool)> {
+    let mut nearest: Option<(f32, bool)> = None;
+    for [a, b, c] in triangles {
+        let (e1, e2) = (*b - *a, *c - *a);
+        let p = d.cross(e2);
+        let det = e1.dot(p);
+        if det.abs() < 1e-12 {
+            continue;
+        }
+        let s = origin - *a;
+        let u = s.dot(p) / det;
+        let q = s.cross(e1);
+        let v = d.dot(q) / det;
+        let t = e2.dot(q) / det;
+        if u < 0.0 || v < 0.0 || u + v > 1.0 || t <= 1e-6 {
+            continue;
+        }
+        if nearest.map_or(true, |(n, _)| t < n) {
+            // det = e1 · (d × e2) = −d · (e1 × e2): positive when the normal faces the origin.
+            nearest = Some((t, det > 0.0));
+        }
+    }
+    nearest
 }
 
 /// The preview renderer's pipelines: the shared surface pipelines with `glsl/render.frag`.
