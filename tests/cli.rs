@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use bundlebake::scene::builder::{MaterialDesc, MeshDesc, NodeDesc, SceneBuilder};
+use bundlebake::scene::builder::{LightDesc, MaterialDesc, MeshDesc, NodeDesc, SceneBuilder};
 use bundlebake::scene::library;
 
 fn bundlebake(args: &[&str]) -> (bool, String) {
@@ -294,4 +294,388 @@ fn bad_sweep_options_name_the_option_and_write_nothing() {
         assert!(!text.contains("panicked"), "panic:\n{text}");
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     }
+}
+
+/// Mean E/π (red) over the covered texels of `OUT/<map>.exr`, and the worst relative
+/// deviation from `expected`.
+fn covered_mean_and_worst(path: &Path, expected: f32) -> (f32, f32) {
+    let map = bundlebake::io::read_exr(path).unwrap();
+    let covered: Vec<f32> = map
+        .rgba
+        .chunks_exact(4)
+        .filter(|t| t[3] == 1.0)
+        .map(|t| t[0])
+        .collect();
+    assert!(!covered.is_empty(), "{} covers nothing", path.display());
+    let mean = covered.iter().sum::<f32>() / covered.len() as f32;
+    let worst = covered
+        .iter()
+        .fold(0.0f32, |w, v| w.max((v - expected).abs() / expected));
+    (mean, worst)
+}
+
+fn bake_with(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
+    let mut args = vec![
+        "bake",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--directions",
+        "16",
+        "--bundle-res",
+        "64",
+    ];
+    args.extend_from_slice(extra);
+    bundlebake(&args)
+}
+
+/// A scene in which nothing emits is an error that writes nothing; `--environment` lights
+/// it (a constant, or a map with an intensity) and replaces the file's own environment.
+#[test]
+fn environment_option_lights_a_dark_scene_which_otherwise_fails() {
+    let tmp = common::temp_dir("cli-environment");
+    let dir = tmp.path();
+    let mut dark = library::open_sky(16);
+    dark.root_extra("environment", serde_json::json!([0.0, 0.0, 0.0]));
+    let scene = dir.join("dark.gltf");
+    dark.write_gltf(&scene).unwrap();
+
+    let out = dir.join("none");
+    let (ok, text) = bake_with(&scene, &out, &[]);
+    assert!(!ok, "a bake with nothing emitting succeeded:\n{text}");
+    for w in ["nothing in", "emits light", "--environment", "dark.gltf"] {
+        assert!(text.contains(w), "message lacks '{w}':\n{text}");
+    }
+    assert!(
+        !out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(),
+        "files were written"
+    );
+
+    let out = dir.join("constant");
+    let (ok, text) = bake_with(&scene, &out, &["--environment", "1,1,1"]);
+    assert!(ok, "{text}");
+    let (mean, worst) = covered_mean_and_worst(&out.join("open_sky.exr"), 1.0);
+    eprintln!("--environment 1,1,1: mean E/π {mean:.5}, worst {worst:.5}");
+    assert!(
+        worst < 0.01,
+        "open plane under 1,1,1: worst texel off by {worst}"
+    );
+
+    let sky = dir.join("half.exr");
+    common::write_map(&sky, 32, 16, |_| 0.5);
+    let out = dir.join("map");
+    let (ok, text) = bake_with(
+        &scene,
+        &out,
+        &[
+            "--environment",
+            sky.to_str().unwrap(),
+            "--environment-intensity",
+            "2",
+        ],
+    );
+    assert!(ok, "{text}");
+    let (mean, worst) = covered_mean_and_worst(&out.join("open_sky.exr"), 1.0);
+    eprintln!("--environment half.exr x2: mean E/π {mean:.5}, worst {worst:.5}");
+    assert!(worst < 0.01, "0.5 map x 2: worst texel off by {worst}");
+
+    // The file's own sky (1) is replaced, not added to.
+    let lit = dir.join("lit.gltf");
+    library::open_sky(16).write_gltf(&lit).unwrap();
+    let out = dir.join("override");
+    let (ok, text) = bake_with(&lit, &out, &["--environment", "0.25,0.25,0.25"]);
+    assert!(ok, "{text}");
+    let (mean, worst) = covered_mean_and_worst(&out.join("open_sky.exr"), 0.25);
+    assert!(worst < 0.01, "override 0.25: mean {mean}, worst {worst}");
+
+    let out = dir.join("bad");
+    for (args, words) in [
+        (
+            &["--environment", "nope.hdr"][..],
+            &["--environment", "nope.hdr"][..],
+        ),
+        (&["--environment", "1,x,1"], &["--environment", "1,x,1"]),
+        (&["--environment-intensity", "2"], &["--environment"]),
+    ] {
+        let (ok, text) = bake_with(&scene, &out, args);
+        assert!(!ok, "{args:?} succeeded:\n{text}");
+        for w in words {
+            assert!(text.contains(w), "{args:?}: message lacks '{w}':\n{text}");
+        }
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+}
+
+/// A unit quad (two triangles, light-map UVs over [0.1, 0.9]²) with corner `a` and edges
+/// `e1`, `e2`; its front face is on the side of e1 × e2.
+fn quad(name: &str, a: [f32; 3], e1: [f32; 3], e2: [f32; 3], material: usize) -> MeshDesc {
+    let p = |s: f32, t: f32| [0, 1, 2].map(|k| a[k] + s * e1[k] + t * e2[k]);
+    MeshDesc {
+        name: name.into(),
+        positions: vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)],
+        normals: None,
+        uv0: None,
+        uv1: Some(vec![[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]]),
+        indices: vec![0, 1, 2, 0, 2, 3],
+        material,
+    }
+}
+
+/// sRGB byte → linear, then Reinhard undone: the exposed value x of x / (1 + x).
+fn unexposed(byte: u8) -> f32 {
+    let s = byte as f32 / 255.0;
+    let v = if s <= 0.04045 {
+        s / 12.92
+    } else {
+        ((s + 0.055) / 1.055).powf(2.4)
+    };
+    v / (1.0 - v).max(1e-6)
+}
+
+/// Mean of [`unexposed`] red over the covered texels of a preview PNG.
+fn preview_mean(png_path: &Path, exr: &bundlebake::io::Image) -> f32 {
+    let decoder = png::Decoder::new(std::fs::File::open(png_path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    reader.next_frame(&mut buf).unwrap();
+    let values: Vec<f32> = exr
+        .rgba
+        .chunks_exact(4)
+        .enumerate()
+        .filter(|(_, t)| t[3] == 1.0)
+        .map(|(i, _)| unexposed(buf[3 * i]))
+        .collect();
+    values.iter().sum::<f32>() / values.len() as f32
+}
+
+/// All maps of a bake share one exposure, recorded in the manifest: under a sky that is
+/// 1 above the horizon and 0 below, a floor facing up reads E/π ≈ 1 and a wall ≈ 0.5, and
+/// their previews keep that ratio (exposed one by one, both read the same).
+#[test]
+fn previews_of_one_bake_share_one_exposure() {
+    let tmp = common::temp_dir("cli-exposure");
+    let dir = tmp.path();
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let floor = s.mesh(quad(
+        "floor",
+        [-0.5, 0.0, 0.5],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0],
+        black,
+    ));
+    let wall = s.mesh(quad(
+        "wall",
+        [2.5, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        black,
+    ));
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("floor", 16));
+    s.node(NodeDesc::new("wall", Some(wall)).with_lightmap("wall", 16));
+    let scene = dir.join("two.gltf");
+    s.write_gltf(&scene).unwrap();
+    let sky = dir.join("upper.exr");
+    common::write_map(&sky, 64, 32, |d| if d.y > 0.0 { 1.0 } else { 0.0 });
+    let out = dir.join("out");
+    let (ok, text) = bundlebake(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--directions",
+        "256",
+        "--bundle-res",
+        "64",
+        "--environment",
+        sky.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let exposure = manifest["preview_exposure"].as_f64().unwrap() as f32;
+    let mut linear = Vec::new();
+    let mut exposed = Vec::new();
+    for name in ["floor", "wall"] {
+        let exr = bundlebake::io::read_exr(&out.join(format!("{name}.exr"))).unwrap();
+        let (mean, _) = covered_mean_and_worst(&out.join(format!("{name}.exr")), 1.0);
+        linear.push(mean);
+        exposed.push(preview_mean(&out.join(format!("{name}.png")), &exr));
+    }
+    let (ratio_exr, ratio_png) = (linear[1] / linear[0], exposed[1] / exposed[0]);
+    eprintln!(
+        "exposure {exposure:.4}; E/π floor {:.4}, wall {:.4} (ratio {ratio_exr:.4}); previews unexposed {:.4}, {:.4} (ratio {ratio_png:.4})",
+        linear[0], linear[1], exposed[0], exposed[1]
+    );
+    assert!(
+        (0.4..0.6).contains(&ratio_exr),
+        "the wall must read about half the floor: {ratio_exr}"
+    );
+    assert!(
+        (ratio_png / ratio_exr - 1.0).abs() < 0.03,
+        "previews changed the ratio: {ratio_png} against {ratio_exr}"
+    );
+    assert!(
+        (exposed[0] / (exposure * linear[0]) - 1.0).abs() < 0.03,
+        "the floor's preview is not exposed by the manifest's {exposure}: {} against {}",
+        exposed[0],
+        exposure * linear[0]
+    );
+}
+
+/// `render` takes light-map sizes from the bake's manifest (no --lightmap-res repeated),
+/// says when the option or the manifest disagrees with the scene, and exposes by
+/// --exposure (a linear scale) when given.
+#[test]
+fn render_reads_light_map_sizes_from_the_manifest() {
+    let tmp = common::temp_dir("cli-render-manifest");
+    let dir = tmp.path();
+    let scene = dir.join("tri.gltf");
+    triangle_scene(true, 0.0).write_gltf(&scene).unwrap();
+    let out = dir.join("bake");
+    let (ok, text) = bake_with(&scene, &out, &["--lightmap-res", "16"]);
+    assert!(ok, "{text}");
+    let render = |extra: &[&str]| {
+        let picture = dir.join("picture.png");
+        let exr = dir.join("picture.exr");
+        let mut args = vec![
+            "render",
+            scene.to_str().unwrap(),
+            "--lightmaps",
+            out.to_str().unwrap(),
+            "-o",
+            picture.to_str().unwrap(),
+            "--exr",
+            exr.to_str().unwrap(),
+            "--size",
+            "64x48",
+        ];
+        args.extend_from_slice(extra);
+        let (ok, text) = bundlebake(&args);
+        (ok, text, picture, exr)
+    };
+    let (ok, text, _, _) = render(&[]);
+    assert!(ok, "render without --lightmap-res:\n{text}");
+    assert!(text.contains("the bake's preview exposure"), "{text}");
+
+    let (ok, text, picture, exr) = render(&["--exposure", "2"]);
+    assert!(ok, "{text}");
+    let linear = bundlebake::io::read_exr(&exr).unwrap();
+    let decoder = png::Decoder::new(std::fs::File::open(&picture).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    reader.next_frame(&mut buf).unwrap();
+    let drawn: Vec<(f32, f32)> = linear
+        .rgba
+        .chunks_exact(4)
+        .enumerate()
+        .filter(|(_, p)| p[3] > 0.0 && p[0] > 0.05)
+        .map(|(i, p)| (2.0 * p[0], unexposed(buf[3 * i])))
+        .collect();
+    assert!(drawn.len() > 50, "only {} pixels drawn", drawn.len());
+    let worst = drawn
+        .iter()
+        .fold(0.0f32, |w, (want, got)| w.max((got / want - 1.0).abs()));
+    assert!(
+        worst < 0.03,
+        "--exposure 2 is not a linear x2: worst {worst}"
+    );
+
+    let (ok, text, _, _) = render(&["--lightmap-res", "32"]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("--lightmap-res 32") && text.contains("--lightmap-res 16"),
+        "{text}"
+    );
+
+    // A manifest that disagrees with the scene (as if the scene changed since the bake).
+    let path = out.join("manifest.json");
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    manifest["lightmaps"][0]["resolution"] = serde_json::json!([8, 8]);
+    std::fs::write(&path, manifest.to_string()).unwrap();
+    let (ok, text, _, _) = render(&[]);
+    assert!(!ok, "{text}");
+    for w in ["light map 'tri'", "8x8", "manifest.json", "16x16"] {
+        assert!(text.contains(w), "message lacks '{w}':\n{text}");
+    }
+    assert!(!text.contains("panicked"), "{text}");
+}
+
+/// Blender's exporter writes a point light of P W as P/(4π) × 683 cd and leaves emission
+/// strength alone; --light-units blender divides by 683 again. A light of 683π cd 1 m above
+/// a black floor gives E/π = 1 beneath it in Blender units, 683 in glTF's.
+#[test]
+fn blender_light_units_undo_the_exporters_683() {
+    let tmp = common::temp_dir("cli-blender-units");
+    let dir = tmp.path();
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let floor = s.mesh(quad(
+        "floor",
+        [-0.5, 0.0, 0.5],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0],
+        black,
+    ));
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("floor", 32));
+    let candela = 683.0 * std::f32::consts::PI;
+    s.light(
+        LightDesc::point("lamp", [1.0; 3], candela),
+        NodeDesc {
+            translation: [0.0, 1.0, 0.0],
+            ..NodeDesc::new("lamp", None)
+        },
+    );
+    let scene = dir.join("blender.gltf");
+    s.write_gltf(&scene).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&scene).unwrap()).unwrap();
+    json["asset"]["generator"] = serde_json::json!("Khronos glTF Blender I/O v4.2.69");
+    std::fs::write(&scene, json.to_string()).unwrap();
+
+    let brightest = |out: &Path| {
+        let map = bundlebake::io::read_exr(&out.join("floor.exr")).unwrap();
+        map.rgba
+            .chunks_exact(4)
+            .filter(|t| t[3] == 1.0)
+            .map(|t| t[0])
+            .fold(0.0f32, f32::max)
+    };
+    let (ok, gltf_text) = bake_with(&scene, &dir.join("gltf"), &[]);
+    assert!(ok, "{gltf_text}");
+    for w in [
+        "warning",
+        "Khronos glTF Blender I/O",
+        "683",
+        "--light-units blender",
+    ] {
+        assert!(
+            gltf_text.contains(w),
+            "no '{w}' for a Blender file:\n{gltf_text}"
+        );
+    }
+    let (ok, text) = bake_with(&scene, &dir.join("blender"), &["--light-units", "blender"]);
+    assert!(ok, "{text}");
+    for w in [
+        "Blender units",
+        "'lamp' point intensity [3.1416, 3.1416, 3.1416]",
+    ] {
+        assert!(text.contains(w), "the plan lacks '{w}':\n{text}");
+    }
+    assert!(!text.contains("warning: '"), "{text}");
+    let (gltf, blender) = (
+        brightest(&dir.join("gltf")),
+        brightest(&dir.join("blender")),
+    );
+    eprintln!("brightest texel: glTF units {gltf:.3}, Blender units {blender:.5}");
+    assert!(
+        (blender - 1.0).abs() < 0.02,
+        "E/π beneath the light in Blender units: {blender}"
+    );
+    assert!(
+        (gltf / blender / 683.0 - 1.0).abs() < 1e-3,
+        "glTF / Blender units: {}",
+        gltf / blender
+    );
 }
