@@ -272,3 +272,104 @@ fn render_command_writes_the_picture_and_rejects_unknown_cameras() {
     assert!(!ok && text.contains("--size"), "{text}");
     assert!(!other.exists());
 }
+
+/// Share of a picture's pixels that show a lit front face (back faces and empty pixels are
+/// black), and the mean luminance over all pixels.
+fn lit_share_and_mean(picture: &Image) -> (f32, f32) {
+    let lum: Vec<f32> = picture
+        .rgba
+        .chunks_exact(4)
+        .map(|p| {
+            if p[3] > 0.0 {
+                0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let lit = lum.iter().filter(|&&l| l > 1e-4).count();
+    let mean = lum.iter().sum::<f32>() / lum.len() as f32;
+    (lit as f32 / lum.len() as f32, mean)
+}
+
+/// Without a glTF camera, the Cornell box (five walls, open at z = 0) is seen from inside:
+/// the automatic view finds it enclosed and looks in through its opening at the lit back
+/// wall, where the view from outside the bounding sphere shows the backs of the walls.
+#[test]
+fn automatic_view_of_the_cornell_box_without_camera_is_from_inside() {
+    let mut scene = common::scene(&library::cornell_box(), "render_auto_cornell");
+    scene.cameras.clear();
+    let view = View::automatic(&scene);
+    eprintln!(
+        "automatic view: eye {:?}, forward {:?}",
+        view.eye.to_array(),
+        view.forward.to_array()
+    );
+    let inside = View::inside(&scene).expect("the Cornell box is an enclosure");
+    assert_eq!(view.eye, inside.eye);
+    assert!(
+        view.eye.z < 0.0 && view.forward == Vec3::Z,
+        "the eye must look in through the opening (z = 0) at the back wall: {view:?}"
+    );
+    // An open plane is not an enclosure.
+    assert!(View::inside(&common::scene(&library::open_sky(8), "render_auto_plane")).is_none());
+
+    let baked = common::bake_checked(&scene, &common::small(64, 128));
+    let ctx = common::context();
+    let size = [160, 120];
+    let from_inside = render::render(&ctx, &scene, &baked.lightmaps, &view, size).unwrap();
+    let outside = View::outside(&scene);
+    let from_outside = render::render(&ctx, &scene, &baked.lightmaps, &outside, size).unwrap();
+    assert!(
+        ctx.validation_messages().is_empty(),
+        "{:?}",
+        ctx.validation_messages()
+    );
+    let (lit_in, mean_in) = lit_share_and_mean(&from_inside);
+    let (lit_out, mean_out) = lit_share_and_mean(&from_outside);
+    eprintln!(
+        "Cornell box without camera: from inside {:.1} % of pixels lit, mean {mean_in:.4}; from outside {:.1} %, mean {mean_out:.4}",
+        100.0 * lit_in,
+        100.0 * lit_out
+    );
+    // The box is square and the picture 4:3: a full view of it lights 3/4 of the pixels.
+    assert!(
+        lit_in > 0.65,
+        "from inside only {lit_in} of the pixels are lit"
+    );
+    assert!(
+        lit_in > 2.0 * lit_out && mean_in > 2.0 * mean_out,
+        "inside {lit_in}/{mean_in} against outside {lit_out}/{mean_out}"
+    );
+
+    // A closed room (the furnace: a cube whose faces look inwards) is seen from within,
+    // every pixel a lit wall (E/π 2 × albedo 0.5 + emission 1 = 2).
+    let furnace = common::scene(&library::furnace(0.5, 1.0, 16), "render_auto_furnace");
+    let view = View::automatic(&furnace);
+    let b = furnace.bounds;
+    assert!(
+        view.eye.cmpgt(b.min).all() && view.eye.cmplt(b.max).all(),
+        "the eye must be inside the closed box: {view:?}"
+    );
+    let baked = common::bake_checked(&furnace, &common::small(64, 64));
+    let picture = render::render(&ctx, &furnace, &baked.lightmaps, &view, size).unwrap();
+    let outside = View::outside(&furnace);
+    let from_outside = render::render(&ctx, &furnace, &baked.lightmaps, &outside, size).unwrap();
+    let (lit_in, mean_in) = lit_share_and_mean(&picture);
+    let (lit_out, _) = lit_share_and_mean(&from_outside);
+    eprintln!(
+        "furnace without camera: from inside {:.1} % of pixels lit, mean {mean_in:.4}; from outside {:.1} %",
+        100.0 * lit_in,
+        100.0 * lit_out
+    );
+    assert!(
+        lit_in == 1.0 && (mean_in - 2.0).abs() < 0.05,
+        "inside the furnace: {lit_in} lit, mean {mean_in}"
+    );
+    assert!(lit_out < 0.01, "outside the furnace: {lit_out} lit");
+    assert!(
+        ctx.validation_messages().is_empty(),
+        "{:?}",
+        ctx.validation_messages()
+    );
+}

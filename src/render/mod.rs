@@ -67,46 +67,69 @@ impl View {
     /// A view from inside, when the scene encloses its bounding box's centre: at least
     /// [`ENCLOSED_FRACTION`] of [`PROBE_RAYS`] rays from the centre (a Fibonacci sphere) meet
     /// the front face of a triangle first (rays that meet back faces mean the centre is
-    /// inside a solid, not a room). The view then looks along the horizontal axis (±X, ±Z)
-    /// with the most room, a wall ahead and the far wall or an opening behind, from 90 % of
-    /// the way back to what is behind (at most the bounding box's face), with a 60° field.
-    /// The box with one open side is enclosed too (5/6 of the directions hit) and is seen
-    /// from its opening. Tessellation is ignored here: the control mesh decides.
+    /// inside a solid, not a room). The view then looks along a horizontal axis (±X, ±Z):
+    /// where probe rays escape (an opening: the box with one open side hits 5/6 of them),
+    /// in through the opening from far enough out that it fills a 45° field; in a closed
+    /// room, along its longest horizontal extent from 90 % of the way back to the wall,
+    /// with a 60° field. Probe counts decide, not single rays along the axes, which
+    /// furniture would block.
+    /// Tessellation is ignored here: the control mesh decides.
     pub fn inside(scene: &Scene) -> Option<Self> {
         let triangles = world_triangles(scene);
         if triangles.is_empty() || triangles.len() > MAX_PROBE_TRIANGLES {
             return None;
         }
         let centre = scene.bounds.center();
-        let front_hits = (0..PROBE_RAYS)
-            .filter(|&k| {
+        let probes: Vec<(Vec3, Option<bool>)> = (0..PROBE_RAYS)
+            .map(|k| {
                 let d = fibonacci_direction(k, PROBE_RAYS);
-                matches!(first_hit(&triangles, centre, d), Some((_, true)))
+                (d, first_hit(&triangles, centre, d).map(|(_, front)| front))
             })
-            .count();
+            .collect();
+        let front_hits = probes.iter().filter(|(_, h)| *h == Some(true)).count();
         if (front_hits as f32) < ENCLOSED_FRACTION * PROBE_RAYS as f32 {
             return None;
         }
         let half = 0.5 * (scene.bounds.max - scene.bounds.min);
+        let escaping_behind = |forward: Vec3| {
+            probes
+                .iter()
+                .filter(|(d, h)| h.is_none() && d.dot(-forward) > 0.7)
+                .count()
+        };
+        let axes = [Vec3::Z, Vec3::NEG_Z, Vec3::X, Vec3::NEG_X];
+        let open = axes
+            .into_iter()
+            .map(|f| (escaping_behind(f), f))
+            .filter(|(n, _)| *n > 0)
+            .max_by_key(|(n, _)| *n)
+            .map(|(_, f)| f);
         let radius = scene.bounds.radius().max(1e-6);
-        let free = |d: Vec3| first_hit(&triangles, centre, d).map(|(t, _)| t);
-        let mut best: Option<(f32, Vec3, f32)> = None;
-        for forward in [Vec3::X, Vec3::NEG_X, Vec3::Z, Vec3::NEG_Z] {
-            let Some(ahead) = free(forward) else { continue };
-            let to_box_face = half.dot(forward.abs());
-            let behind = free(-forward).unwrap_or(radius).min(to_box_face);
-            let room = ahead + behind;
-            if best.map_or(true, |(r, _, _)| room > r) {
-                best = Some((room, forward, behind));
+        let along = |f: Vec3| half.dot(f.abs());
+        Some(match open {
+            // Through the opening, far enough back that the opening's side of the bounding
+            // box fills the 45° field (the bundled Cornell box's own camera stands there).
+            Some(forward) => {
+                let yfov = 45f32.to_radians();
+                let across = half.y.max(along(forward.cross(Vec3::Y)));
+                Self {
+                    eye: centre - forward * (along(forward) + across / (0.5 * yfov).tan()),
+                    forward,
+                    up: Vec3::Y,
+                    yfov,
+                    znear: radius * 1e-3,
+                }
             }
-        }
-        let (_, forward, behind) = best?;
-        Some(Self {
-            eye: centre - forward * (0.9 * behind),
-            forward,
-            up: Vec3::Y,
-            yfov: 60f32.to_radians(),
-            znear: radius * 1e-3,
+            None => {
+                let forward = if half.x > half.z { Vec3::X } else { Vec3::Z };
+                Self {
+                    eye: centre - forward * (0.9 * along(forward)),
+                    forward,
+                    up: Vec3::Y,
+                    yfov: 60f32.to_radians(),
+                    znear: radius * 1e-3,
+                }
+            }
         })
     }
 
