@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use super::{check_validation, load_scene, open_context, LightmapArgs};
+use super::{check_validation, load_scene, open_context, LightmapArgs, UvArg};
+use bundlebake::bake::manifest::{self, Recorded};
 use bundlebake::scene::Scene;
 use bundlebake::{io, render};
 
@@ -28,8 +29,17 @@ pub struct RenderCommand {
     /// Also write the linear radiance (before tone mapping) as an EXR.
     #[arg(long)]
     exr: Option<PathBuf>,
+    /// How the bake laid out its light maps. Read from the bake's manifest.json; needed
+    /// only for a bake without one (or from before the manifest recorded it), and an error
+    /// when it disagrees with the manifest.
     #[command(flatten)]
     lightmap: LightmapArgs,
+    /// Linear scale applied to the radiance before Reinhard tone mapping (not EV stops):
+    /// the same number gives comparable pictures. Default: the bake's preview exposure
+    /// from its manifest.json (so the picture matches the bake's light-map PNGs), else
+    /// one from this picture's 99th percentile.
+    #[arg(long, value_name = "SCALE")]
+    exposure: Option<f32>,
     #[arg(long)]
     device: Option<String>,
 }
@@ -47,13 +57,30 @@ fn parse_size(size: &str) -> Result<[u32; 2]> {
 impl RenderCommand {
     pub fn run(&self) -> Result<()> {
         let size = parse_size(&self.size)?;
-        let scene = load_scene(&self.scene, &self.lightmap)?;
+        if let Some(e) = self.exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
+            bail!("--exposure must be a positive linear scale, got {e}");
+        }
+        let recorded = manifest::read(&self.lightmaps)?;
+        let layout = self.layout(recorded.as_ref())?;
+        let scene = load_scene(&self.scene, &layout, &Default::default())?;
+        if let Some(recorded) = &recorded {
+            self.check_sizes(&scene, recorded)?;
+        }
         let view = self.view(&scene)?;
         let lightmaps = render::read_lightmaps(&scene, &self.lightmaps)?;
         let ctx = open_context(self.device.clone())?;
         let image = render::render(&ctx, &scene, &lightmaps, &view, size)?;
         check_validation(&ctx)?;
-        io::write_preview_png(&self.output, &image)?;
+        let (exposure, source) = match (self.exposure, recorded.and_then(|r| r.preview_exposure)) {
+            (Some(e), _) => (e, "--exposure"),
+            (None, Some(e)) => (e, "the bake's preview exposure"),
+            (None, None) => (
+                io::preview_exposure(&[&image]),
+                "this picture's 99th percentile",
+            ),
+        };
+        eprintln!("exposure: {exposure:.4} ({source})");
+        io::write_preview_png(&self.output, &image, exposure)?;
         if let Some(exr) = &self.exr {
             io::write_exr(exr, &image)?;
         }
@@ -64,6 +91,83 @@ impl RenderCommand {
             size[1],
             self.output.display()
         );
+        Ok(())
+    }
+
+    /// The light-map layout the bake used: the manifest's, where it records one; a flag that
+    /// disagrees with it is an error (the maps were baked with the manifest's).
+    fn layout(&self, recorded: Option<&Recorded>) -> Result<LightmapArgs> {
+        let Some(baked) = recorded.map(|r| &r.bake) else {
+            return Ok(self.lightmap.clone());
+        };
+        let dir = self.lightmaps.display();
+        let disagree = |flag: String, baked: String| {
+            anyhow::anyhow!(
+                "{flag}: the bake in '{dir}' was made with {baked} (manifest.json); drop the option"
+            )
+        };
+        let lightmap_res = match (self.lightmap.lightmap_res, baked.default_lightmap_res) {
+            (Some(flag), Some(b)) if flag != b => {
+                return Err(disagree(
+                    format!("--lightmap-res {flag}"),
+                    format!("--lightmap-res {b}"),
+                ))
+            }
+            (flag, b) => flag.or(b),
+        };
+        // Manifests that record the resolution but no texel size were baked without one.
+        let recorded_layout = baked.default_lightmap_res.is_some();
+        let texel_size = match (self.lightmap.texel_size, baked.texel_size) {
+            (Some(flag), b) if recorded_layout && b != Some(flag) => {
+                return Err(disagree(
+                    format!("--texel-size {flag}"),
+                    b.map_or("no --texel-size".into(), |b| format!("--texel-size {b}")),
+                ))
+            }
+            (flag, b) => flag.or(b),
+        };
+        let baked_uv = baked.uv.as_deref().and_then(UvArg::from_name);
+        let uv = match (self.lightmap.uv, baked_uv) {
+            (Some(flag), Some(b)) if flag != b => {
+                return Err(disagree(
+                    format!("--uv {}", flag.name()),
+                    format!("--uv {}", b.name()),
+                ))
+            }
+            (flag, b) => flag.or(b),
+        };
+        Ok(LightmapArgs {
+            lightmap_res,
+            texel_size,
+            uv,
+        })
+    }
+
+    /// Every light map of the scene must be in the manifest at the size the scene gives it.
+    fn check_sizes(&self, scene: &Scene, recorded: &Recorded) -> Result<()> {
+        let dir = self.lightmaps.display();
+        for desc in &scene.lightmaps {
+            let Some(baked) = recorded.lightmaps.iter().find(|m| m.name == desc.name) else {
+                let names: Vec<&str> = recorded.lightmaps.iter().map(|m| m.name.as_str()).collect();
+                bail!(
+                    "'{}' has light map '{}', but the bake in '{dir}' has none of that name (manifest.json lists: {}); was it baked from another scene?",
+                    self.scene.display(),
+                    desc.name,
+                    names.join(", ")
+                );
+            };
+            if baked.resolution != [desc.width, desc.height] {
+                bail!(
+                    "light map '{}': the bake in '{dir}' made it {}x{} (manifest.json), but '{}' now gives it {}x{}; the scene changed since the bake (its lightmap_res extras, or --lightmap-res for a manifest that does not record it): bake it again",
+                    desc.name,
+                    baked.resolution[0],
+                    baked.resolution[1],
+                    self.scene.display(),
+                    desc.width,
+                    desc.height
+                );
+            }
+        }
         Ok(())
     }
 

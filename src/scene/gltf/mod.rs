@@ -13,5 +13,8 @@ mod uv;
 mod walk;
 pub mod write;
 
-pub use load::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use load::{
+    generator, load, EnvironmentOverride, LightUnits, LoadOptions, BLENDER_GENERATOR,
+    MAX_LIGHTMAP_RES,
+};
 pub use uv::UvMode;
