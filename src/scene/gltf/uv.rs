@@ -48,31 +48,7 @@ pub(super) fn settle(
     options: &LoadOptions,
     display: &str,
 ) -> Result<()> {
-    let mut problems: Vec<Vec<String>> = vec![Vec::new(); lightmaps.len()];
-    let mut unusable = vec![false; lightmaps.len()];
-    let mut add = |map: usize, message: String, bad: bool| {
-        if !problems[map].contains(&message) {
-            problems[map].push(message);
-        }
-        unusable[map] |= bad;
-    };
-    let label = |i: &Instance| format!("mesh '{}' (node '{}')", i.mesh, i.node);
-    for (instance, problem) in instances.iter().zip(uv_problems) {
-        if let Some(p) = problem {
-            add(
-                instance.lightmap,
-                format!("{}: {p}", label(instance)),
-                p != NO_TEXCOORD_1,
-            );
-        }
-    }
-    if options.uv != UvMode::Regenerate {
-        for (map, lm) in lightmaps.iter().enumerate() {
-            for p in authored_problems(instances, map, lm) {
-                add(map, p, true);
-            }
-        }
-    }
+    let (problems, unusable) = problems_by_map(instances, lightmaps, uv_problems, options);
     let all: Vec<&String> = problems.iter().flatten().collect();
     if options.uv == UvMode::Keep && !all.is_empty() {
         bail!(
@@ -135,17 +111,7 @@ pub(super) fn settle(
             continue;
         };
         layout.apply(map_charts, instances);
-        let mut reasons = problems[m].clone();
-        if options.uv == UvMode::Regenerate {
-            reasons.push("--uv regenerate".into());
-        } else {
-            for i in instances.iter().filter(|i| i.lightmap == m) {
-                let who = label(i);
-                if !reasons.iter().any(|r| r.starts_with(&who)) {
-                    reasons.push(format!("{who}: shares the light map with the meshes above"));
-                }
-            }
-        }
+        let reasons = reasons_for(instances, m, &problems[m], options.uv);
         let lm = &mut lightmaps[m];
         lm.width = layout.res;
         lm.height = layout.res;
@@ -163,6 +129,62 @@ pub(super) fn settle(
         bail!("'{display}': {}", errors.join("; "));
     }
     Ok(())
+}
+
+fn label(i: &Instance) -> String {
+    format!("mesh '{}' (node '{}')", i.mesh, i.node)
+}
+
+/// Per light map: the UV problems of its meshes (the walk's and the authored UVs'), and
+/// whether any is about unusable UVs rather than missing ones.
+fn problems_by_map(
+    instances: &[Instance],
+    lightmaps: &[LightmapDesc],
+    uv_problems: &[Option<String>],
+    options: &LoadOptions,
+) -> (Vec<Vec<String>>, Vec<bool>) {
+    let mut problems: Vec<Vec<String>> = vec![Vec::new(); lightmaps.len()];
+    let mut unusable = vec![false; lightmaps.len()];
+    let mut add = |map: usize, message: String, bad: bool| {
+        if !problems[map].contains(&message) {
+            problems[map].push(message);
+        }
+        unusable[map] |= bad;
+    };
+    for (instance, problem) in instances.iter().zip(uv_problems) {
+        if let Some(p) = problem {
+            add(
+                instance.lightmap,
+                format!("{}: {p}", label(instance)),
+                p != NO_TEXCOORD_1,
+            );
+        }
+    }
+    if options.uv != UvMode::Regenerate {
+        for (map, lm) in lightmaps.iter().enumerate() {
+            for p in authored_problems(instances, map, lm) {
+                add(map, p, true);
+            }
+        }
+    }
+    (problems, unusable)
+}
+
+/// Why map `m` got generated UVs: its meshes' problems, or `--uv regenerate`, and which
+/// meshes only share the map with them.
+fn reasons_for(instances: &[Instance], m: usize, problems: &[String], uv: UvMode) -> Vec<String> {
+    let mut reasons = problems.to_vec();
+    if uv == UvMode::Regenerate {
+        reasons.push("--uv regenerate".into());
+        return reasons;
+    }
+    for i in instances.iter().filter(|i| i.lightmap == m) {
+        let who = label(i);
+        if !reasons.iter().any(|r| r.starts_with(&who)) {
+            reasons.push(format!("{who}: shares the light map with the meshes above"));
+        }
+    }
+    reasons
 }
 
 /// What is wrong with the authored UVs of map `map`'s instances, one line per mesh.
