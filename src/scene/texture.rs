@@ -381,6 +381,7 @@ mod tests {
                 height: 2,
                 nodes: vec!["quad".into()],
                 meshes: vec!["quad".into()],
+                generated_uvs: None,
             }],
             environment: Vec3::ZERO,
             environment_map: None,

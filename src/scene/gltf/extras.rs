@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::Vec3;
 use serde_json::Value;
 
-use super::load::{LoadOptions, MAX_LIGHTMAP_RES};
+use super::load::{EnvironmentOverride, LoadOptions, MAX_LIGHTMAP_RES};
 use crate::scene::environment::{load_environment_map, EnvironmentMap};
 use crate::scene::LightmapDesc;
 
@@ -81,6 +81,32 @@ pub(super) fn environment(value: &Value, base: &Path) -> Result<(Vec3, Option<En
     Ok((Vec3::ZERO, Some(map)))
 }
 
+/// The command line's `--environment`, which replaces the file's; errors name the option.
+pub(super) fn environment_override(
+    o: &EnvironmentOverride,
+) -> Result<(Vec3, Option<EnvironmentMap>)> {
+    match o {
+        EnvironmentOverride::Constant(rgb) => {
+            if !rgb.is_finite() || rgb.min_element() < 0.0 {
+                bail!("--environment must be finite and non-negative, got {rgb}");
+            }
+            Ok((*rgb, None))
+        }
+        EnvironmentOverride::Map {
+            path,
+            intensity,
+            rotation,
+        } => {
+            if !intensity.is_finite() || *intensity < 0.0 || !rotation.is_finite() {
+                bail!("--environment-intensity must be finite and non-negative and --environment-rotation finite, got {intensity} and {rotation}");
+            }
+            let map = load_environment_map(path, *intensity, *rotation)
+                .with_context(|| format!("--environment '{}'", path.display()))?;
+            Ok((Vec3::ZERO, Some(map)))
+        }
+    }
+}
+
 /// `extras.bundlebake.expected`: the analytic E/π of every light map, as one number for all
 /// maps or `{"<light map name>": number}` naming each map once. Returns one value per map.
 pub(super) fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<f32>> {
@@ -112,17 +138,21 @@ pub(super) fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<
 }
 
 /// A node's light map from its `extras.bundlebake`: the atlas name (`lightmap`, `None` for a
-/// map of its own) and the resolution (`lightmap_res`, else the command line's default).
+/// map of its own), the resolution (`lightmap_res`, else the command line's default) and
+/// whether `lightmap_res` was given.
 pub(super) fn node_lightmap(
     node: &gltf::Node,
     options: &LoadOptions,
-) -> Result<(Option<String>, u32)> {
+) -> Result<(Option<String>, u32, bool)> {
     let extras = bundlebake_extras(node.extras())
         .context("extras")?
         .unwrap_or_default();
     let atlas = match extras.get("lightmap") {
         None => None,
         Some(Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
+        Some(Value::Bool(false)) => bail!(
+            "extras.bundlebake.lightmap: false (no light map for this mesh) is not supported yet: every mesh bakes into a map"
+        ),
         Some(_) => bail!("extras.bundlebake.lightmap must be a non-empty string"),
     };
     let res = match extras.get("lightmap_res") {
@@ -132,5 +162,5 @@ pub(super) fn node_lightmap(
             _ => bail!("extras.bundlebake.lightmap_res must be an integer in 1..={MAX_LIGHTMAP_RES}, got {v}"),
         },
     };
-    Ok((atlas, res))
+    Ok((atlas, res, extras.contains_key("lightmap_res")))
 }

@@ -10,7 +10,12 @@
 mod extras;
 pub mod load;
 mod textures;
+mod uv;
 mod walk;
 pub mod write;
 
-pub use load::{load, LoadOptions, MAX_LIGHTMAP_RES};
+pub use load::{
+    generator, load, EnvironmentOverride, LightUnits, LoadOptions, BLENDER_GENERATOR,
+    MAX_LIGHTMAP_RES,
+};
+pub use uv::UvMode;
