@@ -15,8 +15,6 @@
 //! Bake parameters live in `extras.bundlebake`: on the glTF root (`environment`, ...) and on
 //! nodes (`lightmap`, `lightmap_res`).
 
-use std::path::Path;
-
 use serde_json::{Map, Value};
 
 pub use super::charts::{
@@ -25,7 +23,6 @@ pub use super::charts::{
 pub use super::geometry::{
     box_faces, look_at_rotation, orient_quad, quad, quad_normal, reverse_quad,
 };
-use super::gltf::write;
 
 /// Generator string written to `asset.generator`.
 pub const GENERATOR: &str = "bundlebake scene builder";
@@ -362,30 +359,6 @@ impl SceneBuilder {
         &self.materials
     }
 
-    /// The glTF document with its single buffer embedded as a base64 data URI, as JSON.
-    ///
-    /// # Panics
-    /// If a child index is out of range or a node has two parents (or is its own ancestor).
-    pub fn to_gltf_json(&self) -> Value {
-        write::to_value(self)
-    }
-
-    /// Writes pretty-printed `.gltf` JSON to `path` (through `path.tmp` and a rename).
-    pub fn write_gltf(&self, path: &Path) -> anyhow::Result<()> {
-        write::write_gltf(self, path)
-    }
-
-    /// Writes a binary `.glb` container (JSON chunk + BIN chunk) to `path` (through `path.tmp`
-    /// and a rename).
-    pub fn write_glb(&self, path: &Path) -> anyhow::Result<()> {
-        write::write_glb(self, path)
-    }
-
-    /// The `.glb` bytes.
-    pub fn to_glb(&self) -> Vec<u8> {
-        write::to_glb(self)
-    }
-
     /// Nodes that are nobody's child, in index order; checks the hierarchy is a forest.
     pub(super) fn roots(&self) -> Vec<usize> {
         let n = self.nodes.len();
@@ -440,6 +413,22 @@ pub fn num(x: f32) -> Value {
 /// A slice of `f32` as a JSON array of [`num`]s.
 pub fn nums(xs: &[f32]) -> Value {
     Value::Array(xs.iter().map(|&x| num(x)).collect())
+}
+
+/// Charted quads as a mesh of the builder (here, so the charts do not depend on it).
+impl ChartedQuads {
+    /// A mesh with `uv1 = uv0 = uvs`.
+    pub fn to_mesh(&self, name: impl Into<String>, material: usize) -> MeshDesc {
+        MeshDesc {
+            name: name.into(),
+            positions: self.positions.clone(),
+            normals: Some(self.normals.clone()),
+            uv0: Some(self.uvs.clone()),
+            uv1: Some(self.uvs.clone()),
+            indices: self.indices.clone(),
+            material,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -14,8 +14,6 @@
 use anyhow::bail;
 use glam::{DVec3, Vec3};
 
-use super::builder::MeshDesc;
-
 ///
 /// Charts are snapped to whole texels and keep `gutter` free texels between each other and
 /// between themselves and the atlas border.
@@ -204,21 +202,6 @@ pub struct ChartedQuads {
     pub indices: Vec<u32>,
     /// The uv rect `[u0, v0, u1, v1]` of each quad's chart.
     pub chart_rects: Vec<[f32; 4]>,
-}
-
-impl ChartedQuads {
-    /// A mesh with `uv1 = uv0 = uvs`.
-    pub fn to_mesh(&self, name: impl Into<String>, material: usize) -> MeshDesc {
-        MeshDesc {
-            name: name.into(),
-            positions: self.positions.clone(),
-            normals: Some(self.normals.clone()),
-            uv0: Some(self.uvs.clone()),
-            uv1: Some(self.uvs.clone()),
-            indices: self.indices.clone(),
-            material,
-        }
-    }
 }
 
 /// Charts groups of quads (one group per mesh) into one shared `res x res` light-map atlas with

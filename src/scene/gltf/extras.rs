@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::Vec3;
 use serde_json::Value;
 
-use super::load::{EnvironmentOverride, LoadOptions, MAX_LIGHTMAP_RES};
+use super::options::{EnvironmentOverride, LoadOptions, MAX_LIGHTMAP_RES};
 use crate::scene::environment::{load_environment_map, EnvironmentMap};
 use crate::scene::LightmapDesc;
 

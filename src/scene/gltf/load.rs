@@ -14,102 +14,13 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat4, Vec3};
 
 use super::extras::{bundlebake_extras, environment, environment_override, expected};
+use super::options::LoadOptions;
 use super::textures::{with_material_names, Textures};
-use super::uv::{settle, UvMode};
+use super::uv::settle;
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::texture::TextureImage;
 use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
-
-/// Options that come from the command line rather than the file.
-#[derive(Clone, Debug)]
-pub struct LoadOptions {
-    /// Light-map resolution for nodes whose extras don't set `lightmap_res`; for generated
-    /// UVs without `texel_size`, the budget: about this many texels squared per map.
-    pub default_lightmap_res: u32,
-    /// World size of a texel in generated light maps, metres (`None`: from the budget
-    /// above). Typical 0.01 to 0.1 for rooms; maps whose nodes set `lightmap_res` keep that
-    /// resolution and take the finest texel that fits instead.
-    pub texel_size: Option<f32>,
-    /// Which light-map UVs are kept and which generated.
-    pub uv: UvMode,
-    /// Replaces the file's `extras.bundlebake.environment` (`--environment`).
-    pub environment: Option<EnvironmentOverride>,
-    /// How `KHR_lights_punctual` intensities are read (`--light-units`).
-    pub light_units: LightUnits,
-}
-
-impl Default for LoadOptions {
-    fn default() -> Self {
-        Self {
-            default_lightmap_res: 256,
-            texel_size: None,
-            uv: UvMode::Auto,
-            environment: None,
-            light_units: LightUnits::Gltf,
-        }
-    }
-}
-
-/// An environment given on the command line instead of in the file's extras.
-#[derive(Clone, Debug, PartialEq)]
-pub enum EnvironmentOverride {
-    /// Constant radiance from every direction.
-    Constant(Vec3),
-    /// An equirectangular `.exr`/`.hdr` map (path as given, relative to the working
-    /// directory), scaled by `intensity` and turned by `rotation` degrees about +Y.
-    Map {
-        path: std::path::PathBuf,
-        intensity: f32,
-        rotation: f32,
-    },
-}
-
-/// Units of `KHR_lights_punctual` intensities.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum LightUnits {
-    /// As the glTF spec says: candela (point, spot) and lux (directional), against emissive
-    /// radiance in nits.
-    #[default]
-    Gltf,
-    /// Undo the Blender exporter's watt-to-lumen factor so lights keep their balance with
-    /// emissive surfaces as in Blender: every intensity is divided by
-    /// [`BLENDER_WATTS_TO_LUMENS`].
-    ///
-    /// The exporter (glTF-Blender-IO, `blender/exp/gltf2_blender_gather_lights.py`,
-    /// `__gather_intensity`, default "Standard" lighting mode) writes a point or spot light
-    /// of P W as P / (4π) × 683 cd and a sun of S W/m² as S × 683 lx
-    /// (`PBR_WATTS_TO_LUMENS = 683` in `blender/com/gltf2_blender_conversion.py`), while
-    /// emission strength is written unchanged. Dividing by 683 alone gives P / (4π) W/sr
-    /// and S W/m²: the 1/(4π) is the power-to-intensity step of an isotropic point, which
-    /// the bake needs (it reads intensity per steradian), so it is kept. Files exported in
-    /// the "Unitless" or "Raw" modes have no factor of 683 and must not use this.
-    Blender,
-}
-
-/// The Blender exporter's luminous efficacy, lm/W (`PBR_WATTS_TO_LUMENS`).
-pub const BLENDER_WATTS_TO_LUMENS: f32 = 683.0;
-
-/// What `asset.generator` of files written by Blender's glTF exporter starts with.
-pub const BLENDER_GENERATOR: &str = "Khronos glTF Blender I/O";
-
-impl LightUnits {
-    /// What the intensity of each light was divided by.
-    pub fn divisor(self) -> f32 {
-        match self {
-            Self::Gltf => 1.0,
-            Self::Blender => BLENDER_WATTS_TO_LUMENS,
-        }
-    }
-
-    /// A phrase for the plan: which units the punctual intensities are in.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Self::Gltf => "glTF units (point/spot cd, directional lx)",
-            Self::Blender => "Blender units (glTF intensity / 683: point/spot W/sr, sun W/m²)",
-        }
-    }
-}
 
 /// `asset.generator` of a glTF file, without loading its buffers (to say which exporter
 /// wrote it, e.g. [`BLENDER_GENERATOR`]).
@@ -118,9 +29,6 @@ pub fn generator(path: &Path) -> Result<Option<String>> {
         .map_err(|e| anyhow!("'{}' is not a readable glTF 2.0 file: {e}", path.display()))?;
     Ok(gltf.document.as_json().asset.generator.clone())
 }
-
-/// Largest light-map side we accept; beyond this a single map would not fit GPU limits.
-pub const MAX_LIGHTMAP_RES: u32 = 8192;
 
 /// Loads `path` (a `.gltf` or `.glb`).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {

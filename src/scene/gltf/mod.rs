@@ -1,6 +1,6 @@
 //! glTF 2.0 in and out.
 //!
-//! Reading: [`load`](load::load) opens the file, [`extras`] parses our own
+//! Reading: [`load`](load::load) opens the file with [`LoadOptions`] (`options.rs`), [`extras`] parses our own
 //! `extras.bundlebake` keys, [`walk`] flattens the node tree into world-space instances.
 //! Writing: [`write`] turns a [`super::builder::SceneBuilder`] into a `.gltf` or `.glb`.
 //! Reading and writing sit side by side but share nothing beyond the format: the loader takes
@@ -9,13 +9,13 @@
 
 mod extras;
 pub mod load;
+mod options;
 mod textures;
 mod uv;
 mod walk;
 pub mod write;
 
-pub use load::{
-    generator, load, EnvironmentOverride, LightUnits, LoadOptions, BLENDER_GENERATOR,
-    MAX_LIGHTMAP_RES,
+pub use load::{generator, load};
+pub use options::{
+    EnvironmentOverride, LightUnits, LoadOptions, UvMode, BLENDER_GENERATOR, MAX_LIGHTMAP_RES,
 };
-pub use uv::UvMode;

@@ -14,24 +14,11 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use glam::Vec2;
 
-use super::load::{LoadOptions, MAX_LIGHTMAP_RES};
+use super::options::{LoadOptions, UvMode, MAX_LIGHTMAP_RES};
 use super::walk::LightmapKey;
 use crate::scene::atlas::{density_for_budget, Layout, MapCharts};
 use crate::scene::lightmap::overlap_within;
 use crate::scene::{GeneratedUvs, Instance, LightmapDesc};
-
-/// What to do with authored light-map UVs (`--uv`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum UvMode {
-    /// Keep valid `TEXCOORD_1`; generate where it is missing, and (with a warning) where it
-    /// is unusable.
-    #[default]
-    Auto,
-    /// Keep `TEXCOORD_1` as authored; missing or unusable UVs are an error.
-    Keep,
-    /// Generate light-map UVs for every mesh.
-    Regenerate,
-}
 
 /// The walk's problem for a primitive without the attribute (told apart from unusable UVs,
 /// which are worth a warning when replaced).

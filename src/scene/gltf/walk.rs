@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec2, Vec3};
 
 use super::extras::node_lightmap;
-use super::load::LoadOptions;
+use super::options::LoadOptions;
 use crate::scene::{Camera, Instance, LightKind, PunctualLight};
 
 /// A `KHR_lights_punctual` light on node `node_name`, placed by the node's world transform

@@ -33,6 +33,34 @@ const GLB_MAGIC: u32 = 0x4654_6C67;
 const GLB_CHUNK_JSON: u32 = 0x4E4F_534A;
 const GLB_CHUNK_BIN: u32 = 0x004E_4942;
 
+/// The writer as methods of the builder (here rather than in `builder.rs`, so the builder
+/// does not depend on its writer).
+impl SceneBuilder {
+    /// The glTF document with its single buffer embedded as a base64 data URI, as JSON.
+    ///
+    /// # Panics
+    /// If a child index is out of range or a node has two parents (or is its own ancestor).
+    pub fn to_gltf_json(&self) -> Value {
+        to_value(self)
+    }
+
+    /// Writes pretty-printed `.gltf` JSON to `path` (through `path.tmp` and a rename).
+    pub fn write_gltf(&self, path: &Path) -> anyhow::Result<()> {
+        write_gltf(self, path)
+    }
+
+    /// Writes a binary `.glb` container (JSON chunk + BIN chunk) to `path` (through `path.tmp`
+    /// and a rename).
+    pub fn write_glb(&self, path: &Path) -> anyhow::Result<()> {
+        write_glb(self, path)
+    }
+
+    /// The `.glb` bytes.
+    pub fn to_glb(&self) -> Vec<u8> {
+        to_glb(self)
+    }
+}
+
 /// The `.gltf` document as JSON (as it would be read back from the file).
 pub fn to_value(scene: &SceneBuilder) -> Value {
     let text = gltf_root(scene).to_vec().expect("glTF JSON serializes");
