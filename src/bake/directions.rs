@@ -138,12 +138,14 @@ pub fn run(
         }
     }
     stats.burn_in = plan.burn_in.min(stats.directions);
-    if stats.directions.saturating_sub(plan.burn_in) >= 2 {
-        stats.estimated_rel_rmse = self_estimate(ctx, gpu, direct)?;
-    }
     stats.tiles_per_side = passes.lists.tiling.tiles_per_side;
     stats.node_capacity = passes.lists.capacity;
+    // One readback of the sums serves the final estimate, the trace and the output.
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
+    if stats.directions.saturating_sub(plan.burn_in) >= 2 {
+        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+        stats.estimated_rel_rmse = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
+    }
     stats.traced = trace.finish(&accumulated);
     Ok(accumulated)
 }
