@@ -6,12 +6,19 @@
 // stage follows the plain vertex stage and the shared tessellation stages: facing is the
 // winding of the (displaced) micro-triangle as rasterized, and the cosine term comes from
 // how many bundle pixels that micro-triangle covers, so the light map describes the
-// tessellated surface itself.
+// tessellated surface itself. Cut-away parts of alpha-masked materials are discarded
+// before they take a node.
 #include "surface.glsl"
+#include "cutout.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
+layout(location = 1) in vec2 uv0;
 
 void main() {
+    uint material = sp.draw.w & ~DRAW_DEPOSITS;
+    if (cut_away(material, uv0, lightmap_uv)) {
+        discard;
+    }
     uint slot = atomicAdd(counters[sp.target.z], 1u);
     if (slot >= sp.target.w) {
         return;
@@ -27,7 +34,6 @@ void main() {
 
     uint next = atomicExchange(heads[pixel_index], slot);
     // Depth along the bundle: gl_FragCoord.z, linear in world depth for an orthographic view.
-    uint material = sp.draw.w & ~DRAW_DEPOSITS;
     uint flags = (material << FRAGMENT_MATERIAL_SHIFT) | (gl_FrontFacing ? FRAGMENT_FACES_CAMERA : 0u)
         | ((sp.draw.w & DRAW_DEPOSITS) != 0u ? FRAGMENT_DEPOSITS : 0u);
     nodes[slot] = uvec4(floatBitsToUint(gl_FragCoord.z), texel_index, flags, next);

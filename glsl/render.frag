@@ -7,8 +7,10 @@
 //          on front faces; back faces are black (emission only if double-sided). Textured
 //          albedo and emission are the light-map texel's footprint means (nearest texel).
 #include "surface.glsl"
+#include "cutout.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
+layout(location = 1) in vec2 uv0;
 
 vec3 lightmap_lookup(vec2 uv) {
     uint first = sp.draw.x;
@@ -29,6 +31,11 @@ void main() {
     uvec2 pixel = uvec2(gl_FragCoord.xy);
     uint index = pixel.y * width + pixel.x;
     uint depth = floatBitsToUint(gl_FragCoord.z);
+    uint material = sp.draw.w & ~DRAW_DEPOSITS;
+    // Cut-away parts of alpha-masked materials are not there (both passes agree).
+    if (cut_away(material, uv0, lightmap_uv)) {
+        discard;
+    }
     if (sp.target.z == 0u) {
         atomicMax(render_depth[index], depth);
         return;
@@ -36,7 +43,6 @@ void main() {
     if (render_depth[index] != depth) {
         return;
     }
-    uint material = sp.draw.w & ~DRAW_DEPOSITS;
     // Textured materials read the texel's footprint mean (the albedo the bake used).
     ivec2 size = ivec2(sp.draw.y, sp.draw.z);
     ivec2 t = clamp(ivec2(floor(lightmap_uv * vec2(size))), ivec2(0), size - 1);

@@ -1,12 +1,19 @@
 #version 460
 // Shadow raster, fragment stage: keeps the nearest distance per map pixel. Distances are
 // positive floats, whose bit patterns order like the values, so an integer atomicMin works
-// on any device without float atomics.
+// on any device without float atomics. Draws of alpha-masked materials carry their
+// material + 1 in lp.info.z (0: opaque geometry) and discard what is cut away.
 #include "light.glsl"
+#include "cutout.glsl"
 
 layout(location = 0) in vec3 offset;
+layout(location = 1) in vec2 lightmap_uv;
+layout(location = 2) in vec2 uv0;
 
 void main() {
+    if (lp.info.z != 0u && cut_away(lp.info.z - 1u, uv0, lightmap_uv)) {
+        discard;
+    }
     Light light = lights[lp.info.x];
     uint resolution = light.shadow.y;
     float distance_from_light;

@@ -7,10 +7,14 @@
 
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec2 in_lightmap_uv;
+layout(location = 3) in vec2 in_uv0;
 
 layout(location = 0) out vec2 out_lightmap_uv;
+// TEXCOORD_0, where cut-outs read their alpha (glsl/include/cutout.glsl).
+layout(location = 1) out vec2 out_uv0;
 
 void main() {
     gl_Position = sp.view_projection * vec4(in_position, 1.0);
     out_lightmap_uv = in_lightmap_uv;
+    out_uv0 = in_uv0;
 }

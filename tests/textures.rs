@@ -129,23 +129,6 @@ fn checker_box() -> SceneBuilder {
     s
 }
 
-/// The reference's maps as images; only texels wholly inside the charts are compared (edge
-/// texels' footprints differ between the two by construction).
-fn reference_images(maps: &[bundlebake::reference::ReferenceMap]) -> Vec<Image> {
-    maps.iter()
-        .map(|m| {
-            let rgba = (0..m.mean.len())
-                .flat_map(|i| {
-                    let [r, g, b] = m.mean[i].map(|v| v as f32);
-                    let inside = m.covered[i] && m.uv_coverage[i] > 0.999;
-                    [r, g, b, if inside { 1.0 } else { 0.0 }]
-                })
-                .collect();
-            Image::new(m.width, m.height, rgba)
-        })
-        .collect()
-}
-
 #[test]
 fn checker_floor_matches_the_reference_reading_the_same_texture() {
     let scene = common::scene(&checker_box(), "checker_box");
@@ -153,19 +136,19 @@ fn checker_floor_matches_the_reference_reading_the_same_texture() {
         samples_per_texel: 4096,
         ..Default::default()
     };
-    let truth = reference_images(&reference(&scene, &settings).unwrap());
+    let truth = common::reference_images(&reference(&scene, &settings).unwrap());
     // The same box with the floor's texture left out (factor 1: a white floor): how far off a
     // bake that ignored the texture would be.
     let mut white = scene.clone();
     white.materials[0].base_color_texture = None;
-    let white_truth = reference_images(&reference(&white, &settings).unwrap());
+    let white_truth = common::reference_images(&reference(&white, &settings).unwrap());
     let ignored = common::Comparison::reference(&white_truth, &truth).relative_rmse();
     // And with the checker's mean albedo everywhere on the floor (what a bake that averaged
     // the texture per material would give).
     let mean_albedo = ((srgb(240) + srgb(40)) / 2.0) as f32;
     let mut flat = white.clone();
     flat.materials[0].albedo = Vec3::splat(mean_albedo);
-    let flat_truth = reference_images(&reference(&flat, &settings).unwrap());
+    let flat_truth = common::reference_images(&reference(&flat, &settings).unwrap());
     let averaged = common::Comparison::reference(&flat_truth, &truth).relative_rmse();
 
     let out = common::bake_checked(&scene, &common::small(1024, 128));
@@ -312,7 +295,7 @@ fn half_lit_emitter_lights_the_floor_like_the_reference() {
         samples_per_texel: 2048,
         ..Default::default()
     };
-    let truth = reference_images(&reference(&scene, &settings).unwrap());
+    let truth = common::reference_images(&reference(&scene, &settings).unwrap());
     let out = common::bake_checked(
         &scene,
         &bundlebake::bake::BakeSettings {

@@ -60,7 +60,11 @@
 // Per texel: vec4(emitted radiance, 0), likewise from emissiveTexture, read only for
 // materials with MATERIAL_TEXTURED_EMISSION.
 #define BINDING_TEXEL_EMISSION 22
-#define BINDING_COUNT 23
+// Cut-outs (alphaMode MASK), uint words: per material a header of CUTOUT_HEADER_WORDS
+// (cutout.glsl lays it out), then the alpha images as floats. A one-header dummy when no
+// material is cut out; read only for materials with MATERIAL_CUTOUT.
+#define BINDING_CUTOUTS 23
+#define BINDING_COUNT 24
 
 #define LIST_END 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
@@ -95,6 +99,17 @@
 #define MATERIAL_DOUBLE_SIDED 1u
 #define MATERIAL_TEXTURED_ALBEDO 2u
 #define MATERIAL_TEXTURED_EMISSION 4u
+#define MATERIAL_CUTOUT 8u
+// A cut-out's header (BINDING_CUTOUTS): flags, cutoff, factor alpha, first alpha word,
+// width, height, transform offset (2), scale (2), sin and cos of its rotation.
+#define CUTOUT_HEADER_WORDS 12
+#define CUTOUT_TEXTURED 1u
+#define CUTOUT_NEAREST 2u
+#define CUTOUT_TEXCOORD1 4u
+// Wrap modes, in flag bits 4-5 (u) and 6-7 (v).
+#define CUTOUT_WRAP_REPEAT 0u
+#define CUTOUT_WRAP_MIRRORED 1u
+#define CUTOUT_WRAP_CLAMP 2u
 // Shadow-map pixels that no surface reached.
 #define SHADOW_EMPTY 0xffffffffu
 

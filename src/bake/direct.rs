@@ -12,7 +12,7 @@ use super::lights::{self, GpuLight, CUBE_FACES};
 use super::plan::{BakePlan, Pass};
 use super::resources::GpuBake;
 use super::settings::{BakeSettings, ShadowBias};
-use crate::gpu::scene::vertex_layout;
+use crate::gpu::scene::{vertex_layout, LIGHTMAP_UV, POSITION, UV0};
 use crate::gpu::{workgroups_for, GpuScene};
 use crate::scene::lightmap::TexelGbuffer;
 use crate::scene::Scene;
@@ -111,7 +111,7 @@ impl DirectPass {
                 tess_control: None,
                 tess_evaluation: None,
                 fragment: shaders::SHADOW_FRAG,
-                vertex_layout: vertex_layout(1),
+                vertex_layout: vertex_layout(&[POSITION, LIGHTMAP_UV, UV0]),
                 extent: [resolution; 2],
             },
         )?;
@@ -160,7 +160,7 @@ impl DirectPass {
         layout.bind(shared::BINDING_LIGHTS, &light_buffer);
         layout.bind(shared::BINDING_SHADOW_MAPS, &shadow_maps);
 
-        let total_indices: u32 = scene.draws.iter().map(|d| d.index_count).sum();
+        let ranges = scene.geometry_ranges();
         let mut stats = DirectStats {
             lights: lights.len() as u32,
             resolution: self.resolution,
@@ -184,14 +184,21 @@ impl DirectPass {
                     light.face_mask()
                 };
                 for face in (0..CUBE_FACES).filter(|f| faces & (1 << f) != 0) {
-                    let push = LightPush {
-                        batch: [first, chunk.len() as u32, scene.texel_count, face],
-                        info: [first + k as u32, 0, 0, 0],
-                        bias,
-                    };
                     commands.begin_raster(&self.raster, layout, [0, 0], [self.resolution; 2]);
                     commands.bind_geometry(&scene.vertices, &scene.indices);
-                    commands.draw_indexed(layout, bytemuck::bytes_of(&push), 0, total_indices);
+                    for &[first_index, count, cutout] in &ranges {
+                        let push = LightPush {
+                            batch: [first, chunk.len() as u32, scene.texel_count, face],
+                            info: [first + k as u32, 0, cutout, 0],
+                            bias,
+                        };
+                        commands.draw_indexed(
+                            layout,
+                            bytemuck::bytes_of(&push),
+                            first_index,
+                            count,
+                        );
+                    }
                     commands.end_raster();
                     stats.shadow_faces += 1;
                 }

@@ -70,6 +70,9 @@ struct EmissiveTriangle {
     /// factor times the texture at its point (the triangle is still picked by the factor,
     /// an upper bound, so every emitting point keeps a non-zero density).
     texture: Option<(TextureRef, [Vec2; 3])>,
+    /// For a cut-out material: the material and the corners' TEXCOORD_0 and TEXCOORD_1,
+    /// so samples on cut-away parts are dropped (they emit nothing).
+    cutout: Option<(usize, [Vec2; 3], [Vec2; 3])>,
 }
 
 /// The scene's emissive triangles, each once: an exact duplicate (same corners, same facing,
@@ -104,6 +107,11 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
                 let uv = t.uvs(instance);
                 (t, [tri[0], tri[1], tri[2]].map(|i| uv[i as usize]))
             });
+            let corner_uvs = |uv: &[Vec2]| [tri[0], tri[1], tri[2]].map(|i| uv[i as usize]);
+            let cutout = material.cutout().map(|_| {
+                let uv0 = corner_uvs(&instance.uv0);
+                (instance.material, uv0, corner_uvs(&instance.lightmap_uvs))
+            });
             out.push(EmissiveTriangle {
                 corners,
                 normal: cross.normalize(),
@@ -111,6 +119,7 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
                 emission: material.emission,
                 double_sided: material.double_sided,
                 texture,
+                cutout,
             });
         }
     }
@@ -193,7 +202,7 @@ pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -
     let n = count as f64;
     let scene_scale = scene.bounds.radius().max(f32::MIN_POSITIVE);
     (0..count)
-        .map(|j| {
+        .filter_map(|j| {
             let u1 = ((j as f64 + shift.0) / n).min(1.0 - f64::EPSILON);
             let u2 = (radical_inverse(j as u64, 2) + shift.1).fract();
             let t = cdf.partition_point(|&c| c <= u1).clamp(1, triangles.len()) - 1;
@@ -208,11 +217,14 @@ pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -
             // Lift the point off its own surface so the emitter does not shadow itself; the
             // near plane sits below the lift.
             let lift = 1e-3 * tri.area.sqrt() + 1e-6 * scene_scale;
-            let emission = match &tri.texture {
-                Some((t, uv)) => {
-                    let at = uv[0] * (1.0 - a) + uv[1] * (a * (1.0 - b)) + uv[2] * (a * b);
-                    tri.emission * t.sample(&scene.textures, at)
+            let at = |uv: &[Vec2; 3]| uv[0] * (1.0 - a) + uv[1] * (a * (1.0 - b)) + uv[2] * (a * b);
+            if let Some((m, uv0, uv1)) = &tri.cutout {
+                if !scene.materials[*m].is_solid_at(&scene.textures, at(uv0), at(uv1)) {
+                    return None; // a point on a cut-away part emits nothing
                 }
+            }
+            let emission = match &tri.texture {
+                Some((t, uv)) => tri.emission * t.sample(&scene.textures, at(uv)),
                 None => tri.emission,
             };
             let weight = emission * (tri.area / (probability * n) as f32);
@@ -236,7 +248,7 @@ pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -
             .with_frame(tri.normal);
             let lifted = point + tri.normal * lift;
             light.position[..3].copy_from_slice(&lifted.to_array());
-            light
+            Some(light)
         })
         .collect()
 }
@@ -317,6 +329,7 @@ mod tests {
                 tessellation: None,
                 base_color_texture: None,
                 emissive_texture: None,
+                alpha_mode: crate::scene::AlphaMode::Opaque,
             }],
             instances: vec![Instance {
                 node: "light".into(),
@@ -412,6 +425,7 @@ mod tests {
             width: 2,
             height: 1,
             texels: vec![Vec3::ZERO, Vec3::ONE],
+            alpha: Vec::new(),
         });
         scene.materials[0].emissive_texture = Some(TextureRef {
             image: 0,

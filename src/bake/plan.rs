@@ -8,7 +8,7 @@ use super::settings::BakeSettings;
 use super::update;
 use super::windows::{self, WindowPlan};
 use crate::scene::tessellation;
-use crate::scene::{LightKind, Scene};
+use crate::scene::{AlphaMode, LightKind, Scene};
 
 /// A pass or effect the bake may run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -29,6 +29,8 @@ pub enum Pass {
     Tessellation,
     /// Extra bundle windows for light maps finer than the scene window's pixels.
     FocusWindows,
+    /// Alpha-masked materials (`alphaMode: MASK`) discard their cut-away fragments.
+    Cutouts,
 }
 
 impl Pass {
@@ -43,6 +45,7 @@ impl Pass {
             Self::Bounces => "multiple bounces (iterative lookup update)",
             Self::Tessellation => "tessellation stages",
             Self::FocusWindows => "focus windows (bundle pixels follow the texel size)",
+            Self::Cutouts => "alpha cut-outs (alphaMode MASK)",
         }
     }
 }
@@ -144,6 +147,7 @@ impl BakePlan {
             bounces,
             tessellation_pass(scene, runs_bundles, settings.tessellation_cap),
             focus_pass(scene, &windows, settings.bundle_res),
+            cutout_pass(scene),
         ];
         Self {
             passes,
@@ -180,6 +184,39 @@ impl BakePlan {
     /// Whether the direct pass (emitters or punctual lights) runs.
     pub fn runs_direct(&self) -> bool {
         self.runs(Pass::DirectEmitters) || self.runs(Pass::Punctual)
+    }
+}
+
+/// Cut-outs run where a used material is `MASK`; `BLEND` materials are named, since they
+/// bake as opaque.
+fn cutout_pass(scene: &Scene) -> PlannedPass {
+    let names = |mode: fn(&AlphaMode) -> bool| -> Vec<String> {
+        (0..scene.materials.len())
+            .filter(|&m| mode(&scene.materials[m].alpha_mode))
+            .filter(|&m| scene.instances.iter().any(|i| i.material == m))
+            .map(|m| format!("'{}'", scene.materials[m].name))
+            .collect()
+    };
+    let masked = names(|a| matches!(a, AlphaMode::Mask(_)));
+    let blended = names(|a| matches!(a, AlphaMode::Blend));
+    let mut why = if masked.is_empty() {
+        "no material is alpha-masked".to_string()
+    } else {
+        format!(
+            "{}: cut-away fragments are discarded in the bundles and the shadow maps",
+            masked.join(", ")
+        )
+    };
+    if !blended.is_empty() {
+        why += &format!(
+            "; {} (alphaMode BLEND) bake as opaque: light does not pass through them",
+            blended.join(", ")
+        );
+    }
+    PlannedPass {
+        pass: Pass::Cutouts,
+        runs: !masked.is_empty(),
+        why,
     }
 }
 

@@ -32,11 +32,7 @@ impl GpuBake {
         let gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
         let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
         let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
-        layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
-        layout.bind(shared::BINDING_ENVIRONMENT, &gpu_scene.environment);
-        layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
-        layout.bind(shared::BINDING_TEXEL_ALBEDO, &gpu_scene.texel_albedo);
-        layout.bind(shared::BINDING_TEXEL_EMISSION, &gpu_scene.texel_emission);
+        gpu_scene.bind(&layout);
         texels.bind(&layout);
         let mut commands = Commands::new(ctx, "bake")?;
         texels.clear(&mut commands)?;

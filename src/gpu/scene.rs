@@ -3,28 +3,39 @@
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
+use glam::Vec2;
 
 use crate::scene::tessellation::Tessellation;
-use crate::scene::texture::{self, TexelMaterials};
+use crate::scene::texture::{self, TexelMaterials, UvTransform, Wrap};
 use crate::scene::{Material, Scene};
 use crate::vk::shaders::shared;
-use crate::vk::{Buffer, Context, UploadUsage, VertexFormat, VertexLayout};
+use crate::vk::{BindingLayout, Buffer, Context, UploadUsage, VertexFormat, VertexLayout};
 
 /// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
 pub const VERTEX_FLOATS: usize = 10;
 
-/// The first `attributes` of the scene's vertex format (1: position; 2: position and
-/// light-map UV, what plain draws read; 4: everything, for tessellated draws).
-pub fn vertex_layout(attributes: usize) -> VertexLayout {
+/// Shader input locations of the scene's vertex format.
+pub const POSITION: u32 = 0;
+pub const LIGHTMAP_UV: u32 = 1;
+pub const NORMAL: u32 = 2;
+pub const UV0: u32 = 3;
+
+/// The scene's vertex format with only the attributes at `locations` (plain draws and the
+/// shadow raster read position and both UV sets, the latter for cut-outs; tessellated draws
+/// read everything).
+pub fn vertex_layout(locations: &[u32]) -> VertexLayout {
     let all = [
-        (0, VertexFormat::Float3, 0),
-        (1, VertexFormat::Float2, 12),
-        (2, VertexFormat::Float3, 20),
-        (3, VertexFormat::Float2, 32),
+        (POSITION, VertexFormat::Float3, 0),
+        (LIGHTMAP_UV, VertexFormat::Float2, 12),
+        (NORMAL, VertexFormat::Float3, 20),
+        (UV0, VertexFormat::Float2, 32),
     ];
     VertexLayout {
         stride: (VERTEX_FLOATS * 4) as u32,
-        attributes: all[..attributes].to_vec(),
+        attributes: all
+            .into_iter()
+            .filter(|a| locations.contains(&a.0))
+            .collect(),
     }
 }
 
@@ -39,6 +50,8 @@ pub struct Draw {
     pub lightmap_width: u32,
     pub lightmap_height: u32,
     pub material: u32,
+    /// The material is cut out (`alphaMode: MASK`).
+    pub cutout: bool,
     /// The material's tessellation, when it asks for one.
     pub tessellation: Option<Tessellation>,
 }
@@ -53,6 +66,8 @@ pub struct GpuScene {
     /// `BINDING_TEXEL_EMISSION`); one-entry dummies when nothing is textured.
     pub texel_albedo: Buffer,
     pub texel_emission: Buffer,
+    /// Cut-out headers and alpha images (`BINDING_CUTOUTS`).
+    pub cutouts: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
 }
@@ -102,6 +117,7 @@ impl GpuScene {
                 lightmap_width: lm.width,
                 lightmap_height: lm.height,
                 material: instance.material as u32,
+                cutout: scene.materials[instance.material].cutout().is_some(),
                 tessellation: scene.materials[instance.material].tessellation,
             });
         }
@@ -145,9 +161,37 @@ impl GpuScene {
                 UploadUsage::Storage,
                 &texel_materials.emission,
             )?,
+            cutouts: cutout_buffer(ctx, scene)?,
             draws,
             texel_count: texel_count as u32,
         })
+    }
+
+    /// The index ranges of the draws, neighbours merged where neither is cut out (or both
+    /// are of the same cut-out material): (first index, index count, cut-out material + 1 or
+    /// 0), what the shadow raster draws in as few calls as it can.
+    pub fn geometry_ranges(&self) -> Vec<[u32; 3]> {
+        let mut ranges: Vec<[u32; 3]> = Vec::new();
+        for d in &self.draws {
+            let key = if d.cutout { d.material + 1 } else { 0 };
+            match ranges.last_mut() {
+                Some(last) if last[2] == key && last[0] + last[1] == d.first_index => {
+                    last[1] += d.index_count;
+                }
+                _ => ranges.push([d.first_index, d.index_count, key]),
+            }
+        }
+        ranges
+    }
+
+    /// Binds what every pass that reads the scene's materials may read.
+    pub fn bind(&self, layout: &BindingLayout) {
+        layout.bind(shared::BINDING_MATERIALS, &self.materials);
+        layout.bind(shared::BINDING_ENVIRONMENT, &self.environment);
+        layout.bind(shared::BINDING_HEIGHT_MAPS, &self.height_maps);
+        layout.bind(shared::BINDING_TEXEL_ALBEDO, &self.texel_albedo);
+        layout.bind(shared::BINDING_TEXEL_EMISSION, &self.texel_emission);
+        layout.bind(shared::BINDING_CUTOUTS, &self.cutouts);
     }
 }
 
@@ -163,7 +207,83 @@ fn material_flags(m: &Material) -> u32 {
     if m.emissive_texture.is_some() {
         flags |= shared::MATERIAL_TEXTURED_EMISSION;
     }
+    if m.cutout().is_some() {
+        flags |= shared::MATERIAL_CUTOUT;
+    }
     flags
+}
+
+/// The cut-outs in the layout of `BINDING_CUTOUTS` (see `glsl/include/cutout.glsl`): one
+/// header per material (zeros where it has none), then each alpha image that a cut-out
+/// reads, once.
+fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
+    let header = shared::CUTOUT_HEADER_WORDS as usize;
+    let mut words = vec![0u32; header * scene.materials.len().max(1)];
+    let mut image_start: Vec<Option<u32>> = vec![None; scene.textures.len()];
+    let mut images: Vec<u32> = Vec::new();
+    let first = words.len();
+    for (m, material) in scene.materials.iter().enumerate() {
+        let Some(cutout) = material.cutout() else {
+            continue;
+        };
+        let h = &mut words[m * header..(m + 1) * header];
+        h[1] = cutout.cutoff.to_bits();
+        h[2] = cutout.factor_alpha.to_bits();
+        let Some(t) = material.base_color_texture else {
+            continue;
+        };
+        let image = &scene.textures[t.image];
+        if image.alpha.is_empty() {
+            continue; // an opaque image: alpha 1 everywhere, the factor alone decides
+        }
+        let start = *image_start[t.image].get_or_insert_with(|| {
+            let start = (first + images.len()) as u32;
+            images.extend(image.alpha.iter().map(|a| a.to_bits()));
+            start
+        });
+        let transform = t.transform.unwrap_or(UvTransform {
+            offset: Vec2::ZERO,
+            rotation: 0.0,
+            scale: Vec2::ONE,
+        });
+        let (sin, cos) = transform.rotation.sin_cos();
+        let wrap = |w: Wrap| match w {
+            Wrap::Repeat => shared::CUTOUT_WRAP_REPEAT,
+            Wrap::MirroredRepeat => shared::CUTOUT_WRAP_MIRRORED,
+            Wrap::ClampToEdge => shared::CUTOUT_WRAP_CLAMP,
+        };
+        h[0] = shared::CUTOUT_TEXTURED
+            | if t.nearest { shared::CUTOUT_NEAREST } else { 0 }
+            | if t.tex_coord == 1 {
+                shared::CUTOUT_TEXCOORD1
+            } else {
+                0
+            }
+            | wrap(t.wrap[0]) << 4
+            | wrap(t.wrap[1]) << 6;
+        h[3] = start;
+        h[4] = image.width;
+        h[5] = image.height;
+        let floats = [
+            transform.offset.x,
+            transform.offset.y,
+            transform.scale.x,
+            transform.scale.y,
+            sin,
+            cos,
+        ];
+        for (word, f) in h[6..].iter_mut().zip(floats) {
+            *word = f.to_bits();
+        }
+    }
+    words.extend(images);
+    if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
+        bail!(
+            "the cut-out (alphaMode MASK) textures hold {} alpha values, more than one storage buffer on this device addresses; use smaller textures",
+            words.len()
+        );
+    }
+    Buffer::with_data(ctx, "cut-outs", UploadUsage::Storage, &words)
 }
 
 /// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 
 use super::push::SurfacePush;
-use super::scene::{vertex_layout, GpuScene};
+use super::scene::{vertex_layout, GpuScene, LIGHTMAP_UV, NORMAL, POSITION, UV0};
 use crate::scene::tessellation::{Tessellation, TessellationDensity};
 use crate::vk::shaders;
 use crate::vk::shaders::shared;
@@ -84,7 +84,7 @@ impl SurfacePipelines {
                 tess_control: None,
                 tess_evaluation: None,
                 fragment,
-                vertex_layout: vertex_layout(2),
+                vertex_layout: vertex_layout(&[POSITION, LIGHTMAP_UV, UV0]),
                 extent,
             },
         )?;
@@ -105,7 +105,7 @@ impl SurfacePipelines {
                     tess_control: Some(control),
                     tess_evaluation: Some(evaluation),
                     fragment,
-                    vertex_layout: vertex_layout(4),
+                    vertex_layout: vertex_layout(&[POSITION, LIGHTMAP_UV, NORMAL, UV0]),
                     extent,
                 },
             )?)

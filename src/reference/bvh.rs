@@ -196,11 +196,23 @@ impl Bvh {
     }
 
     /// The closest hit with `t` in `(0, t_max)`.
+    #[cfg(test)]
     pub fn closest(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
+        self.closest_accepted(ray, t_max, |_, _| true)
+    }
+
+    /// The closest hit with `t` in `(0, t_max)` that `accept(triangle, t)` keeps (cut-outs
+    /// reject hits on their cut-away parts).
+    pub fn closest_accepted(
+        &self,
+        ray: &Ray,
+        t_max: f64,
+        accept: impl Fn(u32, f64) -> bool,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut t_best = t_max;
         self.traverse(ray, t_max, |tri, _| {
-            if let Some(t) = tri.intersect(ray, t_best) {
+            if let Some(t) = tri.intersect(ray, t_best).filter(|&t| accept(tri.id, t)) {
                 t_best = t;
                 best = Some(Hit {
                     t,
@@ -213,10 +225,21 @@ impl Bvh {
     }
 
     /// Whether anything is hit with `t` in `(0, t_max)`.
+    #[cfg(test)]
     pub fn occluded(&self, ray: &Ray, t_max: f64) -> bool {
+        self.occluded_accepted(ray, t_max, |_, _| true)
+    }
+
+    /// Whether anything that `accept(triangle, t)` keeps is hit with `t` in `(0, t_max)`.
+    pub fn occluded_accepted(
+        &self,
+        ray: &Ray,
+        t_max: f64,
+        accept: impl Fn(u32, f64) -> bool,
+    ) -> bool {
         let mut hit = false;
         self.traverse(ray, t_max, |tri, t| {
-            hit = tri.intersect(ray, t).is_some();
+            hit = tri.intersect(ray, t).is_some_and(|t| accept(tri.id, t));
             (hit, t)
         });
         hit
@@ -461,6 +484,42 @@ mod tests {
             );
         }
         assert_eq!(hits, 5000);
+    }
+
+    /// Hits that `accept` rejects (as cut-outs reject their cut-away parts) are passed
+    /// through: the closest accepted hit is the brute-force closest among the others.
+    #[test]
+    fn rejected_hits_let_the_ray_through() {
+        let mut rng = Rng(5);
+        let tris = test_triangles(&mut rng);
+        let bvh = Bvh::build(&tris);
+        let rejected = |id: u32| id % 3 == 0;
+        for k in 0..2000 {
+            let ray = Ray {
+                origin: rng.vec(1.2),
+                dir: rng.vec(1.0),
+            };
+            let kept: Vec<[DVec3; 3]> = tris
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    if rejected(i as u32) {
+                        [DVec3::ZERO; 3]
+                    } else {
+                        *t
+                    }
+                })
+                .collect();
+            let expected = brute_force(&kept, &ray);
+            let got = bvh.closest_accepted(&ray, f64::INFINITY, |id, _| !rejected(id));
+            assert_eq!(
+                got.map(|h| h.triangle),
+                expected.map(|h| h.triangle),
+                "ray {k}"
+            );
+            let blocked = bvh.occluded_accepted(&ray, 1e9, |id, _| !rejected(id));
+            assert_eq!(blocked, expected.is_some(), "ray {k}");
+        }
     }
 
     #[test]

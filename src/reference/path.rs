@@ -26,7 +26,8 @@ impl Tracer<'_> {
             sum += throughput * self.direct(x, n, rng);
             let dir = cosine_direction(n, rng.f64(), rng.f64());
             let origin = x + n * self.offset;
-            let Some(hit) = self.bvh.closest(&Ray { origin, dir }, f64::INFINITY) else {
+            let ray = Ray { origin, dir };
+            let Some(hit) = self.closest(&ray) else {
                 sum += throughput * (self.lighting.environment)(dir);
                 break;
             };
@@ -101,7 +102,7 @@ impl Tracer<'_> {
         let target = y + s.normal * (self.offset * cos_y.signum());
         let seg = target - origin;
         let len = seg.length();
-        if self.bvh.occluded(
+        if self.occluded(
             &Ray {
                 origin,
                 dir: seg / len,

@@ -54,6 +54,23 @@ pub(super) fn estimate_map(
     out
 }
 
+/// Draws in the texel's footprint until a point is on solid surface (cut-outs' cut-away
+/// parts receive nothing, and the bake's texels average only what their fragments hit), so
+/// points are uniform over the texel's solid area; `None` after [`SOLID_TRIES`] misses.
+fn solid_sample(
+    tracer: &Tracer,
+    footprint: &Footprint,
+    texel: usize,
+    rng: &mut Rng,
+) -> Option<(DVec3, u32)> {
+    (0..SOLID_TRIES)
+        .map(|_| footprint.sample(texel, rng))
+        .find(|&(x, surface)| tracer.solid(&tracer.surfaces[surface as usize], x))
+}
+
+/// Draws per sample before a texel counts as wholly cut away.
+const SOLID_TRIES: usize = 64;
+
 fn estimate_texel(
     tracer: &Tracer,
     footprint: &Footprint,
@@ -65,7 +82,13 @@ fn estimate_texel(
     let (mut mean, mut m2) = (DVec3::ZERO, DVec3::ZERO);
     let n = settings.samples_per_texel;
     for i in 1..=n {
-        let (x, surface) = footprint.sample(texel, rng);
+        let Some((x, surface)) = solid_sample(tracer, footprint, texel, rng) else {
+            // The texel's surface is cut away everywhere we looked: nothing receives light.
+            return TexelEstimate {
+                mean: [0.0; 3],
+                std_error: [0.0; 3],
+            };
+        };
         let normal = tracer.surfaces[surface as usize].normal;
         let v = tracer.estimate(x, normal, rng);
         let delta = v - mean;

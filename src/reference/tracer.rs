@@ -5,11 +5,11 @@
 use anyhow::{bail, ensure, Result};
 use glam::{DVec2, DVec3};
 
-use super::bvh::Bvh;
+use super::bvh::{Bvh, Hit, Ray};
 use super::sampling::area;
 use super::Lighting;
 use crate::scene::texture::{TextureImage, TextureRef};
-use crate::scene::Scene;
+use crate::scene::{Cutout, Scene};
 
 /// Ray origins move this far (times the scene's size) off their surface along its normal.
 const OFFSET_SCALE: f64 = 1e-9;
@@ -41,6 +41,8 @@ pub(super) struct Material {
     /// Textures that multiply `albedo` and `emission`, read at each point's own UVs.
     pub(super) albedo_texture: Option<TextureRef>,
     pub(super) emission_texture: Option<TextureRef>,
+    /// `alphaMode: MASK`: the surface is there only where its alpha reaches the cutoff.
+    pub(super) cutout: Option<Cutout>,
 }
 
 /// The scene as the path tracer sees it.
@@ -69,6 +71,7 @@ impl<'a> Tracer<'a> {
                 double_sided: m.double_sided,
                 albedo_texture: m.base_color_texture,
                 emission_texture: m.emissive_texture,
+                cutout: m.cutout(),
             })
             .collect();
         let mut surfaces = surfaces_of(scene, materials.len())?;
@@ -93,11 +96,41 @@ impl<'a> Tracer<'a> {
         })
     }
 
+    /// The closest surface along `ray` (cut-away parts let it through).
+    pub(super) fn closest(&self, ray: &Ray) -> Option<Hit> {
+        self.bvh.closest_accepted(ray, f64::INFINITY, |tri, t| {
+            self.solid(&self.surfaces[tri as usize], ray.origin + ray.dir * t)
+        })
+    }
+
+    /// Whether a surface blocks `ray` before `t_max` (cut-away parts do not).
+    pub(super) fn occluded(&self, ray: &Ray, t_max: f64) -> bool {
+        self.bvh.occluded_accepted(ray, t_max, |tri, t| {
+            self.solid(&self.surfaces[tri as usize], ray.origin + ray.dir * t)
+        })
+    }
+
+    /// Whether surface `s` exists at its point `x`: false on the cut-away parts of a
+    /// cut-out (alpha = factor × baseColorTexture alpha below the cutoff).
+    pub(super) fn solid(&self, s: &Surface, x: DVec3) -> bool {
+        let m = &self.materials[s.material];
+        let Some(cutout) = m.cutout else {
+            return true;
+        };
+        let alpha = m.albedo_texture.map_or(1.0, |t| {
+            let b = barycentric(&s.p, x);
+            let uv = if t.tex_coord == 1 { &s.uv } else { &s.uv0 };
+            let uv = uv[0] * b[0] + uv[1] * b[1] + uv[2] * b[2];
+            t.sample_alpha(&self.textures, uv.as_vec2())
+        });
+        cutout.factor_alpha * alpha >= cutout.cutoff
+    }
+
     /// Radiance the surface sends from its point `x` towards a viewer on its front
-    /// (`front`) or back side.
+    /// (`front`) or back side (nothing from cut-away parts).
     pub(super) fn emitted(&self, s: &Surface, x: DVec3, front: bool) -> DVec3 {
         let m = &self.materials[s.material];
-        if !(front || m.double_sided) {
+        if !(front || m.double_sided) || !self.solid(s, x) {
             return DVec3::ZERO;
         }
         match &m.emission_texture {

@@ -277,10 +277,7 @@ pub fn render(
     let color = Buffer::new(ctx, "preview colour", BufferDesc::storage(pixels * 16))?;
     let lightmap_texels =
         Buffer::with_data(ctx, "light-map texels", UploadUsage::Storage, &texels)?;
-    layout.bind(shared::BINDING_MATERIALS, &gpu_scene.materials);
-    layout.bind(shared::BINDING_HEIGHT_MAPS, &gpu_scene.height_maps);
-    layout.bind(shared::BINDING_TEXEL_ALBEDO, &gpu_scene.texel_albedo);
-    layout.bind(shared::BINDING_TEXEL_EMISSION, &gpu_scene.texel_emission);
+    gpu_scene.bind(&layout);
     layout.bind(shared::BINDING_RENDER_DEPTH, &depth);
     layout.bind(shared::BINDING_RENDER_COLOR, &color);
     layout.bind(shared::BINDING_LIGHTMAP_TEXELS, &lightmap_texels);

@@ -49,6 +49,8 @@ pub struct MaterialDesc {
     pub base_color_texture: Option<usize>,
     /// Likewise `emissiveTexture`, with `emission` its factor.
     pub emissive_texture: Option<usize>,
+    /// `alphaMode: MASK` with this `alphaCutoff` (the alpha is the base colour texture's).
+    pub alpha_cutoff: Option<f32>,
 }
 
 impl MaterialDesc {
@@ -62,6 +64,7 @@ impl MaterialDesc {
             extras: None,
             base_color_texture: None,
             emissive_texture: None,
+            alpha_cutoff: None,
         }
     }
 
@@ -300,30 +303,36 @@ impl SceneBuilder {
     /// Adds an 8-bit greyscale texture (`values` row by row, row 0 at v = 0), embedded as a
     /// PNG data URI; returns its glTF texture index.
     pub fn grey_texture(&mut self, width: u32, height: u32, values: &[u8]) -> usize {
-        assert_eq!(values.len(), (width * height) as usize, "texture size");
-        let mut bytes = Vec::new();
-        {
-            let mut encoder = png::Encoder::new(&mut bytes, width, height);
-            encoder.set_color(png::ColorType::Grayscale);
-            encoder.set_depth(png::BitDepth::Eight);
-            let mut writer = encoder.write_header().expect("PNG header");
-            writer.write_image_data(values).expect("PNG data");
-        }
-        self.textures.push(bytes);
-        self.textures.len() - 1
+        self.png_texture(width, height, png::ColorType::Grayscale, values)
     }
 
     /// Adds an 8-bit sRGB colour texture (`rgb` row by row, three bytes a pixel, row 0 at
     /// v = 0), embedded as a PNG data URI; returns its glTF texture index.
     pub fn rgb_texture(&mut self, width: u32, height: u32, rgb: &[u8]) -> usize {
-        assert_eq!(rgb.len(), (3 * width * height) as usize, "texture size");
+        self.png_texture(width, height, png::ColorType::Rgb, rgb)
+    }
+
+    /// Adds an 8-bit sRGB colour texture with linear alpha (`rgba`, four bytes a pixel).
+    pub fn rgba_texture(&mut self, width: u32, height: u32, rgba: &[u8]) -> usize {
+        self.png_texture(width, height, png::ColorType::Rgba, rgba)
+    }
+
+    fn png_texture(
+        &mut self,
+        width: u32,
+        height: u32,
+        color: png::ColorType,
+        data: &[u8],
+    ) -> usize {
+        let pixels = (width * height) as usize;
+        assert_eq!(data.len(), color.samples() * pixels, "texture size");
         let mut bytes = Vec::new();
         {
             let mut encoder = png::Encoder::new(&mut bytes, width, height);
-            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_color(color);
             encoder.set_depth(png::BitDepth::Eight);
             let mut writer = encoder.write_header().expect("PNG header");
-            writer.write_image_data(rgb).expect("PNG data");
+            writer.write_image_data(data).expect("PNG data");
         }
         self.textures.push(bytes);
         self.textures.len() - 1

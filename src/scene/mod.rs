@@ -47,6 +47,52 @@ pub struct Material {
     pub base_color_texture: Option<TextureRef>,
     /// `emissiveTexture`: the emission is [`Material::emission`] times this texture.
     pub emissive_texture: Option<TextureRef>,
+    /// glTF `alphaMode`: opaque, cut out (`MASK`) or blended.
+    pub alpha_mode: AlphaMode,
+}
+
+/// glTF `alphaMode`, as the bake treats it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    Opaque,
+    /// `MASK`: a cut-out.
+    Mask(Cutout),
+    /// `BLEND`: baked as opaque (light does not pass through; the plan says so).
+    Blend,
+}
+
+/// A cut-out (glTF `alphaMode: MASK`): the surface exists only where its alpha, the base
+/// colour factor's alpha times the `baseColorTexture`'s, is at least `cutoff`. Cut-away
+/// parts neither occlude, reflect nor emit, in the bundles, the shadow maps, the preview
+/// and the CPU reference alike.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cutout {
+    /// `alphaCutoff` (glTF's default 0.5).
+    pub cutoff: f32,
+    /// `baseColorFactor`'s alpha.
+    pub factor_alpha: f32,
+}
+
+impl Material {
+    /// The cut-out, for `alphaMode: MASK`.
+    pub fn cutout(&self) -> Option<Cutout> {
+        match self.alpha_mode {
+            AlphaMode::Mask(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// Whether the surface exists at a point whose TEXCOORD_0 and TEXCOORD_1 are `uv0` and
+    /// `uv1` (always for materials without a cut-out).
+    pub fn is_solid_at(&self, textures: &[TextureImage], uv0: Vec2, uv1: Vec2) -> bool {
+        let Some(cutout) = self.cutout() else {
+            return true;
+        };
+        let texture = self.base_color_texture.map_or(1.0, |t| {
+            t.sample_alpha(textures, if t.tex_coord == 1 { uv1 } else { uv0 })
+        });
+        cutout.factor_alpha * texture >= cutout.cutoff
+    }
 }
 
 /// One triangle primitive of one node, transformed to world space.

@@ -11,7 +11,8 @@
 //! estimates of the same scene.
 //!
 //! Images are sRGB-encoded (as glTF requires for both colour textures) and decoded to
-//! linear once, at load; the alpha channel is not used (no cut-outs yet). Filtering:
+//! linear once, at load; alpha is linear and kept for cut-outs (`alphaMode: MASK`, see
+//! [`super::Cutout`]), sampled exactly like the colour. Filtering:
 //! `magFilter` NEAREST samples the nearest image pixel, anything else bilinearly; mipmaps
 //! are not needed, since footprints are averaged by sampling. Wrap modes per axis: repeat,
 //! mirrored repeat, clamp to edge. `KHR_texture_transform` (offset, rotation, scale,
@@ -30,6 +31,8 @@ pub struct TextureImage {
     pub width: u32,
     pub height: u32,
     pub texels: Vec<Vec3>,
+    /// Alpha per texel in [0, 1]; empty when the image has no alpha channel (opaque).
+    pub alpha: Vec<f32>,
 }
 
 /// A glTF sampler wrap mode.
@@ -102,11 +105,31 @@ impl TextureRef {
     /// The texture's linear colour at the vertex UV `uv` (of set [`TextureRef::tex_coord`]).
     pub fn sample(&self, images: &[TextureImage], uv: Vec2) -> Vec3 {
         let image = &images[self.image];
+        self.filtered(image, uv, |i| image.texels[i])
+    }
+
+    /// The texture's alpha at `uv`, filtered like [`TextureRef::sample`]'s colour (1 for an
+    /// image without alpha).
+    pub fn sample_alpha(&self, images: &[TextureImage], uv: Vec2) -> f32 {
+        let image = &images[self.image];
+        if image.alpha.is_empty() {
+            return 1.0;
+        }
+        self.filtered(image, uv, |i| image.alpha[i])
+    }
+
+    /// `fetch(texel index)` filtered at `uv` with this reference's transform, wrap and
+    /// filter. The lerp is `a (1 - t) + b t`, as glam's and GLSL's `mix`.
+    fn filtered<T>(&self, image: &TextureImage, uv: Vec2, fetch: impl Fn(usize) -> T) -> T
+    where
+        T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T>,
+    {
         let uv = self.transform.map_or(uv, |t| t.apply(uv));
         let (w, h) = (image.width, image.height);
         let at = |x: i64, y: i64| {
-            image.texels[wrap(y, h, self.wrap[1]) * w as usize + wrap(x, w, self.wrap[0])]
+            fetch(wrap(y, h, self.wrap[1]) * w as usize + wrap(x, w, self.wrap[0]))
         };
+        let lerp = |a: T, b: T, t: f32| a * (1.0 - t) + b * t;
         let p = uv * Vec2::new(w as f32, h as f32);
         if self.nearest {
             return at(p.x.floor() as i64, p.y.floor() as i64);
@@ -115,9 +138,9 @@ impl TextureRef {
         let (x0, y0) = (p.x.floor(), p.y.floor());
         let (fx, fy) = (p.x - x0, p.y - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let top = at(x0, y0).lerp(at(x0 + 1, y0), fx);
-        let bottom = at(x0, y0 + 1).lerp(at(x0 + 1, y0 + 1), fx);
-        top.lerp(bottom, fy)
+        let top = lerp(at(x0, y0), at(x0 + 1, y0), fx);
+        let bottom = lerp(at(x0, y0 + 1), at(x0 + 1, y0 + 1), fx);
+        lerp(top, bottom, fy)
     }
 
     /// The instance's UVs this texture reads.
@@ -199,6 +222,12 @@ pub fn texel_materials(scene: &Scene) -> Option<TexelMaterials> {
                 read(&material.emissive_texture, material.emission),
             )
         };
+        // Cut-away points of a cut-out are not part of the texel's surface.
+        let solid = |tri: [usize; 3], bary: [f32; 3]| {
+            let at =
+                |uv: &[Vec2]| uv[tri[0]] * bary[0] + uv[tri[1]] * bary[1] + uv[tri[2]] * bary[2];
+            material.is_solid_at(images, at(&instance.uv0), at(&instance.lightmap_uvs))
+        };
         for tri in instance.indices.chunks_exact(3) {
             let tri = [tri[0], tri[1], tri[2]].map(|i| i as usize);
             let uv = tri.map(|i| instance.lightmap_uvs[i] * scale);
@@ -216,7 +245,7 @@ pub fn texel_materials(scene: &Scene) -> Option<TexelMaterials> {
                         y as f32 + ((k / n) as f32 + 0.5) / n as f32,
                     );
                     let bary = barycentric(uv, q);
-                    if bary.iter().all(|&b| b >= 0.0) {
+                    if bary.iter().all(|&b| b >= 0.0) && solid(tri, bary) {
                         // A point on an edge two triangles share counts half in each.
                         let weight = if bary.contains(&0.0) { 0.5 } else { 1.0 };
                         let (a, e) = colour(tri, bary);
@@ -292,6 +321,7 @@ mod tests {
             width: w,
             height: h,
             texels: values.iter().map(|&v| Vec3::splat(v)).collect(),
+            alpha: Vec::new(),
         }
     }
 
@@ -335,6 +365,50 @@ mod tests {
         assert!((rep.sample(&images, Vec2::new(0.0, 0.5)).x - 0.5).abs() < 1e-6);
     }
 
+    /// Alpha is filtered like colour; a cut-out keeps a point where factor × texture alpha
+    /// reaches the cutoff (glTF: `alpha >= alphaCutoff` is opaque).
+    #[test]
+    fn cutouts_keep_points_whose_alpha_reaches_the_cutoff() {
+        use crate::scene::{AlphaMode, Cutout, Material};
+        let mut images = vec![image(2, 1, &[1.0, 1.0])];
+        images[0].alpha = vec![0.0, 1.0];
+        let lin = reference(Wrap::ClampToEdge, false);
+        assert!((lin.sample_alpha(&images, Vec2::new(0.5, 0.5)) - 0.5).abs() < 1e-6);
+        let mut m = Material {
+            name: "leaf".into(),
+            albedo: Vec3::ONE,
+            emission: Vec3::ZERO,
+            double_sided: false,
+            tessellation: None,
+            base_color_texture: Some(reference(Wrap::ClampToEdge, true)),
+            emissive_texture: None,
+            alpha_mode: AlphaMode::Mask(Cutout {
+                cutoff: 0.5,
+                factor_alpha: 1.0,
+            }),
+        };
+        let at = |m: &Material, images: &[TextureImage], u: f32| {
+            m.is_solid_at(images, Vec2::new(u, 0.5), Vec2::ZERO)
+        };
+        assert!(!at(&m, &images, 0.25) && at(&m, &images, 0.75));
+        m.alpha_mode = AlphaMode::Mask(Cutout {
+            cutoff: 0.5,
+            factor_alpha: 0.4,
+        });
+        assert!(
+            !at(&m, &images, 0.75),
+            "the factor's alpha multiplies the texture's"
+        );
+        m.alpha_mode = AlphaMode::Opaque;
+        assert!(at(&m, &images, 0.25), "only MASK cuts");
+        images[0].alpha.clear();
+        m.alpha_mode = AlphaMode::Mask(Cutout {
+            cutoff: 0.5,
+            factor_alpha: 1.0,
+        });
+        assert!(at(&m, &images, 0.25), "an image without alpha is opaque");
+    }
+
     /// A unit quad whose TEXCOORD_0 equals its light-map UVs over a 2 × 2 map, albedo
     /// factor 0.5 and a 4 × 4 nearest texture of values k² / 256: each texel's mean is
     /// the factor times the mean of the 2 × 2 image pixels under it.
@@ -363,6 +437,7 @@ mod tests {
                 tessellation: None,
                 base_color_texture: Some(texture),
                 emissive_texture: None,
+                alpha_mode: crate::scene::AlphaMode::Opaque,
             }],
             instances: vec![Instance {
                 node: "quad".into(),

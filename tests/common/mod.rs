@@ -342,3 +342,20 @@ pub fn refined_on_cpu(scene: &Scene, n: u32) -> Scene {
     }
     out
 }
+
+/// The reference's maps as images; only texels wholly inside the charts are compared (edge
+/// texels' footprints differ between the two by construction).
+pub fn reference_images(maps: &[bundlebake::reference::ReferenceMap]) -> Vec<Image> {
+    maps.iter()
+        .map(|m| {
+            let rgba = (0..m.mean.len())
+                .flat_map(|i| {
+                    let [r, g, b] = m.mean[i].map(|v| v as f32);
+                    let inside = m.covered[i] && m.uv_coverage[i] > 0.999;
+                    [r, g, b, if inside { 1.0 } else { 0.0 }]
+                })
+                .collect();
+            Image::new(m.width, m.height, rgba)
+        })
+        .collect()
+}

@@ -20,7 +20,9 @@ use super::uv::settle;
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::texture::TextureImage;
-use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
+use crate::scene::{
+    sanitize_name, Aabb, AlphaMode, Cutout, Instance, LightmapDesc, Material, Scene,
+};
 
 /// `asset.generator` of a glTF file, without loading its buffers (to say which exporter
 /// wrote it, e.g. [`BLENDER_GENERATOR`]).
@@ -181,6 +183,8 @@ fn materials(
                 "baseColorTexture",
             )?;
             let emissive_texture = texture(m.emissive_texture(), "emissiveTexture")?;
+            let alpha_mode = alpha_mode(&m, base[3])
+                .with_context(|| format!("'{display}': material '{name}'"))?;
             Ok(Material {
                 name,
                 albedo: albedo.clamp(Vec3::ZERO, Vec3::ONE),
@@ -189,6 +193,7 @@ fn materials(
                 tessellation,
                 base_color_texture,
                 emissive_texture,
+                alpha_mode,
             })
         })
         .collect::<Result<_>>()?;
@@ -200,8 +205,28 @@ fn materials(
         tessellation: None,
         base_color_texture: None,
         emissive_texture: None,
+        alpha_mode: AlphaMode::Opaque,
     });
     Ok((materials, height_maps, textures.images))
+}
+
+/// The material's `alphaMode`, with `MASK`'s cutoff (glTF's default 0.5) and the base
+/// colour factor's alpha `factor_alpha`.
+fn alpha_mode(m: &gltf::Material, factor_alpha: f32) -> Result<AlphaMode> {
+    Ok(match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+        gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        gltf::material::AlphaMode::Mask => {
+            let cutoff = m.alpha_cutoff().unwrap_or(0.5);
+            if !cutoff.is_finite() || cutoff < 0.0 || !factor_alpha.is_finite() {
+                bail!("alphaCutoff {cutoff} (with baseColorFactor alpha {factor_alpha}) must be a finite number >= 0");
+            }
+            AlphaMode::Mask(Cutout {
+                cutoff,
+                factor_alpha,
+            })
+        }
+    })
 }
 
 /// Groups instances into light maps, by atlas name when given, else one per node; names

@@ -120,6 +120,7 @@ impl<'a> Textures<'a> {
             width: data.width,
             height: data.height,
             texels,
+            alpha: alpha(&data),
         });
         self.by_index.insert(image.index(), self.images.len() - 1);
         Ok(self.images.len() - 1)
@@ -166,6 +167,31 @@ fn linear_rgb(data: &gltf::image::Data) -> Result<Vec<Vec3>> {
             }
         })
         .collect())
+}
+
+/// The image's alpha channel in [0, 1] (linear, as glTF defines it; grey-alpha images
+/// decode as two channels), or nothing for an image without one. [`linear_rgb`] has
+/// checked the format and the length.
+fn alpha(data: &gltf::image::Data) -> Vec<f32> {
+    use gltf::image::Format;
+    let (channels, bytes) = match data.format {
+        Format::R8G8 => (2, 1),
+        Format::R8G8B8A8 => (4, 1),
+        Format::R16G16 => (2, 2),
+        Format::R16G16B16A16 => (4, 2),
+        _ => return Vec::new(),
+    };
+    let count = (data.width * data.height) as usize;
+    (0..count)
+        .map(|t| {
+            let o = (t * channels + channels - 1) * bytes;
+            if bytes == 1 {
+                f32::from(data.pixels[o]) / 255.0
+            } else {
+                f32::from(u16::from_le_bytes([data.pixels[o], data.pixels[o + 1]])) / 65535.0
+            }
+        })
+        .collect()
 }
 
 /// `message` (the `gltf` crate's validation error for `path`) with the names of the

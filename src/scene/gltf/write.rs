@@ -249,6 +249,13 @@ fn material(m: &MaterialDesc) -> Material {
         emissive_factor: EmissiveFactor(factor.map(exact)),
         emissive_texture: m.emissive_texture.map(texture_info),
         double_sided: m.double_sided,
+        alpha_mode: Valid(match m.alpha_cutoff {
+            Some(_) => gltf_json::material::AlphaMode::Mask,
+            None => gltf_json::material::AlphaMode::Opaque,
+        }),
+        alpha_cutoff: m
+            .alpha_cutoff
+            .map(|c| gltf_json::material::AlphaCutoff(exact(c))),
         extensions: strength.map(|s| extensions::material::Material {
             emissive_strength: Some(EmissiveStrength {
                 emissive_strength: EmissiveStrengthFactor(exact(s)),
