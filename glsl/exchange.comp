@@ -8,7 +8,8 @@
 // pi, where the estimate includes the direct pass's light and emission is left out when
 // the direct pass already sampled the emitters) when the neighbour's front faces back, its
 // emission alone when it is double-sided,
-// nothing when its back faces us; or the environment when nothing lies in front. One
+// nothing when its back faces us; or the environment when nothing lies in front. A
+// neighbour without a light map (texel NO_TEXEL) sends its emission alone. One
 // traversal serves both line orientations, +w and -w.
 //
 // Each gathered radiance goes into the receiving texel's per-direction sum as 64-bit fixed
@@ -48,8 +49,14 @@ const float ZERO_THICKNESS_DEPTH = 1.0 / 1048576.0;
 
 // Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
 // grazes a room's concave edge also meets an away-facing and then a camera-facing fragment
-// within the tolerance, but on surfaces at an angle; that pair must keep its order.)
+// within the tolerance, but on surfaces at an angle; that pair must keep its order.) A
+// surface without a light map has no texel normal; opposite facings within the tolerance
+// are then taken as back to back, the common case (a thin wall, an object resting on a
+// floor), as its texel normals would say.
 bool back_to_back(Fragment a, Fragment b) {
+    if (a.texel == NO_TEXEL || b.texel == NO_TEXEL) {
+        return true;
+    }
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
 }
 
@@ -67,6 +74,10 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
     vec3 emission = materials[2u * material + 1u].w != 0.0
         ? vec3(0.0) : surface_emission(material, source.texel);
     if (faces_camera(source) != faces_camera(receiver)) {
+        // A surface without a light map keeps no irradiance: it reflects nothing.
+        if (source.texel == NO_TEXEL) {
+            return emission;
+        }
         return emission + surface_albedo(material, source.texel) * irradiance_estimate(source.texel);
     }
     return (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
@@ -110,9 +121,10 @@ Sky environment_of_bundle() {
 }
 
 // Only fragments of the instances this window serves deposit; the others are here as
-// sources and occluders (their texels take their estimate from another window).
+// sources and occluders (their texels take their estimate from another window, or they have
+// none: the host never marks those depositing, and NO_TEXEL guards the writes regardless).
 void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
-    if ((receiver.flags & FRAGMENT_DEPOSITS) == 0u) {
+    if ((receiver.flags & FRAGMENT_DEPOSITS) == 0u || receiver.texel == NO_TEXEL) {
         return;
     }
     vec3 radiance;

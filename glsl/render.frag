@@ -6,6 +6,8 @@
 //   pass 1 shades the fragment that won: albedo x light map (E / pi, bilinear) + emission
 //          on front faces; back faces are black (emission only if double-sided). Textured
 //          albedo and emission are the light-map texel's footprint means (nearest texel).
+//          A surface without a light map (first texel NO_TEXEL) shows its emission alone,
+//          the factor of a textured one (it has no texel means).
 #include "surface.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
@@ -43,7 +45,10 @@ void main() {
     uint texel = sp.draw.x + uint(t.y * size.x + t.x);
     vec3 emission = surface_emission(material, texel);
     vec3 radiance;
-    if (gl_FrontFacing) {
+    if (gl_FrontFacing && sp.draw.x == NO_TEXEL) {
+        // No light map: what the bake makes of the surface, its emission alone.
+        radiance = emission;
+    } else if (gl_FrontFacing) {
         radiance = surface_albedo(material, texel) * lightmap_lookup(lightmap_uv) + emission;
     } else {
         radiance = (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);

@@ -44,7 +44,11 @@ fn load_with(builder: &SceneBuilder, name: &str, options: &LoadOptions) -> Resul
 fn assert_no_overlaps(scene: &Scene) {
     lightmap::coverage(scene).expect("no overlap between nodes");
     for (m, lm) in scene.lightmaps.iter().enumerate() {
-        let parts: Vec<_> = scene.instances.iter().filter(|i| i.lightmap == m).collect();
+        let parts: Vec<_> = scene
+            .instances
+            .iter()
+            .filter(|i| i.lightmap == Some(m))
+            .collect();
         assert_eq!(
             lightmap::overlap_within(&parts, lm.width, lm.height),
             None,

@@ -63,6 +63,9 @@
 #define BINDING_COUNT 23
 
 #define LIST_END 0xffffffffu
+// The texel of fragments of surfaces without a light map (a draw's first texel, with a 1x1
+// map): they occlude and emit, but deposit nothing and keep no irradiance to reflect.
+#define NO_TEXEL 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
 #define MAX_TILES 256
 // Lists up to this long are sorted in registers; longer ones take the quadratic walk.

@@ -32,10 +32,14 @@ vec3 surface_albedo(uint m, uint texel) {
     return (uint(a.w) & MATERIAL_TEXTURED_ALBEDO) != 0u ? texel_albedo[texel].rgb : a.rgb;
 }
 
-// Emitted radiance of the surface texel `texel` of material `m` stands for.
+// Emitted radiance of the surface texel `texel` of material `m` stands for. Without a light
+// map (NO_TEXEL) there are no texel means: the factor (the bake refuses textured emitters
+// without a map whose emission the bundles would carry; only the preview shows this).
 vec3 surface_emission(uint m, uint texel) {
-    return (material_flags(m) & MATERIAL_TEXTURED_EMISSION) != 0u
-        ? texel_emission[texel].rgb : materials[2u * m + 1u].rgb;
+    if ((material_flags(m) & MATERIAL_TEXTURED_EMISSION) != 0u && texel != NO_TEXEL) {
+        return texel_emission[texel].rgb;
+    }
+    return materials[2u * m + 1u].rgb;
 }
 
 // One light sample of the direct pass (mirrored by `bake::lights::GpuLight`).

@@ -327,7 +327,7 @@ mod tests {
                 uv0: vec![glam::Vec2::ZERO; 4],
                 indices: vec![0, 1, 2, 0, 2, 3],
                 material: 0,
-                lightmap: 0,
+                lightmap: Some(0),
             }],
             lightmaps: vec![LightmapDesc {
                 name: "lm".into(),
@@ -337,6 +337,7 @@ mod tests {
                 meshes: vec!["light".into()],
                 generated_uvs: None,
             }],
+            unmapped: Vec::new(),
             environment: Vec3::ZERO,
             environment_map: None,
             lights: Vec::new(),

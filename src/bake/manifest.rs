@@ -40,6 +40,8 @@ struct Manifest<'a> {
     generator: &'static str,
     scene: String,
     lightmaps: Vec<Lightmap<'a>>,
+    /// Meshes baked without a light map (they occlude and emit, reflect nothing), and why.
+    not_lightmapped: Vec<NotLightmapped<'a>>,
     preview_exposure: f32,
     bake: Bake<'a>,
 }
@@ -55,6 +57,13 @@ struct Lightmap<'a> {
     covered_texels: usize,
     filled_texels: usize,
     contents: &'static str,
+}
+
+#[derive(Serialize)]
+struct NotLightmapped<'a> {
+    node: &'a str,
+    mesh: &'a str,
+    reason: &'static str,
 }
 
 #[derive(Serialize)]
@@ -211,6 +220,15 @@ pub fn manifest(
         generator: GENERATOR,
         scene: scene.source.display().to_string(),
         lightmaps,
+        not_lightmapped: scene
+            .unmapped
+            .iter()
+            .map(|u| NotLightmapped {
+                node: &u.node,
+                mesh: &u.mesh,
+                reason: u.reason.describe(),
+            })
+            .collect(),
         preview_exposure: run.preview_exposure,
         bake: bake_section(scene, settings, output, run),
     };

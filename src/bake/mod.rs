@@ -67,6 +67,7 @@ pub fn bake(
     let settings = &settings.for_device(ctx);
     let started = Instant::now();
     let plan = BakePlan::new(scene, settings);
+    plan.check_unmapped_emitters(scene)?;
     let coverage = lightmap::coverage(scene)?;
     let gbuffer = texels::gbuffer(scene, settings.tessellation_cap);
     let mut stats = BakeStats {

@@ -3,6 +3,8 @@
 //! command line and the manifest can say what was simulated; the GPU passes then run only
 //! what the plan says.
 
+use anyhow::{bail, Result};
+
 use super::lights;
 use super::settings::BakeSettings;
 use super::update;
@@ -180,6 +182,31 @@ impl BakePlan {
     /// Whether the direct pass (emitters or punctual lights) runs.
     pub fn runs_direct(&self) -> bool {
         self.runs(Pass::DirectEmitters) || self.runs(Pass::Punctual)
+    }
+
+    /// Fails on a surface without a light map whose textured emission the bundles would
+    /// have to carry (a large emitter, or `--direct off`). Light samples read the texture
+    /// at their own points, so a sampled emitter needs no texels; the bundles read emission
+    /// per texel, and a surface without texels has none, so anything else (the texture's
+    /// mean, say) would silently bake another light than the file describes.
+    pub fn check_unmapped_emitters(&self, scene: &Scene) -> Result<()> {
+        let carried = scene.instances.iter().find(|i| {
+            let m = &scene.materials[i.material];
+            i.lightmap.is_none()
+                && m.emissive_texture.is_some()
+                && m.emission.max_element() > 0.0
+                && !self.sampled_materials[i.material]
+        });
+        if let Some(i) = carried {
+            bail!(
+                "mesh '{}' (node '{}') has no light map, and its material '{}' has an emissiveTexture whose light the bundles would carry (a large emitter, or --direct off), but they read textured emission per texel: give the node a light map (TEXCOORD_1 or extras.bundlebake.lightmap), or let the direct pass sample it (--direct on; emitters under {:.0} % of the scene's area are sampled)",
+                i.mesh,
+                i.node,
+                scene.materials[i.material].name,
+                100.0 * lights::LARGE_EMITTER_AREA_FRACTION
+            );
+        }
+        Ok(())
     }
 }
 

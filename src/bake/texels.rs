@@ -31,7 +31,11 @@ fn surface_scene(scene: &Scene, cap: u32) -> Cow<'_, Scene> {
     }
     let mut refined = scene.clone();
     for instance in &mut refined.instances {
-        let Some(t) = scene.materials[instance.material].tessellation else {
+        // Only texels need the refined surface; an instance without a light map has none.
+        let (Some(t), Some(_)) = (
+            scene.materials[instance.material].tessellation,
+            instance.lightmap,
+        ) else {
             continue;
         };
         let level = instance

@@ -42,12 +42,17 @@ pub struct WindowPlan {
 }
 
 impl WindowPlan {
-    /// The window over the scene's bounding sphere, serving every instance.
+    /// The window over the scene's bounding sphere, serving every instance with a light
+    /// map (those without one have no texels to deposit in; they still occlude and emit).
     pub fn scene(scene: &Scene) -> Self {
         Self {
             center: scene.bounds.center(),
             radius: scene.bounds.radius(),
-            serves: vec![true; scene.instances.len()],
+            serves: scene
+                .instances
+                .iter()
+                .map(|i| i.lightmap.is_some())
+                .collect(),
         }
     }
 
@@ -57,10 +62,10 @@ impl WindowPlan {
 }
 
 /// Mean side of an instance's light-map texels in world units: sqrt(world area / texel
-/// area). `None` for instances without area in the world or the light map.
+/// area). `None` for instances without area in the world or the light map, or without one.
 pub fn texel_size(scene: &Scene, index: usize) -> Option<f32> {
     let instance = &scene.instances[index];
-    let lm = &scene.lightmaps[instance.lightmap];
+    let lm = &scene.lightmaps[instance.lightmap?];
     let texels = glam::Vec2::new(lm.width as f32, lm.height as f32);
     let (mut world, mut uv) = (0.0f64, 0.0f64);
     for tri in instance.indices.chunks_exact(3) {

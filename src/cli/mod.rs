@@ -216,6 +216,14 @@ pub fn load_scene(path: &Path, args: &LightmapArgs, lighting: &LightingArgs) -> 
             eprintln!("    {reason}");
         }
     }
+    for u in &scene.unmapped {
+        eprintln!(
+            "not light-mapped: mesh '{}' (node '{}'), {}; it occludes and emits, and reflects nothing",
+            u.mesh,
+            u.node,
+            u.reason.describe()
+        );
+    }
     Ok(scene)
 }
 

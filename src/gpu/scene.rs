@@ -84,7 +84,8 @@ impl GpuScene {
             for v in 0..instance.positions.len() {
                 let (p, uv, n, uv0) = (
                     instance.positions[v],
-                    instance.lightmap_uvs[v],
+                    // Zero where the instance has no light map (and maybe no UVs).
+                    instance.lightmap_uvs.get(v).copied().unwrap_or_default(),
                     instance.normals[v],
                     instance.uv0[v],
                 );
@@ -93,14 +94,22 @@ impl GpuScene {
             }
             let first_index = indices.len() as u32;
             indices.extend(instance.indices.iter().map(|&i| base + i));
-            let lm = &scene.lightmaps[instance.lightmap];
+            // Without a light map, a 1×1 "map" at NO_TEXEL: every fragment's texel is the
+            // sentinel, which the passes read as "occludes and emits, reflects nothing".
+            let (first_texel, width, height) = match instance.lightmap {
+                Some(m) => {
+                    let lm = &scene.lightmaps[m];
+                    (lightmap_offsets[m], lm.width, lm.height)
+                }
+                None => (shared::NO_TEXEL, 1, 1),
+            };
             draws.push(Draw {
                 instance: instance_index,
                 first_index,
                 index_count: instance.indices.len() as u32,
-                lightmap_first_texel: lightmap_offsets[instance.lightmap],
-                lightmap_width: lm.width,
-                lightmap_height: lm.height,
+                lightmap_first_texel: first_texel,
+                lightmap_width: width,
+                lightmap_height: height,
                 material: instance.material as u32,
                 tessellation: scene.materials[instance.material].tessellation,
             });

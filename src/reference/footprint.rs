@@ -31,7 +31,7 @@ impl Footprint {
         let mut found: Vec<(usize, Piece)> = Vec::new();
         let mut uv_coverage = vec![0.0; texels];
         for (id, s) in surfaces.iter().enumerate() {
-            if s.lightmap != lightmap {
+            if s.lightmap != Some(lightmap) {
                 continue;
             }
             let t = s.uv.map(|uv| uv * size);

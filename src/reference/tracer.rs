@@ -22,11 +22,13 @@ pub(super) struct Surface {
     pub(super) p: [DVec3; 3],
     /// Geometric front normal (counter-clockwise winding).
     pub(super) normal: DVec3,
-    /// Light-map UVs.
+    /// Light-map UVs (zeros on a surface without them).
     pub(super) uv: [DVec2; 3],
     /// TEXCOORD_0, where colour textures are read (with `uv` for TEXCOORD_1).
     pub(super) uv0: [DVec2; 3],
-    pub(super) lightmap: usize,
+    /// `None`: no light map; the surface occludes and emits but reflects nothing, as in
+    /// the bake (it keeps no irradiance to reflect).
+    pub(super) lightmap: Option<usize>,
     pub(super) material: usize,
     /// Density per unit area with which next-event estimation picks points on this
     /// triangle (0 for non-emitters).
@@ -106,8 +108,11 @@ impl<'a> Tracer<'a> {
         }
     }
 
-    /// Albedo of the surface at its point `x`.
+    /// Albedo of the surface at its point `x` (black without a light map, like the bake).
     pub(super) fn albedo(&self, s: &Surface, x: DVec3) -> DVec3 {
+        if s.lightmap.is_none() {
+            return DVec3::ZERO;
+        }
         let m = &self.materials[s.material];
         match &m.albedo_texture {
             Some(t) => m.albedo * self.texture_at(t, s, x),
@@ -152,14 +157,15 @@ fn surfaces_of(scene: &Scene, materials: usize) -> Result<Vec<Surface>> {
             materials
         );
         ensure!(
-            inst.lightmap < scene.lightmaps.len(),
-            "{}: light map {} of {}",
+            inst.lightmap.map_or(true, |m| m < scene.lightmaps.len()),
+            "{}: light map {:?} of {}",
             what(),
             inst.lightmap,
             scene.lightmaps.len()
         );
         ensure!(
-            inst.lightmap_uvs.len() == inst.positions.len(),
+            inst.lightmap_uvs.len() == inst.positions.len()
+                || (inst.lightmap.is_none() && inst.lightmap_uvs.is_empty()),
             "{}: {} light-map uvs for {} positions",
             what(),
             inst.lightmap_uvs.len(),
@@ -182,7 +188,10 @@ fn surfaces_of(scene: &Scene, materials: usize) -> Result<Vec<Surface>> {
             surfaces.push(Surface {
                 p,
                 normal,
-                uv: [0, 1, 2].map(|k| inst.lightmap_uvs[at(k)].as_dvec2()),
+                uv: [0, 1, 2].map(|k| {
+                    let uv = inst.lightmap_uvs.get(at(k)).copied().unwrap_or_default();
+                    uv.as_dvec2()
+                }),
                 uv0: [0, 1, 2].map(|k| inst.uv0[at(k)].as_dvec2()),
                 lightmap: inst.lightmap,
                 material: inst.material,

@@ -103,6 +103,9 @@ pub struct NodeDesc {
     pub lightmap: Option<String>,
     /// Atlas resolution in texels (square), `extras.bundlebake.lightmap_res`.
     pub lightmap_res: Option<u32>,
+    /// Writes `extras.bundlebake.lightmap: false` (no light map; `lightmap` is then not
+    /// written).
+    pub no_lightmap: bool,
     /// Node indices returned by [`SceneBuilder::node`]; may refer to nodes added later.
     pub children: Vec<usize>,
 }
@@ -117,6 +120,7 @@ impl Default for NodeDesc {
             scale: [1.0; 3],
             lightmap: None,
             lightmap_res: None,
+            no_lightmap: false,
             children: Vec::new(),
         }
     }
@@ -136,6 +140,13 @@ impl NodeDesc {
     pub fn with_lightmap(mut self, lightmap: impl Into<String>, res: u32) -> Self {
         self.lightmap = Some(lightmap.into());
         self.lightmap_res = Some(res);
+        self
+    }
+
+    /// Marks the node as baked without a light map (`"lightmap": false`): it occludes and
+    /// emits, and reflects nothing.
+    pub fn without_lightmap(mut self) -> Self {
+        self.no_lightmap = true;
         self
     }
 }

@@ -27,7 +27,10 @@ pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
     let mut node_ids: Vec<&str> = Vec::new();
 
     for instance in &scene.instances {
-        let lm = &scene.lightmaps[instance.lightmap];
+        let Some(map) = instance.lightmap else {
+            continue; // no light map: no texels to cover
+        };
+        let lm = &scene.lightmaps[map];
         let (w, h) = (lm.width, lm.height);
         let scale = Vec2::new(w as f32, h as f32);
         let node_id = match node_ids.iter().position(|n| *n == instance.node) {
@@ -37,8 +40,8 @@ pub fn coverage(scene: &Scene) -> Result<Vec<Vec<bool>>> {
                 (node_ids.len() - 1) as u32
             }
         };
-        let mask = &mut masks[instance.lightmap];
-        let owner = &mut owners[instance.lightmap];
+        let mask = &mut masks[map];
+        let owner = &mut owners[map];
         for tri in instance.indices.chunks_exact(3) {
             let t = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
             for (x, y) in touched_texels(t, w, h) {
@@ -146,10 +149,13 @@ pub fn texel_gbuffer(scene: &Scene) -> TexelGbuffer {
     }
 
     for instance in &scene.instances {
-        let lm = &scene.lightmaps[instance.lightmap];
+        let Some(map) = instance.lightmap else {
+            continue; // no light map: no texels to stand for
+        };
+        let lm = &scene.lightmaps[map];
         let (w, h) = (lm.width, lm.height);
         let scale = Vec2::new(w as f32, h as f32);
-        let base = first_texel[instance.lightmap];
+        let base = first_texel[map];
         for tri in instance.indices.chunks_exact(3) {
             let uv = [tri[0], tri[1], tri[2]].map(|i| instance.lightmap_uvs[i as usize] * scale);
             let p = [tri[0], tri[1], tri[2]].map(|i| instance.positions[i as usize]);

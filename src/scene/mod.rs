@@ -64,8 +64,39 @@ pub struct Instance {
     /// already undone by the loader).
     pub indices: Vec<u32>,
     pub material: usize,
-    /// Index into [`Scene::lightmaps`].
-    pub lightmap: usize,
+    /// Index into [`Scene::lightmaps`]; `None` for a surface baked without a light map (it
+    /// occludes and emits, and reflects nothing; [`Scene::unmapped`] says why).
+    pub lightmap: Option<usize>,
+}
+
+/// A mesh of a node that bakes without a light map, and why: the plan and the manifest list
+/// these, so a missing output file is never a surprise.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unmapped {
+    pub node: String,
+    pub mesh: String,
+    pub reason: UnmappedReason,
+}
+
+/// Why a mesh has no light map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UnmappedReason {
+    /// Its node's `extras.bundlebake.lightmap` is `false`.
+    Extras,
+    /// Its material emits (untextured) and it has no `TEXCOORD_1`, and its node names no
+    /// light map: an emitter's map would hold only the light it reflects, so no UVs are
+    /// generated for it (`--uv regenerate` or a `lightmap` name gives it one).
+    EmitterWithoutUvs,
+}
+
+impl UnmappedReason {
+    /// A phrase for the plan and the manifest.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Extras => "extras.bundlebake.lightmap is false",
+            Self::EmitterWithoutUvs => "emitter without TEXCOORD_1 (--uv regenerate or a lightmap name in its node's extras gives it a map)",
+        }
+    }
 }
 
 /// What kind of `KHR_lights_punctual` light, with a spot light's cone.
@@ -183,6 +214,8 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub instances: Vec<Instance>,
     pub lightmaps: Vec<LightmapDesc>,
+    /// Meshes baked without a light map (instances whose `lightmap` is `None`), each once.
+    pub unmapped: Vec<Unmapped>,
     /// Constant radiance arriving from every direction where nothing is in the way (zero
     /// when an environment map is given).
     pub environment: Vec3,
@@ -219,10 +252,12 @@ impl Scene {
         self.lightmaps.iter().map(LightmapDesc::texel_count).sum()
     }
 
-    /// Largest albedo of any channel of any material that is actually used.
+    /// Largest albedo of any channel of any material that is actually used on a light-mapped
+    /// surface (a surface without a map keeps no light to reflect).
     pub fn max_albedo(&self) -> f32 {
         self.instances
             .iter()
+            .filter(|i| i.lightmap.is_some())
             .map(|i| self.materials[i.material].albedo.max_element())
             .fold(0.0, f32::max)
     }

@@ -494,7 +494,7 @@ mod tests {
             uv0: vec![Vec2::ZERO; 3],
             indices: vec![0, 1, 2],
             material: 0,
-            lightmap: 0,
+            lightmap: Some(0),
         };
         let fine = tessellate_on_cpu(&instance, &phong_tessellation(), &[], 5);
         assert_eq!(fine.indices.len() / 3, 25);

@@ -179,11 +179,14 @@ pub fn texel_materials(scene: &Scene) -> Option<TexelMaterials> {
         if !textured(instance.material) {
             continue;
         }
+        let Some(map) = instance.lightmap else {
+            continue; // no light map: no texels
+        };
         let material = &scene.materials[instance.material];
-        let lm = &scene.lightmaps[instance.lightmap];
+        let lm = &scene.lightmaps[map];
         let (w, h) = (lm.width, lm.height);
         let scale = Vec2::new(w as f32, h as f32);
-        let base = first_texel[instance.lightmap];
+        let base = first_texel[map];
         // What one point of the surface reflects and emits, from its barycentrics.
         let colour = |tri: [usize; 3], bary: [f32; 3]| -> (Vec3, Vec3) {
             let read = |t: &Option<TextureRef>, factor: Vec3| match t {
@@ -373,7 +376,7 @@ mod tests {
                 uv0: uv,
                 indices: vec![0, 2, 1, 0, 3, 2],
                 material: 0,
-                lightmap: 0,
+                lightmap: Some(0),
             }],
             lightmaps: vec![LightmapDesc {
                 name: "lm".into(),
@@ -383,6 +386,7 @@ mod tests {
                 meshes: vec!["quad".into()],
                 generated_uvs: None,
             }],
+            unmapped: Vec::new(),
             environment: Vec3::ZERO,
             environment_map: None,
             lights: Vec::new(),

@@ -450,7 +450,9 @@ pub fn scene_hash(scene: &Scene) -> u64 {
     }
     h.u64(scene.instances.len() as u64);
     for inst in &scene.instances {
-        h.u64(((inst.material as u64) << 32) | inst.lightmap as u64);
+        // A missing map hashes as u32::MAX, so mapped scenes keep the hash (and cache) they had.
+        let map = inst.lightmap.map_or(u32::MAX as u64, |m| m as u64);
+        h.u64(((inst.material as u64) << 32) | map);
         h.u64(inst.positions.len() as u64);
         h.f32s(inst.positions.iter().flat_map(|p| p.to_array()));
         h.f32s(inst.lightmap_uvs.iter().flat_map(|p| p.to_array()));

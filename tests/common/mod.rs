@@ -268,7 +268,11 @@ pub fn texel_world_position(scene: &Scene, lightmap: usize, x: u32, y: u32) -> O
         (x as f32 + 0.5) / lm.width as f32,
         (y as f32 + 0.5) / lm.height as f32,
     );
-    for inst in scene.instances.iter().filter(|i| i.lightmap == lightmap) {
+    for inst in scene
+        .instances
+        .iter()
+        .filter(|i| i.lightmap == Some(lightmap))
+    {
         for tri in inst.indices.chunks_exact(3) {
             let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| inst.lightmap_uvs[i as usize]);
             let area = (b - a).perp_dot(c - a);

@@ -139,21 +139,27 @@ pub(super) fn expected(value: &Value, lightmaps: &[LightmapDesc]) -> Result<Vec<
 
 /// A node's light map from its `extras.bundlebake`: the atlas name (`lightmap`, `None` for a
 /// map of its own), the resolution (`lightmap_res`, else the command line's default) and
-/// whether `lightmap_res` was given.
+/// whether `lightmap_res` was given; `None` when `lightmap` is `false` (no light map).
 pub(super) fn node_lightmap(
     node: &gltf::Node,
     options: &LoadOptions,
-) -> Result<(Option<String>, u32, bool)> {
+) -> Result<Option<(Option<String>, u32, bool)>> {
     let extras = bundlebake_extras(node.extras())
         .context("extras")?
         .unwrap_or_default();
     let atlas = match extras.get("lightmap") {
         None => None,
         Some(Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
-        Some(Value::Bool(false)) => bail!(
-            "extras.bundlebake.lightmap: false (no light map for this mesh) is not supported yet: every mesh bakes into a map"
+        Some(Value::Bool(false)) => {
+            // A resolution for a map that is not there is a contradiction, not a default.
+            if let Some(res) = extras.get("lightmap_res") {
+                bail!("extras.bundlebake.lightmap is false (no light map) but lightmap_res is {res}: remove one of them");
+            }
+            return Ok(None);
+        }
+        Some(v) => bail!(
+            "extras.bundlebake.lightmap must be an atlas name (a non-empty string) or false (no light map), got {v}"
         ),
-        Some(_) => bail!("extras.bundlebake.lightmap must be a non-empty string"),
     };
     let res = match extras.get("lightmap_res") {
         None => options.default_lightmap_res,
@@ -162,5 +168,5 @@ pub(super) fn node_lightmap(
             _ => bail!("extras.bundlebake.lightmap_res must be an integer in 1..={MAX_LIGHTMAP_RES}, got {v}"),
         },
     };
-    Ok((atlas, res, extras.contains_key("lightmap_res")))
+    Ok(Some((atlas, res, extras.contains_key("lightmap_res"))))
 }

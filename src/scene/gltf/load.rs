@@ -14,13 +14,15 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use glam::{Mat4, Vec3};
 
 use super::extras::{bundlebake_extras, environment, environment_override, expected};
-use super::options::LoadOptions;
+use super::options::{LoadOptions, UvMode};
 use super::textures::{with_material_names, Textures};
-use super::uv::settle;
+use super::uv::{settle, NO_TEXCOORD_1};
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::texture::TextureImage;
-use crate::scene::{sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene};
+use crate::scene::{
+    sanitize_name, Aabb, Instance, LightmapDesc, Material, Scene, Unmapped, UnmappedReason,
+};
 
 /// `asset.generator` of a glTF file, without loading its buffers (to say which exporter
 /// wrote it, e.g. [`BLENDER_GENERATOR`]).
@@ -76,7 +78,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     }
     let Walk {
         mut instances,
-        lightmap_keys,
+        mut lightmap_keys,
         uv_problems,
         mut lights,
         cameras,
@@ -88,7 +90,18 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     if instances.is_empty() {
         bail!("'{display}' has no triangle meshes to bake");
     }
+    let unmapped = leave_unmapped(
+        &instances,
+        &mut lightmap_keys,
+        &uv_problems,
+        &materials,
+        options,
+        &display,
+    )?;
     let mut lightmaps = group_lightmaps(&mut instances, &lightmap_keys, &display)?;
+    if lightmaps.is_empty() {
+        bail!("'{display}': no mesh has a light map (every node sets lightmap: false or is an emitter without TEXCOORD_1): nothing to bake");
+    }
     settle(
         &mut instances,
         &mut lightmaps,
@@ -114,6 +127,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         materials,
         instances,
         lightmaps,
+        unmapped,
         environment,
         environment_map,
         lights,
@@ -204,11 +218,64 @@ fn materials(
     Ok((materials, height_maps, textures.images))
 }
 
+/// Which meshes bake without a light map: those whose node says `lightmap: false`, and
+/// untextured emitters without `TEXCOORD_1` whose node names no map (unless `--uv
+/// regenerate`), whose keys this clears. An emitter's map would hold only the light it
+/// reflects, usually nothing beside what it emits, so generating UVs for it is wasted; a
+/// textured emitter keeps its map, because its texels are how the texture's emission
+/// reaches the bundles. Fails on an unmapped mesh whose emissive texture reads the
+/// `TEXCOORD_1` it lacks.
+fn leave_unmapped(
+    instances: &[Instance],
+    keys: &mut [Option<LightmapKey>],
+    uv_problems: &[Option<String>],
+    materials: &[Material],
+    options: &LoadOptions,
+    display: &str,
+) -> Result<Vec<Unmapped>> {
+    let mut unmapped: Vec<Unmapped> = Vec::new();
+    for ((instance, key), problem) in instances.iter().zip(keys.iter_mut()).zip(uv_problems) {
+        let material = &materials[instance.material];
+        let emitter_without_uvs = key.as_ref().is_some_and(|k| {
+            k.atlas.is_none()
+                && !k.explicit_res
+                && options.uv != UvMode::Regenerate
+                && problem.as_deref() == Some(NO_TEXCOORD_1)
+                && material.emission.max_element() > 0.0
+                && material.emissive_texture.is_none()
+        });
+        let reason = match key {
+            None => UnmappedReason::Extras,
+            Some(_) if emitter_without_uvs => UnmappedReason::EmitterWithoutUvs,
+            Some(_) => continue,
+        };
+        *key = None;
+        if material.emissive_texture.is_some_and(|t| t.tex_coord == 1)
+            && instance.lightmap_uvs.is_empty()
+        {
+            bail!(
+                "'{display}': mesh '{}' (node '{}') has no light map and no usable TEXCOORD_1, but its material '{}' reads its emissiveTexture through TEXCOORD_1",
+                instance.mesh, instance.node, material.name
+            );
+        }
+        let entry = Unmapped {
+            node: instance.node.clone(),
+            mesh: instance.mesh.clone(),
+            reason,
+        };
+        if !unmapped.contains(&entry) {
+            unmapped.push(entry);
+        }
+    }
+    Ok(unmapped)
+}
+
 /// Groups instances into light maps, by atlas name when given, else one per node; names
-/// each map (sanitized, made unique) and sets every instance's `lightmap`.
+/// each map (sanitized, made unique) and sets every instance's `lightmap` (left `None` for
+/// instances without a key: no light map).
 fn group_lightmaps(
     instances: &mut [Instance],
-    lightmap_keys: &[LightmapKey],
+    lightmap_keys: &[Option<LightmapKey>],
     display: &str,
 ) -> Result<Vec<LightmapDesc>> {
     let mut lightmaps: Vec<LightmapDesc> = Vec::new();
@@ -216,6 +283,7 @@ fn group_lightmaps(
     let mut res_of: Vec<(u32, String)> = Vec::new();
     let mut used_names: BTreeMap<String, usize> = BTreeMap::new();
     for (instance, key) in instances.iter_mut().zip(lightmap_keys) {
+        let Some(key) = key else { continue };
         let idx = match by_key.get(&key.key) {
             Some(&idx) => {
                 let (res, first) = &res_of[idx];
@@ -253,7 +321,7 @@ fn group_lightmaps(
                 lightmaps.len() - 1
             }
         };
-        instance.lightmap = idx;
+        instance.lightmap = Some(idx);
         let lm = &mut lightmaps[idx];
         if !lm.nodes.contains(&instance.node) || !lm.meshes.contains(&instance.mesh) {
             lm.nodes.push(instance.node.clone());

@@ -30,7 +30,7 @@ pub(super) const NO_TEXCOORD_1: &str = "has no TEXCOORD_1";
 pub(super) fn settle(
     instances: &mut [Instance],
     lightmaps: &mut [LightmapDesc],
-    keys: &[LightmapKey],
+    keys: &[Option<LightmapKey>],
     uv_problems: &[Option<String>],
     options: &LoadOptions,
     display: &str,
@@ -53,7 +53,7 @@ pub(super) fn settle(
             instances
                 .iter()
                 .zip(keys)
-                .any(|(i, k)| i.lightmap == m && k.explicit_res)
+                .any(|(i, k)| i.lightmap == Some(m) && k.as_ref().is_some_and(|k| k.explicit_res))
         })
         .collect();
     let start = Instant::now();
@@ -61,7 +61,7 @@ pub(super) fn settle(
         .filter(|&m| generate[m])
         .map(|m| {
             let members: Vec<usize> = (0..instances.len())
-                .filter(|&i| instances[i].lightmap == m)
+                .filter(|&i| instances[i].lightmap == Some(m))
                 .collect();
             (m, MapCharts::new(instances, &members))
         })
@@ -139,12 +139,9 @@ fn problems_by_map(
         unusable[map] |= bad;
     };
     for (instance, problem) in instances.iter().zip(uv_problems) {
-        if let Some(p) = problem {
-            add(
-                instance.lightmap,
-                format!("{}: {p}", label(instance)),
-                p != NO_TEXCOORD_1,
-            );
+        // A mesh without a light map needs no UVs, so has no UV problem.
+        if let (Some(p), Some(map)) = (problem, instance.lightmap) {
+            add(map, format!("{}: {p}", label(instance)), p != NO_TEXCOORD_1);
         }
     }
     if options.uv != UvMode::Regenerate {
@@ -165,7 +162,7 @@ fn reasons_for(instances: &[Instance], m: usize, problems: &[String], uv: UvMode
         reasons.push("--uv regenerate".into());
         return reasons;
     }
-    for i in instances.iter().filter(|i| i.lightmap == m) {
+    for i in instances.iter().filter(|i| i.lightmap == Some(m)) {
         let who = label(i);
         if !reasons.iter().any(|r| r.starts_with(&who)) {
             reasons.push(format!("{who}: shares the light map with the meshes above"));
@@ -180,7 +177,7 @@ fn authored_problems(instances: &[Instance], map: usize, lm: &LightmapDesc) -> V
     let mut by_node: BTreeMap<&str, Vec<&Instance>> = BTreeMap::new();
     for i in instances
         .iter()
-        .filter(|i| i.lightmap == map && !i.lightmap_uvs.is_empty())
+        .filter(|i| i.lightmap == Some(map) && !i.lightmap_uvs.is_empty())
     {
         by_node.entry(&i.node).or_default().push(i);
         let (lo, hi) = i

@@ -93,8 +93,8 @@ pub(super) struct Walk<'a> {
     pub instances: Vec<Instance>,
     pub lights: Vec<PunctualLight>,
     pub cameras: Vec<Camera>,
-    /// One per instance.
-    pub lightmap_keys: Vec<LightmapKey>,
+    /// One per instance; `None` for a node whose extras say `lightmap: false`.
+    pub lightmap_keys: Vec<Option<LightmapKey>>,
     /// One per instance: what is wrong with its TEXCOORD_1, if anything.
     pub uv_problems: Vec<Option<String>>,
 }
@@ -171,17 +171,17 @@ impl Walk<'_> {
             .name()
             .map(str::to_string)
             .unwrap_or_else(|| format!("mesh {}", mesh.index()));
-        let (atlas, res, explicit_res) = node_lightmap(node, options)
-            .with_context(|| format!("'{display}': node '{node_name}'"))?;
-        let key = LightmapKey {
-            key: match &atlas {
-                Some(a) => format!("atlas:{a}"),
-                None => format!("node:{}", node.index()),
-            },
-            atlas,
-            res,
-            explicit_res,
-        };
+        let key = node_lightmap(node, options)
+            .with_context(|| format!("'{display}': node '{node_name}'"))?
+            .map(|(atlas, res, explicit_res)| LightmapKey {
+                key: match &atlas {
+                    Some(a) => format!("atlas:{a}"),
+                    None => format!("node:{}", node.index()),
+                },
+                atlas,
+                res,
+                explicit_res,
+            });
         for (k, primitive) in mesh.primitives().enumerate() {
             use gltf::mesh::Mode;
             let mode = primitive.mode();
@@ -334,7 +334,7 @@ impl Attributes {
             uv0: self.uv0,
             indices,
             material: 0,
-            lightmap: 0,
+            lightmap: None,
         };
         Ok((instance, uv_problem))
     }

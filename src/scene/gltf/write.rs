@@ -264,7 +264,9 @@ fn material(m: &MaterialDesc) -> Material {
 /// `extras.bundlebake`.
 fn node(n: &NodeDesc, camera: Option<usize>, light: Option<usize>) -> Node {
     let mut bb = serde_json::Map::new();
-    if let Some(lm) = &n.lightmap {
+    if n.no_lightmap {
+        bb.insert("lightmap".into(), false.into());
+    } else if let Some(lm) = &n.lightmap {
         bb.insert("lightmap".into(), lm.clone().into());
     }
     if let Some(res) = n.lightmap_res {
