@@ -107,7 +107,10 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
                 let uv = t.uvs(instance);
                 (t, [tri[0], tri[1], tri[2]].map(|i| uv[i as usize]))
             });
-            let corner_uvs = |uv: &[Vec2]| [tri[0], tri[1], tri[2]].map(|i| uv[i as usize]);
+            // (An instance without a light map may have no TEXCOORD_1: zeros, as on the GPU.)
+            let corner_uvs = |uv: &[Vec2]| {
+                [tri[0], tri[1], tri[2]].map(|i| uv.get(i as usize).copied().unwrap_or_default())
+            };
             let cutout = material.cutout().map(|_| {
                 let uv0 = corner_uvs(&instance.uv0);
                 (instance.material, uv0, corner_uvs(&instance.lightmap_uvs))
@@ -340,7 +343,7 @@ mod tests {
                 uv0: vec![glam::Vec2::ZERO; 4],
                 indices: vec![0, 1, 2, 0, 2, 3],
                 material: 0,
-                lightmap: 0,
+                lightmap: Some(0),
             }],
             lightmaps: vec![LightmapDesc {
                 name: "lm".into(),
@@ -350,6 +353,7 @@ mod tests {
                 meshes: vec!["light".into()],
                 generated_uvs: None,
             }],
+            unmapped: Vec::new(),
             environment: Vec3::ZERO,
             environment_map: None,
             lights: Vec::new(),
