@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs what bundlebake needs on a fresh Debian 12 machine: the Vulkan loader and headers,
 # lavapipe (Mesa's software Vulkan driver), the validation layers, and the system shaderc
-# with the glslang/SPIRV-Tools archives it links against. Uses sudo only when not root.
+# with the glslang/SPIRV-Tools archives it links against, and Debian's assimp test models
+# (third-party glTF files the tests bake; see scenes/README.md). Uses sudo only when not root.
 set -euo pipefail
-packages=(mesa-vulkan-drivers libvulkan1 libvulkan-dev vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools)
+packages=(mesa-vulkan-drivers libvulkan1 libvulkan-dev vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools assimp-testmodels)
 missing=()
 for p in "${packages[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -363,3 +363,33 @@ pub fn reference_images(maps: &[bundlebake::reference::ReferenceMap]) -> Vec<Ima
         })
         .collect()
 }
+
+/// Checks that the covered texels of `maps` (a convex scene under a white sky of radiance 1)
+/// read 1: the mean within 1 %, 99.9 % of texels within 1 %, and every texel within 6 %;
+/// returns the number of covered texels. The last allowance is for texels along a box's
+/// creases: a line grazing an edge can put the far face's fragment first in depth, and one
+/// such deposit in the ~22 a texel gets at 64 directions costs 4.5 %; measured 10 of 49 686
+/// texels at 0.950 to 0.964 on llvmpipe, the same for hand-made charts with the crease
+/// elsewhere in the pixel grid.
+pub fn check_reads_one(maps: &[Image]) -> usize {
+    let cmp = Comparison::constant(maps, 1.0);
+    let Deviation {
+        mean,
+        worst,
+        texels,
+    } = cmp.deviation();
+    let off: usize = maps
+        .iter()
+        .flat_map(|img| img.rgba.chunks_exact(4))
+        .filter(|t| t[3] > 0.0 && (0..3).any(|c| (t[c] - 1.0).abs() > 0.01))
+        .count();
+    eprintln!(
+        "white sky: mean {mean:.5}, worst {worst:.2e} over {texels} texels, {off} off by > 1 %"
+    );
+    cmp.check(texels > 100, format!("only {texels} covered texels"));
+    cmp.check(
+        (mean - 1.0).abs() < 0.01 && worst < 0.06 && off * 1000 <= texels,
+        format!("mean {mean}, worst texel off by {worst}, {off} of {texels} texels off by > 1 %"),
+    );
+    texels
+}
