@@ -14,7 +14,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Vec2, Vec3};
 
 use super::sampling::directions::{radical_inverse, SplitMix64};
-use crate::scene::texture::TextureRef;
+use crate::scene::texture::{TextureImage, TextureRef};
 use crate::scene::{LightKind, Scene};
 use crate::vk::shaders::shared;
 
@@ -59,6 +59,7 @@ impl GpuLight {
     }
 }
 
+#[derive(Clone, Copy)]
 struct EmissiveTriangle {
     corners: [Vec3; 3],
     normal: Vec3,
@@ -67,12 +68,101 @@ struct EmissiveTriangle {
     emission: Vec3,
     double_sided: bool,
     /// An `emissiveTexture` and the corners' UVs it reads: a sample's radiance is the
-    /// factor times the texture at its point (the triangle is still picked by the factor,
-    /// an upper bound, so every emitting point keeps a non-zero density).
+    /// factor times the texture at its point.
     texture: Option<(TextureRef, [Vec2; 3])>,
     /// For a cut-out material: the material and the corners' TEXCOORD_0 and TEXCOORD_1,
     /// so samples on cut-away parts are dropped (they emit nothing).
     cutout: Option<(usize, [Vec2; 3], [Vec2; 3])>,
+    /// The luminance the triangle is picked by (× its area): the emission's for an
+    /// untextured one; for a piece of a textured one (see [`split_by_texture`]) the
+    /// texture's mean over its corners and centre, kept above a floor so that no emitting
+    /// point loses all its density.
+    pick_luminance: f32,
+}
+
+/// Pieces of a textured emitter cover at most this many texture pixels, so the four points
+/// a piece's luminance is read at see every pixel...
+const SPLIT_PIXELS: f32 = 0.5;
+/// ... unless that would take more than this many halvings of its sides (4⁶ pieces).
+const MAX_SPLIT_DEPTH: u32 = 6;
+/// A piece's picking luminance is at least this fraction of its factor's, so that pieces
+/// whose sampled points happen to be dark still get samples where they emit (the estimate
+/// stays unbiased; only the variance depends on how good the picking is).
+const PICK_FLOOR: f32 = 1e-3;
+
+/// Emitters picked by the power they send, not by their factor: a textured emitter (a
+/// screen, a neon sign, a window with a dark frame) is cut into pieces of under a texture
+/// pixel, each picked by area × its texture's luminance, so light samples land where
+/// light comes from.
+fn split_by_texture(
+    tri: EmissiveTriangle,
+    images: &[TextureImage],
+    out: &mut Vec<EmissiveTriangle>,
+) {
+    let Some((texture, uv)) = tri.texture else {
+        out.push(tri);
+        return;
+    };
+    let image = &images[texture.image];
+    let at = |u: Vec2| texture.transform.map_or(u, |t| t.apply(u));
+    let (a, b, c) = (at(uv[0]), at(uv[1]), at(uv[2]));
+    let pixels = 0.5 * (b - a).perp_dot(c - a).abs() * (image.width * image.height) as f32;
+    let mut depth = 0;
+    while depth < MAX_SPLIT_DEPTH && pixels / 4f32.powi(depth as i32) > SPLIT_PIXELS {
+        depth += 1;
+    }
+    split(tri, depth, images, out);
+}
+
+/// The four midpoint children of a triangle, as barycentric corners; all keep its winding.
+const CHILDREN: [[[f32; 3]; 3]; 4] = [
+    [[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5]],
+    [[0.5, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.5, 0.5]],
+    [[0.5, 0.0, 0.5], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]],
+    [[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5]],
+];
+
+fn split(
+    tri: EmissiveTriangle,
+    depth: u32,
+    images: &[TextureImage],
+    out: &mut Vec<EmissiveTriangle>,
+) {
+    if depth == 0 {
+        let (texture, uv) = tri.texture.expect("only textured emitters are split");
+        let mean = [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0 / 3.0; 3],
+        ]
+        .iter()
+        .map(|&b| luminance(texture.sample(images, blend(&uv, b))))
+        .sum::<f32>()
+            / 4.0;
+        let floor = PICK_FLOOR * luminance(tri.emission);
+        out.push(EmissiveTriangle {
+            pick_luminance: (luminance(tri.emission) * mean).max(floor),
+            ..tri
+        });
+        return;
+    }
+    for child in CHILDREN {
+        let map = |v: &[Vec2; 3]| child.map(|b| blend(v, b));
+        let piece = EmissiveTriangle {
+            corners: child
+                .map(|b| tri.corners[0] * b[0] + tri.corners[1] * b[1] + tri.corners[2] * b[2]),
+            area: tri.area / 4.0,
+            texture: tri.texture.map(|(t, uv)| (t, map(&uv))),
+            cutout: tri.cutout.map(|(m, uv0, uv1)| (m, map(&uv0), map(&uv1))),
+            ..tri
+        };
+        split(piece, depth - 1, images, out);
+    }
+}
+
+fn blend(v: &[Vec2; 3], b: [f32; 3]) -> Vec2 {
+    v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
 }
 
 /// The scene's emissive triangles, each once: an exact duplicate (same corners, same facing,
@@ -115,7 +205,7 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
                 let uv0 = corner_uvs(&instance.uv0);
                 (instance.material, uv0, corner_uvs(&instance.lightmap_uvs))
             });
-            out.push(EmissiveTriangle {
+            let triangle = EmissiveTriangle {
                 corners,
                 normal: cross.normalize(),
                 area,
@@ -123,7 +213,9 @@ fn emissive_triangles(scene: &Scene, sampled: &[bool]) -> Vec<EmissiveTriangle> 
                 double_sided: material.double_sided,
                 texture,
                 cutout,
-            });
+                pick_luminance: luminance(material.emission),
+            };
+            split_by_texture(triangle, &scene.textures, &mut out);
         }
     }
     out
@@ -174,11 +266,12 @@ pub fn sampled_materials(scene: &Scene, direct_light: bool) -> Vec<bool> {
         .collect()
 }
 
-/// Total emitted power proxy Σ area × luminance(Le) (0 when nothing emits).
+/// Total emitted power proxy Σ area × luminance(Le), textures included (0 when nothing
+/// emits).
 pub fn emitter_weight(scene: &Scene) -> f64 {
     emissive_triangles(scene, &vec![true; scene.materials.len()])
         .iter()
-        .map(|t| t.area as f64 * luminance(t.emission) as f64)
+        .map(|t| t.area as f64 * t.pick_luminance as f64)
         .sum()
 }
 
@@ -191,7 +284,7 @@ pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -
     }
     let weights: Vec<f64> = triangles
         .iter()
-        .map(|t| t.area as f64 * luminance(t.emission) as f64)
+        .map(|t| t.area as f64 * t.pick_luminance as f64)
         .collect();
     let total: f64 = weights.iter().sum();
     let mut cdf = Vec::with_capacity(weights.len() + 1);
@@ -405,6 +498,63 @@ mod tests {
         assert!(
             (mean.x - 1.0).abs() < 0.02 && (mean.z - 0.5).abs() < 0.02,
             "{mean}"
+        );
+    }
+
+    /// A 2 × 1 m quad of factor 100 whose 16 × 16 emissive texture is black but for one
+    /// pixel: samples are picked by the texture's power, so many land on that pixel (picked
+    /// by the factor, 1 in 256 would), and together they still carry its power.
+    #[test]
+    fn textured_emitters_are_sampled_where_they_emit() {
+        use crate::scene::texture::{TextureImage, TextureRef, Wrap};
+        let corners = [
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 0.0),
+            Vec3::new(2.0, 1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
+        let mut scene = quad_scene([100.0; 3], corners);
+        scene.instances[0].uv0 = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+            .map(glam::Vec2::from)
+            .to_vec();
+        let (bright_x, bright_y) = (5usize, 9usize);
+        let mut texels = vec![Vec3::ZERO; 256];
+        texels[bright_y * 16 + bright_x] = Vec3::ONE;
+        scene.textures.push(TextureImage {
+            name: "one pixel".into(),
+            width: 16,
+            height: 16,
+            texels,
+            alpha: Vec::new(),
+        });
+        scene.materials[0].emissive_texture = Some(TextureRef {
+            image: 0,
+            tex_coord: 0,
+            wrap: [Wrap::ClampToEdge; 2],
+            nearest: true,
+            transform: None,
+        });
+        let samples = emitter_samples(&scene, &[true], 64, 3);
+        // u = x / 2, v = z over the quad: the pixel is x in [10/16, 12/16], z in [9/16, 10/16].
+        let on_pixel = samples
+            .iter()
+            .filter(|s| {
+                let (x, z) = (s.position[0] * 8.0, s.position[2] * 16.0);
+                x.floor() as usize == bright_x && z.floor() as usize == bright_y
+            })
+            .count();
+        let sum: f32 = samples.iter().map(|s| s.power[0]).sum();
+        let exact = 100.0 * 2.0 / 256.0;
+        eprintln!("{on_pixel} of 64 samples on the pixel; power {sum} against {exact}");
+        // Measured: 26 of 64 on the pixel (pieces along its edges read its light at a corner
+        // and take some samples beside it), power within 1.8 %.
+        assert!(
+            on_pixel >= 16,
+            "only {on_pixel} of 64 samples on the emitting pixel"
+        );
+        assert!(
+            (sum - exact).abs() < 0.05 * exact,
+            "power {sum}, exact {exact}"
         );
     }
 
