@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # Installs what bundlebake needs on a fresh Debian 12 machine: the Vulkan loader and headers,
-# lavapipe (Mesa's software Vulkan driver), the validation layers, and the system shaderc
-# with the glslang/SPIRV-Tools archives it links against. Uses sudo only when not root.
+# lavapipe (Mesa's software Vulkan driver), the validation layers, the system shaderc
+# with the glslang/SPIRV-Tools archives it links against, and node with the glTF validator.
+# Uses sudo only when not root; fast and changes nothing when everything is there.
 set -euo pipefail
 packages=(mesa-vulkan-drivers libvulkan1 libvulkan-dev vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools)
 missing=()
 for p in "${packages[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
 done
+# node and npm for the glTF validator (below); any install will do (Debian's, NodeSource's).
+command -v npm >/dev/null || missing+=(nodejs npm)
 if [ ${#missing[@]} -gt 0 ]; then
   sudo=""
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
@@ -17,3 +20,13 @@ fi
 # shaderc-sys would fall back to a ~20-minute from-source build if this were missing.
 test -f /usr/lib/x86_64-linux-gnu/libshaderc_combined.a || { echo "libshaderc_combined.a not found (libshaderc-dev)"; exit 1; }
 command -v cargo >/dev/null || { echo "cargo not found: install a Rust toolchain (rustup)"; exit 1; }
+# The Khronos glTF-Validator (npm `gltf-validator`, pinned) for the suite's check of the baked
+# glTF (tests/baked_gltf.rs through scripts/validate-gltf.mjs), in the ignored .tools/ folder
+# so no global npm state is touched; skipped when that exact version is already there.
+validator_version=2.0.0-dev.3.10
+validator_dir="$(cd "$(dirname "$0")/.." && pwd)/.tools/gltf-validator"
+installed=$(node -p "require('$validator_dir/node_modules/gltf-validator/package.json').version" 2>/dev/null || true)
+if [ "$installed" != "$validator_version" ]; then
+  mkdir -p "$validator_dir"
+  npm install --prefix "$validator_dir" --save-exact --no-audit --no-fund --silent "gltf-validator@$validator_version"
+fi
