@@ -321,6 +321,7 @@ mod tests {
             instances: vec![Instance {
                 node: "light".into(),
                 mesh: "light".into(),
+                source: None,
                 positions: corners.to_vec(),
                 normals: vec![Vec3::Y; 4],
                 lightmap_uvs: vec![glam::Vec2::ZERO; 4],

@@ -138,7 +138,8 @@ impl Layout {
     }
 
     /// Writes the layout into the member instances as new `TEXCOORD_1`, splitting vertices
-    /// where charts meet (positions, normals and `TEXCOORD_0` are copied).
+    /// where charts meet (positions, normals and `TEXCOORD_0` are copied, and the source
+    /// vertex each came from is kept for the baked glTF).
     pub fn apply(&self, charts: &MapCharts, instances: &mut [Instance]) {
         let res = f64::from(self.res);
         let mut k = 0;
@@ -147,6 +148,7 @@ impl Layout {
             let mut vertex_of: HashMap<(u32, usize), u32> = HashMap::new();
             let (mut positions, mut normals, mut uv0, mut uv1) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let mut sources = Vec::new();
             let mut indices = vec![0u32; inst.indices.len()];
             for (c, chart) in member.iter().enumerate() {
                 let rect = self.rects[k];
@@ -159,6 +161,9 @@ impl Layout {
                             positions.push(inst.positions[old as usize]);
                             normals.push(inst.normals[old as usize]);
                             uv0.push(inst.uv0[old as usize]);
+                            if let Some(s) = &inst.source {
+                                sources.push(s.vertices[old as usize]);
+                            }
                             let uv = (origin + *corner * self.density) / res;
                             uv1.push(uv.as_vec2().clamp(Vec2::ZERO, Vec2::ONE));
                             (positions.len() - 1) as u32
@@ -172,6 +177,9 @@ impl Layout {
             inst.uv0 = uv0;
             inst.lightmap_uvs = uv1;
             inst.indices = indices;
+            if let Some(s) = &mut inst.source {
+                s.vertices = sources;
+            }
         }
     }
 

@@ -54,6 +54,9 @@ pub struct Material {
 pub struct Instance {
     pub node: String,
     pub mesh: String,
+    /// Which primitive of the glTF file it was read from (`None` for scenes made in code):
+    /// what the baked glTF needs to put generated light-map UVs back on the file's meshes.
+    pub source: Option<SourcePrimitive>,
     pub positions: Vec<Vec3>,
     pub normals: Vec<Vec3>,
     /// TEXCOORD_1: where each vertex lands in its light map (glTF v = 0 is the top row).
@@ -66,6 +69,21 @@ pub struct Instance {
     pub material: usize,
     /// Index into [`Scene::lightmaps`].
     pub lightmap: usize,
+}
+
+/// An [`Instance`]'s place in its glTF file, kept through light-map UV generation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SourcePrimitive {
+    /// Index of the node in the document's `nodes`.
+    pub node: usize,
+    /// Index of the node's mesh in `meshes`, and of the primitive in its `primitives`.
+    pub mesh: usize,
+    pub primitive: usize,
+    /// The node's world transform mirrors, so the loader reversed every triangle's winding.
+    pub mirrored: bool,
+    /// Per instance vertex, the primitive's vertex it was made from: generated UVs split
+    /// vertices at chart seams and drop unused ones, so this is not the identity then.
+    pub vertices: Vec<u32>,
 }
 
 /// What kind of `KHR_lights_punctual` light, with a spot light's cone.

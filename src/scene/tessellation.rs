@@ -314,7 +314,9 @@ pub fn tessellate_on_cpu(
     heights: &[HeightMap],
     n: u32,
 ) -> Instance {
+    // New vertices of its own: no longer the file's primitive.
     let mut out = Instance {
+        source: None,
         positions: Vec::new(),
         normals: Vec::new(),
         lightmap_uvs: Vec::new(),
@@ -488,6 +490,7 @@ mod tests {
         let instance = Instance {
             node: "n".into(),
             mesh: "m".into(),
+            source: None,
             positions: vec![Vec3::ZERO, Vec3::X, Vec3::Z],
             normals: vec![Vec3::Y; 3],
             lightmap_uvs: vec![Vec2::ZERO, Vec2::X, Vec2::Y],

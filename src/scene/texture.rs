@@ -367,6 +367,7 @@ mod tests {
             instances: vec![Instance {
                 node: "quad".into(),
                 mesh: "quad".into(),
+                source: None,
                 positions: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, 1.0), Vec3::Z],
                 normals: vec![Vec3::Y; 4],
                 lightmap_uvs: uv.clone(),

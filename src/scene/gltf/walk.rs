@@ -12,7 +12,7 @@ use glam::{Mat3, Mat4, Vec2, Vec3};
 
 use super::extras::node_lightmap;
 use super::options::LoadOptions;
-use crate::scene::{Camera, Instance, LightKind, PunctualLight};
+use crate::scene::{Camera, Instance, LightKind, PunctualLight, SourcePrimitive};
 
 /// A `KHR_lights_punctual` light on node `node_name`, placed by the node's world transform
 /// (lights shine along local -Z). Checks the values the extension allows.
@@ -197,6 +197,9 @@ impl Walk<'_> {
             let (mut instance, uv_problem) = attributes.into_world(mode, world, &what)?;
             instance.node = node_name.to_string();
             instance.mesh = mesh_name.clone();
+            if let Some(source) = &mut instance.source {
+                (source.node, source.mesh, source.primitive) = (node.index(), mesh.index(), k);
+            }
             instance.material = primitive
                 .material()
                 .index()
@@ -290,7 +293,7 @@ impl Attributes {
 
     /// The primitive as a triangle-list instance in world space (winding kept
     /// counter-clockwise under mirroring transforms, normals generated when missing). Node,
-    /// mesh, material and light map are left for the caller; the light-map UVs are empty
+    /// mesh, material, light map and the source's indices are left for the caller; the light-map UVs are empty
     /// when the primitive's are unusable (the returned problem says why).
     fn into_world(
         self,
@@ -299,7 +302,8 @@ impl Attributes {
         what: &str,
     ) -> Result<(Instance, Option<String>)> {
         let mut indices = triangulate(mode, &self.indices);
-        if Mat3::from_mat4(world).determinant() < 0.0 {
+        let mirrored = Mat3::from_mat4(world).determinant() < 0.0;
+        if mirrored {
             for tri in indices.chunks_exact_mut(3) {
                 tri.swap(1, 2);
             }
@@ -328,6 +332,13 @@ impl Attributes {
         let instance = Instance {
             node: String::new(),
             mesh: String::new(),
+            source: Some(SourcePrimitive {
+                node: 0,
+                mesh: 0,
+                primitive: 0,
+                mirrored,
+                vertices: (0..positions.len() as u32).collect(),
+            }),
             positions,
             normals,
             lightmap_uvs,
