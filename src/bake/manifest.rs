@@ -11,6 +11,7 @@ use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
 
 use super::{BakeOutput, BakeSettings};
+use crate::scene::gltf::baked::{BakedGltf, MANIFEST};
 use crate::scene::Scene;
 
 const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
@@ -33,6 +34,8 @@ pub struct Run<'a> {
     pub preview_exposure: f32,
     /// Units the punctual lights were read in.
     pub light_units: &'a str,
+    /// The baked glTF written beside the maps.
+    pub baked_gltf: Option<&'a BakedGltf>,
 }
 
 #[derive(Serialize)]
@@ -41,7 +44,21 @@ struct Manifest<'a> {
     scene: String,
     lightmaps: Vec<Lightmap<'a>>,
     preview_exposure: f32,
+    baked_gltf: Option<BakedGltfEntry<'a>>,
+    /// Every file the bake wrote into its folder, this manifest last.
+    files: Vec<String>,
     bake: Bake<'a>,
+}
+
+/// The input document written back with the bake's layout (`scene::gltf::baked`).
+#[derive(Serialize)]
+struct BakedGltfEntry<'a> {
+    file: &'a str,
+    /// The `.bin` and any copied environment map, which the `.gltf` refers to.
+    resources: Vec<&'a str>,
+    primitives_with_generated_uvs: usize,
+    mesh_copies: usize,
+    embedded_images: usize,
 }
 
 #[derive(Serialize)]
@@ -207,11 +224,34 @@ pub fn manifest(
             contents: CONTENTS,
         })
         .collect();
+    let baked_gltf = run.baked_gltf.map(|b| BakedGltfEntry {
+        file: b.gltf_name(),
+        resources: b.files[..b.files.len() - 1]
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect(),
+        primitives_with_generated_uvs: b.rewritten.primitives,
+        mesh_copies: b.rewritten.mesh_copies,
+        embedded_images: b.embedded_images,
+    });
+    let mut files: Vec<String> = scene
+        .lightmaps
+        .iter()
+        .flat_map(|lm| [format!("{}.exr", lm.name), format!("{}.png", lm.name)])
+        .collect();
+    files.extend(
+        run.baked_gltf
+            .iter()
+            .flat_map(|b| b.files.iter().map(|f| f.name.clone())),
+    );
+    files.push(MANIFEST.into());
     let manifest = Manifest {
         generator: GENERATOR,
         scene: scene.source.display().to_string(),
         lightmaps,
         preview_exposure: run.preview_exposure,
+        baked_gltf,
+        files,
         bake: bake_section(scene, settings, output, run),
     };
     // Plain structs of strings, numbers and options: serialising them cannot fail.

@@ -12,6 +12,7 @@ use super::{
 };
 use bundlebake::bake::{manifest, BakePlan, BakeSettings, Sampler};
 use bundlebake::io;
+use bundlebake::scene::gltf::baked;
 
 fn defaults() -> BakeSettings {
     BakeSettings::default()
@@ -52,7 +53,8 @@ impl Switch {
 pub struct BakeCommand {
     /// Scene file (.gltf or .glb).
     scene: PathBuf,
-    /// Output directory for <lightmap>.exr, <lightmap>.png and manifest.json.
+    /// Output directory for <lightmap>.exr, <lightmap>.png, manifest.json and the baked
+    /// glTF (<scene>.gltf and <scene>.bin: the input with its light-map layout).
     #[arg(short, long)]
     output: PathBuf,
     #[command(flatten)]
@@ -153,6 +155,8 @@ impl BakeCommand {
         let (scene_path, out_dir, args) = (&self.scene, &self.output, &self.args);
         let scene = load_scene(scene_path, &args.lightmap, &args.lighting)?;
         report_light_units(scene_path, &scene, &args.lighting)?;
+        // Built before the GPU work, so input it cannot carry over fails early and writes nothing.
+        let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path))?;
         let ctx = open_context(args.device.clone())?;
         let settings = args.settings().for_device(&ctx);
         let plan = BakePlan::new(&scene, &settings);
@@ -178,6 +182,7 @@ impl BakeCommand {
             uv: args.lightmap.uv.unwrap_or(super::UvArg::Auto).name(),
             preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
             light_units: args.lighting.light_units().describe(),
+            baked_gltf: Some(&baked_gltf),
         };
         write_outputs(out_dir, &scene, &settings, &output, &run)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
@@ -201,6 +206,13 @@ fn write_outputs(
             image,
             run.preview_exposure,
         )?;
+    }
+    // The .bin before the .gltf that refers to it, the manifest last.
+    for file in run.baked_gltf.iter().flat_map(|b| &b.files) {
+        let path = out_dir.join(&file.name);
+        io::write_atomically(&path, |tmp| {
+            std::fs::write(tmp, &file.bytes).with_context(|| format!("writing '{}'", tmp.display()))
+        })?;
     }
     io::write_json(
         &out_dir.join("manifest.json"),
