@@ -1,12 +1,13 @@
 //! `bundlebake render`: the scene drawn with its baked light maps through a camera, as the
 //! runtime would draw it, into a tone-mapped PNG (and optionally the linear EXR).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
 
 use super::{check_validation, load_scene, open_context, LightmapArgs, UvArg};
 use bundlebake::bake::manifest::{self, Recorded};
+use bundlebake::scene::gltf::baked;
 use bundlebake::scene::Scene;
 use bundlebake::{io, render};
 
@@ -14,9 +15,10 @@ use bundlebake::{io, render};
 pub struct RenderCommand {
     /// Scene file (.gltf or .glb).
     scene: PathBuf,
-    /// Directory of a bake of this scene (its <lightmap>.exr files).
+    /// Directory of a bake of this scene (its <lightmap>.exr files and manifest.json).
+    /// Default for a baked glTF (a bake's <scene>.gltf): the folder it is in.
     #[arg(long)]
-    lightmaps: PathBuf,
+    lightmaps: Option<PathBuf>,
     /// glTF camera to look through (default: the first one, else an automatic view).
     #[arg(long)]
     camera: Option<String>,
@@ -60,14 +62,30 @@ impl RenderCommand {
         if let Some(e) = self.exposure.filter(|e| !(e.is_finite() && *e > 0.0)) {
             bail!("--exposure must be a positive linear scale, got {e}");
         }
-        let recorded = manifest::read(&self.lightmaps)?;
-        let layout = self.layout(recorded.as_ref())?;
+        let baked = baked::baked_lightmaps(&self.scene)?;
+        let dir = self.lightmap_dir(baked.is_some())?;
+        let recorded = manifest::read(&dir)?;
+        let layout = if baked.is_some() {
+            // The manifest's --uv was about the bake's input, not this file.
+            let uv = self.baked_uv()?;
+            let mut plain = self.clone();
+            plain.lightmap.uv = None;
+            LightmapArgs {
+                uv: Some(uv),
+                ..plain.layout(&dir, recorded.as_ref())?
+            }
+        } else {
+            self.layout(&dir, recorded.as_ref())?
+        };
         let scene = load_scene(&self.scene, &layout, &Default::default())?;
         if let Some(recorded) = &recorded {
-            self.check_sizes(&scene, recorded)?;
+            self.check_sizes(&dir, &scene, recorded)?;
+        }
+        if let Some(nodes) = &baked {
+            self.check_baked_names(&scene, nodes)?;
         }
         let view = self.view(&scene)?;
-        let lightmaps = render::read_lightmaps(&scene, &self.lightmaps)?;
+        let lightmaps = render::read_lightmaps(&scene, &dir)?;
         let ctx = open_context(self.device.clone())?;
         let image = render::render(&ctx, &scene, &lightmaps, &view, size)?;
         check_validation(&ctx)?;
@@ -94,13 +112,56 @@ impl RenderCommand {
         Ok(())
     }
 
+    /// `--lightmaps`, else the folder of a baked glTF (where its bake wrote the maps).
+    fn lightmap_dir(&self, baked: bool) -> Result<PathBuf> {
+        match (&self.lightmaps, baked) {
+            (Some(dir), _) => Ok(dir.clone()),
+            (None, true) => Ok(self.scene.parent().unwrap_or(Path::new(".")).to_path_buf()),
+            (None, false) => bail!(
+                "'{}' is not a baked glTF (no extras.bundlebake.{}): give the bake's folder with --lightmaps DIR, or render the <scene>.gltf a bake wrote",
+                self.scene.display(),
+                baked::BAKED_ROOT
+            ),
+        }
+    }
+
+    /// A baked glTF's `TEXCOORD_1` is the layout its maps were baked with, whatever `--uv`
+    /// the bake was given for its input: it is kept, never generated again.
+    fn baked_uv(&self) -> Result<UvArg> {
+        match self.lightmap.uv {
+            None | Some(UvArg::Keep) | Some(UvArg::Auto) => Ok(UvArg::Keep),
+            Some(other) => bail!(
+                "--uv {}: '{}' is a baked glTF, whose TEXCOORD_1 is the layout of its light maps; drop the option",
+                other.name(),
+                self.scene.display()
+            ),
+        }
+    }
+
+    /// Each node's map in a baked glTF is the one its extras name.
+    fn check_baked_names(&self, scene: &Scene, nodes: &[(String, String)]) -> Result<()> {
+        for (node, map) in nodes {
+            if let Some(lm) = scene.lightmaps.iter().find(|lm| lm.nodes.contains(node)) {
+                if &lm.name != map {
+                    bail!(
+                        "'{}': node '{node}' names light map '{map}' (extras.bundlebake.{}), but lays out into '{}'; was the file edited after the bake?",
+                        self.scene.display(),
+                        baked::BAKED_LIGHTMAP,
+                        lm.name
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The light-map layout the bake used: the manifest's, where it records one; a flag that
     /// disagrees with it is an error (the maps were baked with the manifest's).
-    fn layout(&self, recorded: Option<&Recorded>) -> Result<LightmapArgs> {
+    fn layout(&self, dir: &Path, recorded: Option<&Recorded>) -> Result<LightmapArgs> {
         let Some(baked) = recorded.map(|r| &r.bake) else {
             return Ok(self.lightmap.clone());
         };
-        let dir = self.lightmaps.display();
+        let dir = dir.display();
         let disagree = |flag: String, baked: String| {
             anyhow::anyhow!(
                 "{flag}: the bake in '{dir}' was made with {baked} (manifest.json); drop the option"
@@ -144,8 +205,8 @@ impl RenderCommand {
     }
 
     /// Every light map of the scene must be in the manifest at the size the scene gives it.
-    fn check_sizes(&self, scene: &Scene, recorded: &Recorded) -> Result<()> {
-        let dir = self.lightmaps.display();
+    fn check_sizes(&self, dir: &Path, scene: &Scene, recorded: &Recorded) -> Result<()> {
+        let dir = dir.display();
         for desc in &scene.lightmaps {
             let Some(baked) = recorded.lightmaps.iter().find(|m| m.name == desc.name) else {
                 let names: Vec<&str> = recorded.lightmaps.iter().map(|m| m.name.as_str()).collect();
