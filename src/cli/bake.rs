@@ -156,7 +156,9 @@ impl BakeCommand {
         let scene = load_scene(scene_path, &args.lightmap, &args.lighting)?;
         report_light_units(scene_path, &scene, &args.lighting)?;
         // Built before the GPU work, so input it cannot carry over fails early and writes nothing.
+        let started = std::time::Instant::now();
         let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path))?;
+        let baked_seconds = started.elapsed().as_secs_f64();
         let ctx = open_context(args.device.clone())?;
         let settings = args.settings().for_device(&ctx);
         let plan = BakePlan::new(&scene, &settings);
@@ -186,6 +188,16 @@ impl BakeCommand {
         };
         write_outputs(out_dir, &scene, &settings, &output, &run)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
+        let r = baked_gltf.rewritten;
+        println!(
+            "  baked glTF: {} ({} primitive(s) with generated UVs, {} mesh copies, {} image(s) embedded, {} bytes, {:.3} s)",
+            out_dir.join(baked_gltf.gltf_name()).display(),
+            r.primitives,
+            r.mesh_copies,
+            baked_gltf.embedded_images,
+            baked_gltf.files.iter().map(|f| f.bytes.len()).sum::<usize>(),
+            baked_seconds
+        );
         Ok(())
     }
 }
