@@ -3,8 +3,8 @@
 //! Generated UVs belong to an instance (node × primitive), and generation splits vertices at
 //! chart seams, so a primitive is rewritten from its instance: every attribute (and morph
 //! target) gathered through the instance's vertex map
-//! ([`crate::scene::SourcePrimitive::vertices`]), the new `TEXCOORD_1`, and the instance's triangle list as new indices, in local space and in
-//! the file's own winding. A mesh that several nodes use gets one copy per node that got
+//! ([`crate::scene::SourcePrimitive::vertices`]), the new `TEXCOORD_1`, and the instance's
+//! triangle list as new indices, in local space and in the file's own winding. A mesh that several nodes use gets one copy per node that got
 //! generated UVs, since each has its own charts; the first such node keeps the original
 //! index when no other node uses the mesh.
 
