@@ -4,9 +4,9 @@
 //! chart seams, so a primitive is rewritten from its instance: every attribute (and morph
 //! target) gathered through the instance's vertex map
 //! ([`crate::scene::SourcePrimitive::vertices`]), the new `TEXCOORD_1`, and the instance's
-//! triangle list as new indices, in local space and in the file's own winding. A mesh that several nodes use gets one copy per node that got
-//! generated UVs, since each has its own charts; the first such node keeps the original
-//! index when no other node uses the mesh.
+//! triangle list as new indices, in local space and in the file's own winding. A mesh that
+//! several nodes use gets one copy per node that got generated UVs, since each has its own
+//! charts; the first such node keeps the original index when no other node uses the mesh.
 
 use std::collections::{BTreeMap, BTreeSet};
 
