@@ -531,7 +531,7 @@ fn a_textured_emitter_without_a_light_map_is_sampled_or_refused() {
 }
 
 /// The command line: an emitter without a map writes no file, is listed in the manifest
-/// with its reason, and is said so at load.
+/// with its reason, is said so at load, and gets no map in the baked glTF.
 #[test]
 fn the_command_line_lists_meshes_without_a_map_and_writes_no_file_for_them() {
     let tmp = common::temp_dir("cli-unmapped");
@@ -565,8 +565,22 @@ fn the_command_line_lists_meshes_without_a_map_and_writes_no_file_for_them() {
     files.sort();
     assert_eq!(
         files,
-        ["manifest.json", "small_emitter.exr", "small_emitter.png"]
+        [
+            "lamp.bin",
+            "lamp.gltf",
+            "manifest.json",
+            "small_emitter.exr",
+            "small_emitter.png"
+        ]
     );
+    // The baked glTF names a map for the mapped nodes only, and leaves the lamp's extras
+    // alone (a re-bake leaves it out again).
+    let baked: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("lamp.gltf")).unwrap()).unwrap();
+    for node in baked["nodes"].as_array().unwrap() {
+        let has_map = !node["extras"]["bundlebake"]["baked_lightmap"].is_null();
+        assert_eq!(has_map, node["name"] != "light", "{node}");
+    }
     let manifest: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["lightmaps"].as_array().unwrap().len(), 1);
