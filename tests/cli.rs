@@ -190,6 +190,34 @@ fn bake_writes_exr_png_and_manifest() {
         .ends_with(".tmp")));
 }
 
+/// Where stderr is no terminal (as here: the test pipes it), the bake prints plain progress
+/// lines (every 5 s; every direction with `BUNDLEBAKE_PROGRESS_SECONDS=0`).
+#[test]
+fn a_bake_without_a_terminal_prints_progress_lines() {
+    let tmp = common::temp_dir("cli-progress");
+    let scene = tmp.path().join("open_sky.gltf");
+    library::open_sky(16).write_gltf(&scene).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_bundlebake"))
+        .args(["bake", scene.to_str().unwrap(), "-o"])
+        .arg(tmp.path().join("out"))
+        .args(["--directions", "6", "--bundle-res", "32"])
+        .env("BUNDLEBAKE_PROGRESS_SECONDS", "0")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{text}");
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains(" directions ("))
+        .collect();
+    assert!(lines.len() >= 6, "{text}");
+    assert!(
+        lines[0].starts_with("1/6 directions (17 %), ") && lines[0].ends_with(" s left"),
+        "{text}"
+    );
+    assert!(lines.last().unwrap().ends_with("done"), "{text}");
+}
+
 fn sweep(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
     let mut args = vec![
         "sweep",

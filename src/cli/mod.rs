@@ -1,9 +1,10 @@
 //! The command line's subcommands, one file each, over what they share: opening the device
 //! (and saying which), loading a scene with the command-line light-map resolution, and
-//! baking with a progress bar that fails when the validation layer spoke.
+//! baking with progress on stderr, failing when the validation layer spoke.
 
 pub mod bake;
 pub mod bench;
+mod progress;
 pub mod render;
 pub mod sweep;
 
@@ -268,19 +269,14 @@ pub fn check_validation(ctx: &Context) -> Result<()> {
     Ok(())
 }
 
-/// Bakes with a progress bar and fails if the validation layer spoke.
+/// Bakes with progress on stderr (a bar, or lines where stderr is no terminal) and fails if
+/// the validation layer spoke.
 pub fn run_bake(ctx: &Arc<Context>, scene: &Scene, settings: &BakeSettings) -> Result<BakeOutput> {
-    let bar = indicatif::ProgressBar::new(settings.directions as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} directions, {elapsed} elapsed, ~{eta} left",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let output = bundlebake::bake::bake(ctx, scene, settings, &mut |done, _| {
-        bar.set_position(done as u64)
+    let mut progress = progress::Progress::new(settings.directions);
+    let output = bundlebake::bake::bake(ctx, scene, settings, &mut |done, total| {
+        progress.update(done, total)
     });
-    bar.finish_and_clear();
+    progress.finish();
     let output = output?;
     check_validation(ctx)?;
     Ok(output)
