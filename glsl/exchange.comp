@@ -85,7 +85,7 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
 
 // Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
 void deposit(uint texel, vec3 radiance) {
-    float scale = exp2(float(pc.pass_info.z));
+    float scale = exp2(float(int(pc.pass_info.z))); // signed: bright scenes count coarser
     for (uint c = 0u; c < 3u; ++c) {
         // The host picks the scale so that the largest possible sum stays below 2^63.
         float x = min(max(radiance[c], 0.0) * scale, 9.2e18);

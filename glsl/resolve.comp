@@ -22,7 +22,7 @@ void main() {
     if (count == 0u) {
         return;
     }
-    float bits = float(pc.pass_info.z);
+    float bits = float(int(pc.pass_info.z));
     vec3 high = vec3(direction_hi[4u * texel], direction_hi[4u * texel + 1u], direction_hi[4u * texel + 2u]);
     vec3 low = vec3(direction_lo[4u * texel], direction_lo[4u * texel + 1u], direction_lo[4u * texel + 2u]);
     vec3 sum = high * exp2(32.0 - bits) + low * exp2(-bits);

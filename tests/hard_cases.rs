@@ -512,3 +512,34 @@ fn long_bakes_keep_precision_and_repeat_bit_for_bit() {
         }
     }
 }
+
+/// An open sky far brighter than 2^63 (the fixed-point sums' range at zero fraction bits,
+/// where 1e19 used to saturate at 9.2e18): every texel reads the sky's radiance to f32
+/// precision up to 1e30, and a brighter source is refused by name.
+#[test]
+fn very_bright_skies_bake_exactly_and_brighter_ones_are_refused() {
+    let base = common::scene(&library::open_sky(16), "bright_sky");
+    for radiance in [1e19f32, 1e30] {
+        let mut scene = base.clone();
+        scene.environment = glam::Vec3::splat(radiance);
+        let out = common::bake_checked(&scene, &common::small(16, 64));
+        let cmp = common::Comparison::constant(&out.lightmaps, radiance);
+        let common::Deviation { worst, texels, .. } = cmp.deviation();
+        eprintln!("sky {radiance:e}: worst relative error {worst:.2e} over {texels} texels");
+        // Measured: exact (0) at both radiances.
+        cmp.check(
+            texels > 100 && worst < 1e-5,
+            format!("sky {radiance:e}: worst {worst}"),
+        );
+    }
+    let mut scene = base.clone();
+    scene.environment = glam::Vec3::splat(1e35);
+    let ctx = common::context();
+    let err = bundlebake::bake::bake(&ctx, &scene, &common::small(4, 32), &mut |_, _| {})
+        .err()
+        .expect("a sky of 1e35 must be refused");
+    assert!(
+        err.to_string().contains("environment sends radiance 1e35"),
+        "{err}"
+    );
+}

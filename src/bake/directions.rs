@@ -69,7 +69,7 @@ pub fn run(
     scene: &Scene,
     settings: &BakeSettings,
     plan: &BakePlan,
-    fixed_point_bits: u32,
+    fixed_point_bits: i32,
     direct: Option<&[[f32; 4]]>,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
@@ -152,14 +152,15 @@ pub fn run(
 
 /// The push constants every direction starts from: texel count, flags, fixed-point bits
 /// and the constant environment.
-fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: u32) -> Push {
+fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
     let flags = match scene.environment_map {
         Some(_) => shared::PASS_ENVIRONMENT_MAP,
         None => 0,
     };
     let e = scene.environment;
     Push {
-        pass_info: [texel_count, flags, fixed_point_bits, 0],
+        // The bits travel as their two's-complement pattern; the shaders read int(z).
+        pass_info: [texel_count, flags, fixed_point_bits as u32, 0],
         // w: the lookups' decay, set per direction.
         environment: [e.x, e.y, e.z, 0.0],
         ..Default::default()

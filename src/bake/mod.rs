@@ -66,6 +66,7 @@ pub fn bake(
     settings.validate(ctx)?;
     let settings = &settings.for_device(ctx);
     let started = Instant::now();
+    check_radiance(scene)?;
     let plan = BakePlan::new(scene, settings);
     plan.check_unmapped_emitters(scene)?;
     let coverage = lightmap::coverage(scene)?;
@@ -95,6 +96,38 @@ pub fn bake(
         plan,
         stats,
     })
+}
+
+/// Refuses sources brighter than [`update::MAX_RADIANCE`], naming them, rather than baking
+/// sums that overflow.
+fn check_radiance(scene: &Scene) -> Result<()> {
+    let limit = update::MAX_RADIANCE;
+    let too_bright = |v: f32| v.is_nan() || v > limit;
+    for m in &scene.materials {
+        if too_bright(m.emission.max_element()) {
+            anyhow::bail!(
+                "material '{}' emits radiance {:e}, more than the {limit:e} a bake can sum; scale the scene's light units down",
+                m.name,
+                m.emission.max_element()
+            );
+        }
+    }
+    if too_bright(scene.max_environment_radiance()) {
+        anyhow::bail!(
+            "the environment sends radiance {:e}, more than the {limit:e} a bake can sum; lower it (--environment-intensity)",
+            scene.max_environment_radiance()
+        );
+    }
+    for light in &scene.lights {
+        if too_bright(light.intensity.max_element()) {
+            anyhow::bail!(
+                "light '{}' has intensity {:e}, more than the {limit:e} a bake can sum",
+                light.name,
+                light.intensity.max_element()
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The GPU part of the bake: direct light, then the bundle directions, as the plan says.

@@ -64,12 +64,12 @@ impl Trace {
     }
 
     /// After the submit: adds this direction's samples, as the resolve weighs them.
-    pub fn add(&mut self, fixed_point_bits: u32, weight: f32) -> Result<()> {
+    pub fn add(&mut self, fixed_point_bits: i32, weight: f32) -> Result<()> {
         let Some(readback) = &self.readback else {
             return Ok(());
         };
         let words: Vec<u32> = readback.read()?;
-        let scale = (-(fixed_point_bits as f64)).exp2();
+        let scale = (-f64::from(fixed_point_bits)).exp2();
         for (k, host) in self.host.iter_mut().enumerate() {
             let (lo, hi) = (&words[8 * k..8 * k + 4], &words[8 * k + 4..8 * k + 8]);
             for c in 0..3 {

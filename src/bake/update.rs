@@ -80,14 +80,22 @@ pub fn decay_at(window: f32, index: u32, burn_in: u32) -> f32 {
 /// possible sum (every pixel of the window on one texel, at the largest radiance any
 /// lookup can return) below 2^63. `max_source` bounds what a lookup can see before
 /// reflection multiplies it: emission (when bundles carry it), the environment, and
-/// albedo × the largest direct E/π.
-pub fn fixed_point_bits(max_source: f64, max_albedo: f32, resolution: u32) -> u32 {
+/// albedo × the largest direct E/π. Negative for very bright scenes: the sums then count in
+/// units of 2^-bits, so radiance up to [`MAX_RADIANCE`] stays exact to f32 precision rather
+/// than saturating at 2^63 (it did at 9.2e18 when the bits stopped at 0).
+pub fn fixed_point_bits(max_source: f64, max_albedo: f32, resolution: u32) -> i32 {
     let rho = max_albedo.min(0.999) as f64;
     let max_radiance = (max_source / (1.0 - rho)).max(1e-30);
     let max_fragments = (resolution as f64).powi(2);
     let bits = 63.0 - (max_radiance * max_fragments).log2().ceil();
-    bits.clamp(0.0, 40.0) as u32
+    bits.clamp(-90.0, 40.0) as i32
 }
+
+/// The brightest radiance a bake accepts from any source (emission, environment, direct
+/// E/π). The per-texel sums over many directions are f32 (`BINDING_ACCUM_SUM`): at 1e30 a
+/// texel can gather a hundred fragments a direction for ten thousand directions and stay
+/// below f32's 3.4e38.
+pub const MAX_RADIANCE: f32 = 1e30;
 
 /// [`fixed_point_bits`] for `scene` at `resolution`: what lookups can see is bounded by the
 /// emission bundles carry (materials the direct pass does not sample), the environment and
@@ -97,7 +105,7 @@ pub fn fixed_point_bits_for(
     sampled_materials: &[bool],
     direct: Option<&[[f32; 4]]>,
     resolution: u32,
-) -> u32 {
+) -> i32 {
     let carried_emission = scene
         .instances
         .iter()
@@ -187,7 +195,13 @@ mod tests {
 
     #[test]
     fn fixed_point_sums_cannot_overflow() {
-        for (source, albedo, res) in [(1.0, 0.5, 256), (1e5, 0.99, 1024), (1e-3, 0.0, 64)] {
+        for (source, albedo, res) in [
+            (1.0, 0.5, 256),
+            (1e5, 0.99, 1024),
+            (1e-3, 0.0, 64),
+            (1e19, 0.5, 1024),
+            (1e30, 0.9, 1024),
+        ] {
             let bits = fixed_point_bits(source, albedo, res);
             let largest = source / (1.0 - albedo.min(0.999) as f64) * (res as f64).powi(2);
             assert!(
