@@ -1,96 +1,22 @@
 //! Cut-outs (`alphaMode: MASK`): a plane whose base colour texture is a 4 × 4 checker of
-//! alpha 1 and 0 hangs over a floor. Light must pass through the open cells, in the bundles
-//! (sky light, against the CPU reference, which cuts the same holes) and in the shadow maps
-//! (a point light, against the analytic inverse-square law through the open cells).
+//! alpha 1 and 0 hangs over a floor ([`library::cutout_checker`]). Light must pass through
+//! the open cells, in the bundles (sky light, against the CPU reference, which cuts the
+//! same holes), in the shadow maps (a point light, against the analytic inverse-square law
+//! through the open cells) and in the preview.
 
 mod common;
 
 use bundlebake::bake::Pass;
 use bundlebake::reference::{reference, ReferenceSettings};
-use bundlebake::scene::builder::{chart_quads, LightDesc, MaterialDesc, NodeDesc, SceneBuilder};
-use bundlebake::scene::library::GUTTER_TEXELS;
+use bundlebake::scene::builder::SceneBuilder;
+use bundlebake::scene::library::{
+    self, cutout_open_at, CUTOUT_LAMP as LAMP, CUTOUT_PLANE_Y as PLANE_Y,
+};
 use bundlebake::scene::AlphaMode;
 use glam::Vec3;
 
-/// Height of the checker plane over the floor, and of the lamp over the floor.
-const PLANE_Y: f32 = 1.0;
-const LAMP: Vec3 = Vec3::new(0.0, 2.0, 0.0);
-/// The checker plane spans [-1, 1]² in x and z, over the whole floor; cells are 0.5 wide.
-const PLANE_HALF: f32 = 1.0;
-const CELLS: u32 = 4;
-
-/// Whether the checker cell at plane point (x, z) is open (alpha 0). TEXCOORD_0 is
-/// u = (x + 1) / 2, v = (z + 1) / 2, so cell (i, j) holds texture pixel (i, j); even cells are solid.
-fn open_at(x: f32, z: f32) -> bool {
-    let u = x / (2.0 * PLANE_HALF) + 0.5;
-    let v = z / (2.0 * PLANE_HALF) + 0.5;
-    if !(0.0..1.0).contains(&u) || !(0.0..1.0).contains(&v) {
-        return true; // beside the plane
-    }
-    let (i, j) = ((u * CELLS as f32) as u32, (v * CELLS as f32) as u32);
-    (i + j) % 2 == 1
-}
-
-/// Floor (2 × 2, albedo 0.5, facing up) under the checker plane (albedo sRGB 200, linear
-/// 0.58, facing up, so the floor sees its black back side), each with its own light map; `masked` false gives
-/// the same plane opaque. `light` adds a point light at [`LAMP`].
 fn checker_scene(masked: bool, sky: f32, light: Option<f32>) -> SceneBuilder {
-    let mut s = SceneBuilder::new();
-    let mut rgba = Vec::new();
-    for j in 0..CELLS {
-        for i in 0..CELLS {
-            let solid = (i + j) % 2 == 0;
-            rgba.extend([200, 200, 200, if solid { 255 } else { 0 }]);
-        }
-    }
-    let checker = s.rgba_texture(CELLS, CELLS, &rgba);
-    let plane_m = s.material(MaterialDesc {
-        base_color_texture: Some(checker),
-        alpha_cutoff: masked.then_some(0.5),
-        ..MaterialDesc::diffuse("checker", [1.0; 3])
-    });
-    let floor_m = s.material(MaterialDesc::diffuse("floor", [0.5; 3]));
-    let quad = |y: f32, h: f32| {
-        [
-            Vec3::new(-h, y, h),
-            Vec3::new(h, y, h),
-            Vec3::new(h, y, -h),
-            Vec3::new(-h, y, -h),
-        ]
-    };
-    let floor = chart_quads(&[vec![quad(0.0, 1.0)]], 32, GUTTER_TEXELS).expect("chart fits");
-    let plane =
-        chart_quads(&[vec![quad(PLANE_Y, PLANE_HALF)]], 16, GUTTER_TEXELS).expect("chart fits");
-    let mut plane_mesh = plane[0].to_mesh("checker", plane_m);
-    plane_mesh.uv0 = Some(
-        plane_mesh
-            .positions
-            .iter()
-            .map(|p| {
-                [
-                    p[0] / (2.0 * PLANE_HALF) + 0.5,
-                    p[2] / (2.0 * PLANE_HALF) + 0.5,
-                ]
-            })
-            .collect(),
-    );
-    let floor_mesh = s.mesh(floor[0].to_mesh("floor", floor_m));
-    let plane_mesh = s.mesh(plane_mesh);
-    s.node(NodeDesc::new("floor", Some(floor_mesh)).with_lightmap("floor", 32));
-    s.node(NodeDesc::new("checker", Some(plane_mesh)).with_lightmap("checker", 16));
-    if sky > 0.0 {
-        s.environment([sky; 3]);
-    }
-    if let Some(candela) = light {
-        s.light(
-            LightDesc::point("lamp", [1.0; 3], candela),
-            NodeDesc {
-                translation: LAMP.to_array(),
-                ..NodeDesc::new("lamp", None)
-            },
-        );
-    }
-    s
+    library::cutout_checker(masked, sky, light)
 }
 
 /// White sky through the checker: the floor against the CPU reference (which cuts the same
@@ -144,7 +70,7 @@ fn lamp_expectation(p: Vec3, candela: f64) -> f64 {
 fn sees_lamp(p: Vec3) -> bool {
     let t = (PLANE_Y - p.y) / (LAMP.y - p.y);
     let at = p + (LAMP - p) * t;
-    open_at(at.x, at.z)
+    cutout_open_at(at.x, at.z)
 }
 
 /// A point light over the checker: its shadow is the checker scaled 2× onto the floor (the
@@ -218,5 +144,66 @@ fn blended_materials_bake_opaque_and_the_plan_names_them() {
             .contains("'checker' (alphaMode BLEND) bake as opaque"),
         "{}",
         entry.why
+    );
+}
+
+/// The preview discards cut-away fragments too: seen from straight above (a 30° view that
+/// sees the plane's central 1.07 m and, through it, the floor's central 1.6 m), half the
+/// view shows the plane (albedo × its map) and half the floor through the open cells, and
+/// an opaque plane covers the whole view.
+#[test]
+fn the_preview_sees_the_floor_through_the_open_cells() {
+    use bundlebake::io::Image;
+    use bundlebake::render::{self, View};
+    let view = View {
+        eye: Vec3::new(0.0, 3.0, 0.0),
+        forward: Vec3::NEG_Y,
+        up: Vec3::Z,
+        yfov: 30f32.to_radians(),
+        znear: 0.01,
+    };
+    let ctx = common::context();
+    // Light maps of constant E/π: 1 on the floor (albedo 0.5), 2 on the plane (albedo sRGB
+    // 200 = 0.578, its texels' mean over their solid part).
+    let constant = |side: u32, value: f32| {
+        Image::new(
+            side,
+            side,
+            [value, value, value, 1.0].repeat((side * side) as usize),
+        )
+    };
+    let maps = [constant(32, 1.0), constant(16, 2.0)];
+    let plane = 2.0 * ((200.0f32 / 255.0 + 0.055) / 1.055).powf(2.4);
+    let shares = |masked: bool| {
+        let scene = common::scene(&checker_scene(masked, 1.0, None), "cutout_preview");
+        let picture = render::render(&ctx, &scene, &maps, &view, [128, 128]).unwrap();
+        let near = |p: &[f32], v: f32| (p[0] - v).abs() < 0.01 * v;
+        let pixels: Vec<&[f32]> = picture
+            .rgba
+            .chunks_exact(4)
+            .filter(|p| p[3] > 0.0)
+            .collect();
+        let floor = pixels.iter().filter(|p| near(p, 0.5)).count() as f64;
+        let solid = pixels.iter().filter(|p| near(p, plane)).count() as f64;
+        let n = 128.0 * 128.0;
+        (floor / n, solid / n)
+    };
+    let (floor, solid) = shares(true);
+    let (opaque_floor, opaque_solid) = shares(false);
+    assert!(
+        ctx.validation_messages().is_empty(),
+        "{:?}",
+        ctx.validation_messages()
+    );
+    eprintln!("preview from above: floor {floor:.3}, plane {solid:.3}; opaque plane: floor {opaque_floor:.3}, plane {opaque_solid:.3}");
+    // By the checker's symmetry about the view's centre, exactly half is open; measured
+    // 0.500 and 0.500 (the rest are pixels on cell edges), the opaque plane 1.000.
+    assert!(
+        (floor - 0.5).abs() < 0.03 && (solid - 0.5).abs() < 0.03,
+        "floor {floor}, plane {solid}"
+    );
+    assert!(
+        opaque_floor == 0.0 && opaque_solid > 0.99,
+        "opaque: floor {opaque_floor}, plane {opaque_solid}"
     );
 }

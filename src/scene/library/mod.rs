@@ -2,7 +2,7 @@
 //!
 //! One file per kind of fixture: [`cornell`] (the measured Cornell box), [`analytic`] (scenes
 //! with closed-form solutions and those solutions), [`tessellated`] (surfaces for the
-//! tessellation tests) and [`hard_cases`]. Their items are re-exported here, so callers
+//! tessellation tests), [`cutout`] (an alpha-masked checker) and [`hard_cases`]. Their items are re-exported here, so callers
 //! write `library::cornell_box()` whatever file it lives in.
 //!
 //! Units are metres. Every quad is wound counter-clockwise seen from the side its normal points
@@ -21,6 +21,7 @@ use super::geometry::orient_quad;
 
 pub mod analytic;
 pub mod cornell;
+pub mod cutout;
 pub mod hard_cases;
 pub mod tessellated;
 #[cfg(test)]
@@ -32,6 +33,10 @@ pub use analytic::{
     SMALL_EMITTER_FLOOR_SIDE, SMALL_EMITTER_HEIGHT, SMALL_EMITTER_RADIANCE, SMALL_EMITTER_SIDE,
 };
 pub use cornell::{cornell_box, cornell_box_with, CORNELL_LIGHTMAP_RES, CORNELL_LIGHT_RADIANCE};
+pub use cutout::{
+    cutout, cutout_checker, cutout_open_at, CUTOUT_CELLS, CUTOUT_LAMP, CUTOUT_PLANE_HALF,
+    CUTOUT_PLANE_Y,
+};
 pub use hard_cases::box_over_ground;
 pub use tessellated::{bump_heights, displaced_ground, dome_grid, uv_sphere};
 
@@ -56,8 +61,9 @@ pub fn horizontal_square(side: f32, y: f32, facing: Vec3) -> [Vec3; 4] {
 }
 
 /// Writes `cornell_box.gltf`, `open_sky.gltf`, `furnace.gltf` (albedo 0.5, emission 1, so
-/// E/π = 2), `occluder.gltf` and `small_emitter.gltf` (the last four at [`BUNDLED_RES`])
-/// into `dir` (created if missing) and returns their paths in that order.
+/// E/π = 2), `occluder.gltf` and `small_emitter.gltf` (these four at [`BUNDLED_RES`]) and
+/// `cutout.gltf` ([`cutout`]) into `dir` (created if missing) and returns their paths in
+/// that order.
 pub fn write_bundled(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let scenes = [
@@ -66,6 +72,7 @@ pub fn write_bundled(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         ("furnace.gltf", furnace(0.5, 1.0, BUNDLED_RES)),
         ("occluder.gltf", occluder(BUNDLED_RES)),
         ("small_emitter.gltf", small_emitter(BUNDLED_RES)),
+        ("cutout.gltf", cutout()),
     ];
     let mut paths = Vec::with_capacity(scenes.len());
     for (name, scene) in scenes {

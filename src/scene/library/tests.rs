@@ -317,10 +317,10 @@ fn occluder_form_factor_matches_integration() {
 }
 
 #[test]
-fn write_bundled_writes_five_files() {
+fn write_bundled_writes_six_files() {
     let dir = tempfile::tempdir().unwrap();
     let paths = write_bundled(&dir.path().join("scenes")).unwrap();
-    assert_eq!(paths.len(), 5);
+    assert_eq!(paths.len(), 6);
     for p in &paths {
         let (doc, meshes) = read_back(p);
         assert!(doc.nodes().count() >= 1);
