@@ -323,20 +323,7 @@ fn reference_images(scene: &Scene, samples_per_texel: u32) -> Vec<Image> {
         samples_per_texel,
         ..Default::default()
     };
-    reference(scene, &settings)
-        .unwrap()
-        .iter()
-        .map(|m| {
-            let rgba = (0..m.mean.len())
-                .flat_map(|i| {
-                    let [r, g, b] = m.mean[i].map(|v| v as f32);
-                    let inside = m.covered[i] && m.uv_coverage[i] > 0.999;
-                    [r, g, b, if inside { 1.0 } else { 0.0 }]
-                })
-                .collect();
-            Image::new(m.width, m.height, rgba)
-        })
-        .collect()
+    common::reference_images(&reference(scene, &settings).unwrap())
 }
 
 /// A square without a light map over a grey floor under a white sky still casts its

@@ -502,11 +502,9 @@ mod tests {
         );
     }
 
-    /// A 2 × 1 m quad of factor 100 whose 16 × 16 emissive texture is black but for one
-    /// pixel: samples are picked by the texture's power, so many land on that pixel (picked
-    /// by the factor, 1 in 256 would), and together they still carry its power.
-    #[test]
-    fn textured_emitters_are_sampled_where_they_emit() {
+    /// The 2 × 1 m quad at y = 1 (u = x / 2, v = z), emitting `factor` times a nearest,
+    /// clamped emissive texture of `width` × `height` linear `texels`.
+    fn textured_quad(factor: f32, width: u32, height: u32, texels: Vec<Vec3>) -> Scene {
         use crate::scene::texture::{TextureImage, TextureRef, Wrap};
         let corners = [
             Vec3::new(0.0, 1.0, 0.0),
@@ -514,17 +512,14 @@ mod tests {
             Vec3::new(2.0, 1.0, 1.0),
             Vec3::new(0.0, 1.0, 1.0),
         ];
-        let mut scene = quad_scene([100.0; 3], corners);
+        let mut scene = quad_scene([factor; 3], corners);
         scene.instances[0].uv0 = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
             .map(glam::Vec2::from)
             .to_vec();
-        let (bright_x, bright_y) = (5usize, 9usize);
-        let mut texels = vec![Vec3::ZERO; 256];
-        texels[bright_y * 16 + bright_x] = Vec3::ONE;
         scene.textures.push(TextureImage {
-            name: "one pixel".into(),
-            width: 16,
-            height: 16,
+            name: "emission".into(),
+            width,
+            height,
             texels,
             alpha: Vec::new(),
         });
@@ -535,6 +530,18 @@ mod tests {
             nearest: true,
             transform: None,
         });
+        scene
+    }
+
+    /// A 2 × 1 m quad of factor 100 whose 16 × 16 emissive texture is black but for one
+    /// pixel: samples are picked by the texture's power, so many land on that pixel (picked
+    /// by the factor, 1 in 256 would), and together they still carry its power.
+    #[test]
+    fn textured_emitters_are_sampled_where_they_emit() {
+        let (bright_x, bright_y) = (5usize, 9usize);
+        let mut texels = vec![Vec3::ZERO; 256];
+        texels[bright_y * 16 + bright_x] = Vec3::ONE;
+        let scene = textured_quad(100.0, 16, 16, texels);
         let samples = emitter_samples(&scene, &[true], 64, 3);
         // u = x / 2, v = z over the quad: the pixel is x in [10/16, 12/16], z in [9/16, 10/16].
         let on_pixel = samples
@@ -561,34 +568,10 @@ mod tests {
 
     #[test]
     fn samples_on_a_textured_emitter_carry_the_texture_at_their_points() {
-        use crate::scene::texture::{TextureImage, TextureRef, Wrap};
         // The 2 x 1 m quad again, radiance factor 2, its emissive texture black for u < 1/2
         // and white beyond (nearest): samples on the black half carry nothing, and the sum
         // is the power of the white half, 2 · 1 m².
-        let corners = [
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(2.0, 1.0, 0.0),
-            Vec3::new(2.0, 1.0, 1.0),
-            Vec3::new(0.0, 1.0, 1.0),
-        ];
-        let mut scene = quad_scene([2.0; 3], corners);
-        scene.instances[0].uv0 = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
-            .map(glam::Vec2::from)
-            .to_vec();
-        scene.textures.push(TextureImage {
-            name: "halves".into(),
-            width: 2,
-            height: 1,
-            texels: vec![Vec3::ZERO, Vec3::ONE],
-            alpha: Vec::new(),
-        });
-        scene.materials[0].emissive_texture = Some(TextureRef {
-            image: 0,
-            tex_coord: 0,
-            wrap: [Wrap::ClampToEdge; 2],
-            nearest: true,
-            transform: None,
-        });
+        let scene = textured_quad(2.0, 2, 1, vec![Vec3::ZERO, Vec3::ONE]);
         let samples = emitter_samples(&scene, &[true], 256, 3);
         let mut sum = Vec3::ZERO;
         for s in &samples {
