@@ -441,6 +441,7 @@ mod tests {
             }],
             lightmaps: vec![LightmapDesc {
                 name: "lm".into(),
+                wanted_name: None,
                 width: 1,
                 height: 1,
                 nodes: vec!["light".into()],

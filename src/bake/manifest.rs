@@ -66,6 +66,8 @@ struct BakedGltfEntry<'a> {
 #[derive(Serialize)]
 struct Lightmap<'a> {
     name: &'a str,
+    /// The name the map asked for when another map had it (`name` is then `<it>_N`).
+    wanted_name: Option<&'a str>,
     file: String,
     preview: String,
     nodes: &'a [String],
@@ -223,6 +225,7 @@ pub fn manifest(
         .zip(&output.stats.filled_texels)
         .map(|((desc, image), &filled_texels)| Lightmap {
             name: &desc.name,
+            wanted_name: desc.wanted_name.as_deref(),
             file: format!("{}.exr", desc.name),
             preview: format!("{}.png", desc.name),
             nodes: &desc.nodes,

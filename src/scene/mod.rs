@@ -206,8 +206,12 @@ pub struct Camera {
 /// One output light map: a node's own, or an atlas shared by several nodes.
 #[derive(Clone, Debug)]
 pub struct LightmapDesc {
-    /// File stem of the output (sanitized, unique).
+    /// File stem of the output (sanitized, at most [`MAX_STEM`] bytes before a uniqueness
+    /// suffix, unique ignoring ASCII case).
     pub name: String,
+    /// The stem this map asked for (sanitized and bounded), when it was taken and `name`
+    /// is a renamed one; reported and written to the manifest.
+    pub wanted_name: Option<String>,
     pub width: u32,
     pub height: u32,
     /// Nodes that bake into this map.
@@ -368,8 +372,16 @@ impl Scene {
     }
 }
 
+/// Longest file stem [`sanitize_name`] gives, in bytes: with `.exr`/`.png`, a `_N` suffix
+/// and a staging path around it, far from the 255-byte limit of common file systems, and
+/// still long enough to read.
+pub const MAX_STEM: usize = 96;
+
 /// Makes a name safe as a file stem: letters, digits, `-`, `_` and `.` stay, the rest
-/// becomes `_`; leading dots are dropped so no hidden files appear.
+/// becomes `_`; leading dots are dropped so no hidden files appear. A stem longer than
+/// [`MAX_STEM`] keeps its start and ends in `_` + 8 hex digits of a hash of the whole name,
+/// so a node named by 300 characters bakes (the file system refused it) and two long names
+/// that share a start stay apart.
 pub fn sanitize_name(name: &str) -> String {
     let s: String = name
         .chars()
@@ -381,7 +393,44 @@ pub fn sanitize_name(name: &str) -> String {
             }
         })
         .collect();
-    s.trim_start_matches('.').to_string()
+    let s = s.trim_start_matches('.');
+    if s.len() <= MAX_STEM {
+        return s.to_string();
+    }
+    // All ASCII by now, so any byte index is a character boundary.
+    format!("{}_{:08x}", &s[..MAX_STEM - 9], fnv1a(name.as_bytes()))
+}
+
+/// 32-bit FNV-1a: a hash fixed by its definition, so a shortened stem is the same in every
+/// build and run (std's hasher promises neither).
+fn fnv1a(bytes: &[u8]) -> u32 {
+    bytes.iter().fold(0x811c_9dc5, |h, &b| {
+        (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
+    })
+}
+
+/// Makes the stems `wanted` (in order) unique, ignoring ASCII case, so no two maps share a
+/// file on a case-insensitive file system either (macOS, Windows): the first map that wants
+/// a stem gets it; a later one gets `<stem>_2`, `_3`, …, the first that no map wants and no
+/// earlier map got, so a generated suffix never takes a name a map asked for (`a`, `a`,
+/// `a_2` give `a`, `a_3`, `a_2`).
+pub fn unique_stems(wanted: &[String]) -> Vec<String> {
+    let key = |s: &str| s.to_ascii_lowercase();
+    let asked: std::collections::BTreeSet<String> = wanted.iter().map(|w| key(w)).collect();
+    let mut given = std::collections::BTreeSet::new();
+    wanted
+        .iter()
+        .map(|w| {
+            let mut name = w.clone();
+            let mut n = 1;
+            while given.contains(&key(&name)) || (n > 1 && asked.contains(&key(&name))) {
+                n += 1;
+                name = format!("{w}_{n}");
+            }
+            given.insert(key(&name));
+            name
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -394,5 +443,35 @@ mod tests {
         assert_eq!(sanitize_name("a/b\\c d:e"), "a_b_c_d_e");
         assert_eq!(sanitize_name("../x"), "_x");
         assert_eq!(sanitize_name(""), "");
+    }
+
+    #[test]
+    fn long_names_are_shortened_with_a_hash_of_the_whole_name() {
+        let (a, b) = ("x".repeat(300), format!("{}y", "x".repeat(299)));
+        let (sa, sb) = (sanitize_name(&a), sanitize_name(&b));
+        assert_eq!(sa.len(), MAX_STEM);
+        assert_eq!(sb.len(), MAX_STEM);
+        assert_ne!(sa, sb, "names that share a long start stay apart");
+        assert!(sa.starts_with(&"x".repeat(MAX_STEM - 9)), "{sa}");
+        assert_eq!(sanitize_name(&a), sa, "the same name gives the same stem");
+        assert_eq!(sanitize_name(&"z".repeat(MAX_STEM)), "z".repeat(MAX_STEM));
+    }
+
+    #[test]
+    fn unique_stems_never_take_a_name_a_map_asked_for() {
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            unique_stems(&names(&["a", "a", "a_2"])),
+            names(&["a", "a_3", "a_2"])
+        );
+        assert_eq!(
+            unique_stems(&names(&["Floor", "floor", "FLOOR_2"])),
+            names(&["Floor", "floor_3", "FLOOR_2"])
+        );
+        assert_eq!(
+            unique_stems(&names(&["a", "a", "a"])),
+            names(&["a", "a_2", "a_3"])
+        );
+        assert_eq!(unique_stems(&names(&["b", "c"])), names(&["b", "c"]));
     }
 }

@@ -456,6 +456,7 @@ mod tests {
             }],
             lightmaps: vec![LightmapDesc {
                 name: "lm".into(),
+                wanted_name: None,
                 width: 2,
                 height: 2,
                 nodes: vec!["quad".into()],

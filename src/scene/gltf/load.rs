@@ -21,8 +21,8 @@ use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::texture::TextureImage;
 use crate::scene::{
-    sanitize_name, Aabb, AlphaMode, Cutout, Instance, LightmapDesc, Material, Scene, Unmapped,
-    UnmappedReason,
+    sanitize_name, unique_stems, Aabb, AlphaMode, Cutout, Instance, LightmapDesc, Material, Scene,
+    Unmapped, UnmappedReason,
 };
 
 /// `asset.generator` of a glTF file, without loading its buffers (to say which exporter
@@ -305,7 +305,6 @@ fn group_lightmaps(
     let mut lightmaps: Vec<LightmapDesc> = Vec::new();
     let mut by_key: BTreeMap<String, usize> = BTreeMap::new();
     let mut res_of: Vec<(u32, String)> = Vec::new();
-    let mut used_names: BTreeMap<String, usize> = BTreeMap::new();
     for (instance, key) in instances.iter_mut().zip(lightmap_keys) {
         let Some(key) = key else { continue };
         let idx = match by_key.get(&key.key) {
@@ -327,13 +326,9 @@ fn group_lightmaps(
                 if name.is_empty() {
                     name = format!("lightmap_{}", lightmaps.len());
                 }
-                let count = used_names.entry(name.clone()).or_insert(0);
-                *count += 1;
-                if *count > 1 {
-                    name = format!("{name}_{count}");
-                }
                 lightmaps.push(LightmapDesc {
                     name,
+                    wanted_name: None,
                     width: key.res,
                     height: key.res,
                     nodes: Vec::new(),
@@ -352,7 +347,20 @@ fn group_lightmaps(
             lm.meshes.push(instance.mesh.clone());
         }
     }
+    make_names_unique(&mut lightmaps);
     Ok(lightmaps)
+}
+
+/// Gives every map its own file stem once all have asked for one (so a later map's real
+/// name is known before an earlier duplicate takes a suffix), keeping what was asked for
+/// where it had to change.
+fn make_names_unique(lightmaps: &mut [LightmapDesc]) {
+    let wanted: Vec<String> = lightmaps.iter().map(|lm| lm.name.clone()).collect();
+    for (lm, name) in lightmaps.iter_mut().zip(unique_stems(&wanted)) {
+        if name != lm.name {
+            lm.wanted_name = Some(std::mem::replace(&mut lm.name, name));
+        }
+    }
 }
 
 /// Bounds of everything an instance may rasterize: its vertices, and for a tessellated
