@@ -3,14 +3,17 @@
 //!
 //! Every file is written to a temporary name beside its destination and renamed into place
 //! only when complete, so a failed or interrupted bake never leaves a partial file under the
-//! final name.
+//! final name; a whole set of files (a bake's `OUT`) goes through [`staging`], so it
+//! replaces the earlier set completely or not at all.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result};
 
 pub mod image;
+pub mod staging;
 pub use image::Image;
+pub use staging::Staging;
 
 /// Writes `path` via `path.tmp` and a rename; `write` produces the temporary file.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
