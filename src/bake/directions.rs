@@ -9,6 +9,7 @@ use anyhow::{bail, Result};
 
 use super::bundle::Window;
 use super::direction::{DirectionPasses, DirectionWork};
+use super::interrupt;
 use super::plan::{BakePlan, Pass};
 use super::push::Push;
 use super::resources::GpuBake;
@@ -89,6 +90,11 @@ pub fn run(
     let base_push = base_push(scene, gpu.scene.texel_count, fixed_point_bits);
 
     for index in 0..settings.directions {
+        // Between directions, so a signal stops the loop where no work is half-done.
+        if interrupt::requested() {
+            stats.stopped_by = StopReason::Interrupted;
+            break;
+        }
         let (direction, weight) = sampler.sample(index);
         let accumulate = index >= plan.burn_in;
         let windows = plan

@@ -6,7 +6,8 @@
 //! - [`direct`] and [`lights`]: light sampling of small emitters and punctual lights.
 //! - [`directions`], one [`direction`] at a time: the [`bundle`] raster into [`lists`], the
 //!   radiance [`exchange`] along them and the [`resolve`] into the estimate, with the
-//!   iterative [`update`] (bounces, burn-in, fixed point) and the [`stopping`] rules.
+//!   iterative [`update`] (bounces, burn-in, fixed point) and the [`stopping`] rules (and
+//!   an [`interrupt`] by signal).
 //! - [`post`]: from accumulated sums to finished light maps.
 //!
 //! Estimator. For a bundle direction, a texel receives one fragment per bundle pixel that
@@ -21,6 +22,7 @@ pub mod direct;
 mod direction;
 mod directions;
 mod exchange;
+pub mod interrupt;
 pub mod lights;
 mod lists;
 pub mod manifest;

@@ -21,6 +21,8 @@ pub enum StopReason {
     TargetError,
     /// `--time-budget` ran out.
     TimeBudget,
+    /// SIGINT/SIGTERM ([`super::interrupt`]); the command line writes nothing then.
+    Interrupted,
 }
 
 impl StopReason {
@@ -30,6 +32,7 @@ impl StopReason {
             Self::DirectionCount => "direction count",
             Self::TargetError => "target error",
             Self::TimeBudget => "time budget",
+            Self::Interrupted => "interrupt",
         }
     }
 }
