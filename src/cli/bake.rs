@@ -1,16 +1,18 @@
 //! `bundlebake bake`: the bake's options (their defaults are `BakeSettings::default`'s), the
-//! plan printed before the work, and the light maps, previews and manifest written after.
+//! plan printed before the work, and the light maps, previews and manifest written after,
+//! all or nothing (`io::staging`): a failure, a bake that accumulated nothing, or SIGINT /
+//! SIGTERM leave OUT as it was.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use clap::ValueEnum;
 
 use super::{
     load_scene, open_context, report_light_units, require_light, run_bake, LightingArgs,
     LightmapArgs,
 };
-use bundlebake::bake::{manifest, BakePlan, BakeSettings, Sampler};
+use bundlebake::bake::{interrupt, manifest, BakePlan, BakeSettings, Pass, Sampler};
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
 
@@ -54,7 +56,8 @@ pub struct BakeCommand {
     /// Scene file (.gltf or .glb).
     scene: PathBuf,
     /// Output directory for <lightmap>.exr, <lightmap>.png, manifest.json and the baked
-    /// glTF (<scene>.gltf and <scene>.bin: the input with its light-map layout).
+    /// glTF (<scene>.gltf and <scene>.bin: the input with its light-map layout). Replaced
+    /// as a whole: afterwards it holds this bake's files and files not ours, or is as it was.
     #[arg(short, long)]
     output: PathBuf,
     #[command(flatten)]
@@ -167,7 +170,14 @@ impl BakeCommand {
             eprintln!("  {mark} {}: {}", p.pass, p.why);
         }
         require_light(scene_path, &plan)?;
+        report_renamed_maps(&scene);
+        // From here a signal only sets a flag: the loop stops at the next direction, the
+        // writer before its next file, and the staging folder goes with the error.
+        ctrlc::set_handler(interrupt::request).context("installing the SIGINT/SIGTERM handler")?;
+        let staging = io::Staging::new(out_dir)?;
         let output = run_bake(&ctx, &scene, &settings)?;
+        stop_if_interrupted(out_dir)?;
+        require_accumulated(&output, &settings)?;
         if let Some(wanted) = output.plan.burn_in_wanted {
             eprintln!(
                 "warning: albedo {:.3} needs {wanted} burn-in directions for <0.5% bias; only {} of {} were used — raise --directions",
@@ -186,7 +196,7 @@ impl BakeCommand {
             light_units: args.lighting.light_units().describe(),
             baked_gltf: Some(&baked_gltf),
         };
-        write_outputs(out_dir, &scene, &settings, &output, &run)?;
+        write_outputs(staging, out_dir, &scene, &settings, &output, &run)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
         let r = baked_gltf.rewritten;
         println!(
@@ -202,34 +212,83 @@ impl BakeCommand {
     }
 }
 
+/// Every file of the bake, into the staging folder, then into `out_dir` in one swap
+/// (`io::staging`): `out_dir` ends with this bake's complete set or as it was.
 fn write_outputs(
+    mut staging: io::Staging,
     out_dir: &Path,
     scene: &bundlebake::scene::Scene,
     settings: &BakeSettings,
     output: &bundlebake::bake::BakeOutput,
     run: &manifest::Run,
 ) -> Result<()> {
-    std::fs::create_dir_all(out_dir)
-        .with_context(|| format!("creating output directory '{}'", out_dir.display()))?;
     for (desc, image) in scene.lightmaps.iter().zip(&output.lightmaps) {
-        io::write_exr(&out_dir.join(format!("{}.exr", desc.name)), image)?;
-        io::write_preview_png(
-            &out_dir.join(format!("{}.png", desc.name)),
-            image,
-            run.preview_exposure,
-        )?;
+        stop_if_interrupted(out_dir)?;
+        staging.write(&format!("{}.exr", desc.name), |p| io::write_exr(p, image))?;
+        staging.write(&format!("{}.png", desc.name), |p| {
+            io::write_preview_png(p, image, run.preview_exposure)
+        })?;
     }
     // The .bin before the .gltf that refers to it, the manifest last.
     for file in run.baked_gltf.iter().flat_map(|b| &b.files) {
-        let path = out_dir.join(&file.name);
-        io::write_atomically(&path, |tmp| {
-            std::fs::write(tmp, &file.bytes).with_context(|| format!("writing '{}'", tmp.display()))
+        staging.write(&file.name, |p| {
+            std::fs::write(p, &file.bytes).with_context(|| format!("writing '{}'", p.display()))
         })?;
     }
-    io::write_json(
-        &out_dir.join("manifest.json"),
-        &manifest::manifest(scene, settings, output, run),
+    let manifest = manifest::manifest(scene, settings, output, run);
+    staging.write(baked::MANIFEST, |p| io::write_json(p, &manifest))?;
+    stop_if_interrupted(out_dir)?;
+    // Past this point a signal waits: the swap is a few renames, and undone on failure.
+    staging.commit().with_context(|| {
+        format!(
+            "moving the bake into '{}' (it is as it was)",
+            out_dir.display()
+        )
+    })
+}
+
+/// Fails, and so drops the staging folder, once SIGINT or SIGTERM has been received.
+fn stop_if_interrupted(out_dir: &Path) -> Result<()> {
+    if interrupt::requested() {
+        bail!(
+            "interrupted (SIGINT/SIGTERM): nothing written, '{}' is as it was",
+            out_dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// A bake whose direction loop ended before any direction was accumulated (all burn-in)
+/// has no bundle estimate: its maps would be black or direct light alone, so it is not
+/// written as if it were a bake.
+fn require_accumulated(
+    output: &bundlebake::bake::BakeOutput,
+    settings: &BakeSettings,
+) -> Result<()> {
+    let s = &output.stats;
+    if !output.plan.runs(Pass::Bundles) || s.directions > s.burn_in {
+        return Ok(());
+    }
+    bail!(
+        "no direction was accumulated: the loop stopped by {} after {} of {} directions, all of them burn-in ({} planned); nothing written — raise --time-budget or --directions, or lower --burn-in",
+        s.stopped_by,
+        s.directions,
+        settings.directions,
+        output.plan.burn_in
     )
+}
+
+/// Says which maps took another name than they asked for (the manifest records it too).
+fn report_renamed_maps(scene: &bundlebake::scene::Scene) {
+    for lm in &scene.lightmaps {
+        if let Some(wanted) = &lm.wanted_name {
+            eprintln!(
+                "warning: light map '{wanted}' of node(s) {} is written as '{}': another map has that name (names are compared ignoring case)",
+                lm.nodes.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", "),
+                lm.name
+            );
+        }
+    }
 }
 
 fn print_summary(
