@@ -11,12 +11,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{anyhow, bail, Context as _, Result};
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 
 use super::extras::{bundlebake_extras, environment, environment_override, expected};
 use super::options::{LoadOptions, UvMode};
 use super::textures::{with_material_names, Textures};
 use super::uv::{settle, NO_TEXCOORD_1};
+use super::validate;
 use super::walk::{LightmapKey, Walk};
 use crate::scene::tessellation::{self, HeightMap, Tessellation, TessellationMode};
 use crate::scene::texture::TextureImage;
@@ -44,9 +45,16 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         anyhow!("'{display}' is not a readable glTF 2.0 file: {e}")
     })?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&gltf.document, Some(base), gltf.blob.clone())
-        .map_err(|e| anyhow!("'{display}': cannot load buffers: {e}"))?;
     let doc = &gltf.document;
+    // Before anything is read: the `gltf` crate's readers trust what these check.
+    validate::named(&format!("'{display}'"), validate::asset_version(doc))?;
+    validate::named(&format!("'{display}'"), validate::uris(doc))?;
+    let buffers = gltf::import_buffers(doc, Some(base), gltf.blob.clone())
+        .map_err(|e| anyhow!("'{display}': cannot load buffers: {e}"))?;
+    validate::named(
+        &format!("'{display}'"),
+        validate::buffer_views(doc, &buffers),
+    )?;
 
     let root_extras = bundlebake_extras(&doc.as_json().extras)
         .with_context(|| format!("'{display}': root extras"))?
@@ -63,6 +71,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         .default_scene()
         .or_else(|| doc.scenes().next())
         .ok_or_else(|| anyhow!("'{display}' has no scene"))?;
+    validate::named(&format!("'{display}'"), validate::node_tree(doc, &scene))?;
     let mut walk = Walk {
         display: display.clone(),
         buffers: &buffers,
@@ -74,9 +83,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         lightmap_keys: Vec::new(),
         uv_problems: Vec::new(),
     };
-    for node in scene.nodes() {
-        walk.node(&node, Mat4::IDENTITY, options)?;
-    }
+    walk.scene(&scene, options)?;
     let Walk {
         mut instances,
         mut lightmap_keys,
@@ -175,6 +182,11 @@ fn materials(
             let albedo = Vec3::new(base[0], base[1], base[2]);
             if !albedo.is_finite() || !emission.is_finite() || emission.min_element() < 0.0 {
                 bail!("'{display}': material '{name}' has a non-finite or negative colour");
+            }
+            // glTF bounds the factor to [0, 1]; clamping it quietly would bake another
+            // colour than the file says (and above 1 a surface would create energy).
+            if base.iter().any(|c| !(0.0..=1.0).contains(c)) {
+                bail!("'{display}': material '{name}': baseColorFactor {base:?} is outside [0, 1], which glTF 2.0 requires");
             }
             let tessellation = match bundlebake_extras(m.extras())
                 .with_context(|| format!("'{display}': material '{name}' extras"))?

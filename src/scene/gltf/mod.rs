@@ -14,6 +14,7 @@ pub mod load;
 mod options;
 mod textures;
 mod uv;
+mod validate;
 mod walk;
 pub mod write;
 

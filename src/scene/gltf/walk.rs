@@ -12,6 +12,7 @@ use glam::{Mat3, Mat4, Vec2, Vec3};
 
 use super::extras::node_lightmap;
 use super::options::LoadOptions;
+use super::validate::{self, Semantic};
 use crate::scene::{Camera, Instance, LightKind, PunctualLight, SourcePrimitive};
 
 /// A `KHR_lights_punctual` light on node `node_name`, placed by the node's world transform
@@ -100,7 +101,24 @@ pub(super) struct Walk<'a> {
 }
 
 impl Walk<'_> {
-    pub fn node(&mut self, node: &gltf::Node, parent: Mat4, options: &LoadOptions) -> Result<()> {
+    /// Every node of `scene`, depth first in document order, parents before children. The
+    /// walk keeps its own stack rather than recursing, so a deep (valid) hierarchy cannot
+    /// overflow the thread's stack; [`super::validate::node_tree`] has ruled out cycles.
+    pub fn scene(&mut self, scene: &gltf::Scene, options: &LoadOptions) -> Result<()> {
+        let mut stack: Vec<(gltf::Node, Mat4)> =
+            scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+        stack.reverse();
+        while let Some((node, parent)) = stack.pop() {
+            let world = self.node(&node, parent, options)?;
+            let first = stack.len();
+            stack.extend(node.children().map(|c| (c, world)));
+            stack[first..].reverse();
+        }
+        Ok(())
+    }
+
+    /// One node's mesh, camera and light; returns its world transform for its children.
+    fn node(&mut self, node: &gltf::Node, parent: Mat4, options: &LoadOptions) -> Result<Mat4> {
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         let world = parent * local;
         let node_name = node
@@ -124,10 +142,7 @@ impl Walk<'_> {
                 .with_context(|| format!("'{}'", self.display))?;
             self.lights.push(light);
         }
-        for child in node.children() {
-            self.node(&child, world, options)?;
-        }
-        Ok(())
+        Ok(world)
     }
 
     /// A perspective camera (orthographic ones are ignored: the renderer has no use for them).
@@ -230,6 +245,7 @@ impl Attributes {
         buffers: &[gltf::buffer::Data],
         what: &str,
     ) -> Result<Self> {
+        let uv1_kind = check_accessors(primitive, buffers, what)?;
         let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
         let positions: Vec<Vec3> = reader
             .read_positions()
@@ -242,9 +258,15 @@ impl Attributes {
         let n = positions.len();
         // Light-map UV problems are not errors here: the loader decides (by `--uv`) whether
         // to generate UVs instead, and reports every mesh at once.
-        let lightmap_uvs = match reader.read_tex_coords(1) {
-            None => Err("has no TEXCOORD_1".to_string()),
-            Some(t) => {
+        // A kind the reader does not know is never handed to it (it would panic).
+        let uv1 = match uv1_kind {
+            Some(problem) => Err(problem),
+            None => Ok(reader.read_tex_coords(1)),
+        };
+        let lightmap_uvs = match uv1 {
+            Err(problem) => Err(problem),
+            Ok(None) => Err("has no TEXCOORD_1".to_string()),
+            Ok(Some(t)) => {
                 let uvs: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
                 if uvs.len() != n {
                     Err(format!(
@@ -325,6 +347,14 @@ impl Attributes {
         if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
             bail!("{what}: vertex {bad} is not finite after the node transform");
         }
+        check_triangles(
+            mode,
+            &self.indices,
+            &self.positions,
+            &positions,
+            &indices,
+            what,
+        )?;
         let (lightmap_uvs, uv_problem) = match self.lightmap_uvs {
             Ok(uvs) => (uvs, None),
             Err(problem) => (Vec::new(), Some(problem)),
@@ -349,6 +379,121 @@ impl Attributes {
         };
         Ok((instance, uv_problem))
     }
+}
+
+/// Checks every accessor of `primitive` before a reader touches it
+/// ([`super::validate`]): each attribute's and morph target's layout and element count
+/// (POSITION's), the indices', and the kind of those the loader reads. A TEXCOORD_1 of a
+/// kind glTF does not allow is returned rather than failed: like UVs outside [0, 1] it is
+/// unusable light-map UVs, which `--uv` decides about.
+fn check_accessors(
+    primitive: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+    what: &str,
+) -> Result<Option<String>> {
+    let position = primitive
+        .get(&gltf::Semantic::Positions)
+        .ok_or_else(|| anyhow!("{what} has no POSITION attribute"))?;
+    let n = position.count();
+    if n == 0 {
+        bail!(
+            "{what}: POSITION (accessor {}) has no vertices",
+            position.index()
+        );
+    }
+    let mut uv1_problem = None;
+    for (semantic, accessor) in primitive.attributes() {
+        let (label, ours) = match &semantic {
+            gltf::Semantic::Positions => ("POSITION".to_string(), Semantic::Position),
+            gltf::Semantic::Normals => ("NORMAL".to_string(), Semantic::Normal),
+            gltf::Semantic::TexCoords(k) => (format!("TEXCOORD_{k}"), Semantic::TexCoord(*k)),
+            other => (other.to_string(), Semantic::Other),
+        };
+        let at = format!("{what}: {label}");
+        validate::named(&at, validate::accessor_layout(&accessor, buffers, true))?;
+        match validate::accessor_kind(&accessor, ours) {
+            Err(e) if ours == Semantic::TexCoord(1) => {
+                uv1_problem = Some(format!("TEXCOORD_1 is unusable: {e}"));
+            }
+            kind => validate::named(&at, kind)?,
+        }
+        // TEXCOORD_1's length is the UV step's business (unusable UVs, like its kind).
+        if accessor.count() != n && ours != Semantic::TexCoord(1) {
+            bail!(
+                "{at} (accessor {}) has {} elements for POSITION's {n} (accessor {})",
+                accessor.index(),
+                accessor.count(),
+                position.index()
+            );
+        }
+    }
+    if let Some(indices) = primitive.indices() {
+        let at = format!("{what}: indices");
+        validate::named(&at, validate::accessor_layout(&indices, buffers, false))?;
+        validate::named(&at, validate::accessor_kind(&indices, Semantic::Indices))?;
+    }
+    for (t, target) in primitive.morph_targets().enumerate() {
+        for accessor in [target.positions(), target.normals(), target.tangents()]
+            .into_iter()
+            .flatten()
+        {
+            let at = format!("{what}: morph target {t}");
+            validate::named(&at, validate::accessor_layout(&accessor, buffers, true))?;
+            if accessor.count() != n {
+                bail!(
+                    "{at}: accessor {} has {} elements for POSITION's {n}",
+                    accessor.index(),
+                    accessor.count()
+                );
+            }
+        }
+    }
+    Ok(uv1_problem)
+}
+
+/// Coordinates beyond this (metres) are refused after the node transforms: the bake squares
+/// and sums them in f32 (bounds, distances), which overflows near 1.8e19, and long before
+/// that a mesh of ordinary size has no precision left. 1e15 m is far beyond any scene.
+const MAX_COORDINATE: f32 = 1e15;
+
+/// A primitive's triangles, checked where the bake would silently bake nothing: too few
+/// indices to make one, coordinates the f32 arithmetic cannot hold, or every triangle of
+/// zero area (in the mesh, or only after the node's transform: scale 0, or a translation so
+/// far out that f32 merges the vertices).
+fn check_triangles(
+    mode: gltf::mesh::Mode,
+    stored: &[u32],
+    local: &[Vec3],
+    world: &[Vec3],
+    triangles: &[u32],
+    what: &str,
+) -> Result<()> {
+    let k = stored.len();
+    if k < 3 || (mode == gltf::mesh::Mode::Triangles && k % 3 != 0) {
+        bail!("{what}: {k} indices do not make {mode:?} (at least 3, and a multiple of 3 for Triangles)");
+    }
+    if let Some(bad) = world
+        .iter()
+        .position(|p| p.abs().max_element() > MAX_COORDINATE)
+    {
+        bail!(
+            "{what}: vertex {bad} lies at {} after the node transforms, beyond ±{MAX_COORDINATE:e} m, where the bake's f32 arithmetic fails (check the nodes' scale and translation)",
+            world[bad]
+        );
+    }
+    let has_area = |p: &[Vec3]| {
+        triangles.chunks_exact(3).any(|t| {
+            let [a, b, c] = [t[0], t[1], t[2]].map(|i| p[i as usize]);
+            (b - a).cross(c - a).length_squared() > 0.0
+        })
+    };
+    if !has_area(world) {
+        if has_area(local) {
+            bail!("{what}: the node transforms collapse every triangle to zero area (a zero scale, or a translation so far out that f32 merges the vertices)");
+        }
+        bail!("{what}: every triangle has zero area (its vertices coincide or lie on a line)");
+    }
+    Ok(())
 }
 
 /// Strips and fans as triangle lists, dropping degenerate index triples.
