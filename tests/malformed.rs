@@ -284,6 +284,14 @@ fn out_of_range_colours_versions_and_uris_are_refused() {
         "colour",
         &["material 'white'", "baseColorFactor", "[0, 1]"],
     );
+    // gltf-json reads indices as u32, so this one would alias mesh 0.
+    let mut alias = cornell();
+    alias["nodes"][0]["mesh"] = json!(4294967296u64);
+    fails_with(
+        &alias,
+        "alias",
+        &["/nodes/0/mesh", "larger than 4294967295"],
+    );
     let mut version = cornell();
     version["asset"]["version"] = json!("1.0");
     fails_with(&version, "version", &["asset.version is '1.0'"]);

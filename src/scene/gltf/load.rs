@@ -29,7 +29,7 @@ use crate::scene::{
 /// `asset.generator` of a glTF file, without loading its buffers (to say which exporter
 /// wrote it, e.g. [`BLENDER_GENERATOR`]).
 pub fn generator(path: &Path) -> Result<Option<String>> {
-    let gltf = gltf::Gltf::open(path)
+    let gltf = validate::open(path)
         .map_err(|e| anyhow!("'{}' is not a readable glTF 2.0 file: {e}", path.display()))?;
     Ok(gltf.document.as_json().asset.generator.clone())
 }
@@ -40,8 +40,8 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     if !path.exists() {
         bail!("scene file '{display}' does not exist");
     }
-    let gltf = gltf::Gltf::open(path).map_err(|e| {
-        let e = with_material_names(path, &e.to_string());
+    let gltf = validate::open(path).map_err(|e| {
+        let e = with_material_names(path, &e);
         anyhow!("'{display}' is not a readable glTF 2.0 file: {e}")
     })?;
     let base = path.parent().unwrap_or(Path::new("."));

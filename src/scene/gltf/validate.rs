@@ -10,8 +10,81 @@
 //! sentence naming the accessor, view, buffer, image or node at fault; the caller adds the
 //! file, mesh and primitive.
 
+use std::path::Path;
+
 use anyhow::{bail, Result};
 use gltf::accessor::{DataType, Dimensions};
+
+/// `gltf::Gltf::open`, minus a panic in the crate's own validation: gltf-json 1.4.1 looks up
+/// `accessors[POSITION]` (for its min/max rule) before checking that the index exists
+/// (`mesh.rs:151`), so that one index is checked here first. The message is the crate's.
+pub(crate) fn open(path: &Path) -> Result<gltf::Gltf, String> {
+    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    indices_fit_u32(&bytes)?;
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| e.to_string())?;
+    let json = document.into_json();
+    let positions = gltf::json::validation::Checked::Valid(gltf::Semantic::Positions);
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let Some(index) = primitive.attributes.get(&positions) else {
+                continue;
+            };
+            if index.value() >= json.accessors.len() {
+                return Err(format!(
+                    "invalid glTF: meshes[{m}].primitives[{p}].attributes[\"POSITION\"]: accessor {} does not exist ({} accessors)",
+                    index.value(),
+                    json.accessors.len()
+                ));
+            }
+        }
+    }
+    let document = gltf::Document::from_json(json).map_err(|e| e.to_string())?;
+    Ok(gltf::Gltf { document, blob })
+}
+
+/// No integer in the JSON (outside extras, and but for the 64-bit sizes) exceeds u32:
+/// gltf-json 1.4.1 reads indices `as u32`, so `"mesh": 4294967296` would load mesh 0 while
+/// the baked glTF, edited as JSON, still says 4294967296.
+fn indices_fit_u32(bytes: &[u8]) -> Result<(), String> {
+    let json = if bytes.starts_with(b"glTF") {
+        match gltf::binary::Glb::from_slice(bytes) {
+            Ok(glb) => glb.json.into_owned(),
+            Err(_) => return Ok(()), // the crate's own parse reports it
+        }
+    } else {
+        bytes.to_vec()
+    };
+    let Ok(value) = serde_json::from_slice::<serde_json::Value>(&json) else {
+        return Ok(());
+    };
+    match too_big(&value, "") {
+        Some(at) => Err(format!("invalid glTF: {at} is larger than 4294967295")),
+        None => Ok(()),
+    }
+}
+
+/// The JSON pointer of the first integer above u32 in `v`, skipping extras and sizes.
+fn too_big(v: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) => n
+            .as_u64()
+            .filter(|&n| n > u64::from(u32::MAX))
+            .map(|_| at.to_string()),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, c)| too_big(c, &format!("{at}/{i}"))),
+        Value::Object(m) => m
+            .iter()
+            .filter(|(k, _)| {
+                !matches!(k.as_str(), "extras" | "byteLength" | "byteOffset" | "count")
+            })
+            .find_map(|(k, c)| too_big(c, &format!("{at}/{k}"))),
+        _ => None,
+    }
+}
 
 /// `asset.version` must be 2.x and `asset.minVersion`, if given, at most 2.0: glTF 1.0 has
 /// another schema that parses here only by accident, and a minor version's minVersion says

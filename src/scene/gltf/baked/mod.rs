@@ -305,15 +305,16 @@ fn copy_environment_map(
 /// What a baked document says about its light maps: per node (named as the loader names
 /// nodes), the name of its map. `None` for a document without [`BAKED_ROOT`].
 pub fn baked_lightmaps(path: &Path) -> Result<Option<Vec<(String, String)>>> {
-    let gltf = gltf::Gltf::open(path)
+    let gltf = super::validate::open(path)
         .map_err(|e| anyhow!("'{}' is not a readable glTF 2.0 file: {e}", path.display()))?;
-    let root = bundlebake_extras(&gltf.document.as_json().extras)?;
+    let what = || format!("'{}'", path.display());
+    let root = bundlebake_extras(&gltf.document.as_json().extras).with_context(what)?;
     if !root.is_some_and(|r| r.contains_key(BAKED_ROOT)) {
         return Ok(None);
     }
     let mut nodes = Vec::new();
     for node in gltf.document.nodes() {
-        let Some(ours) = bundlebake_extras(node.extras())? else {
+        let Some(ours) = bundlebake_extras(node.extras()).with_context(what)? else {
             continue;
         };
         let Some(baked) = ours.get(BAKED_LIGHTMAP) else {
@@ -323,7 +324,10 @@ pub fn baked_lightmaps(path: &Path) -> Result<Option<Vec<(String, String)>>> {
             .name()
             .map_or_else(|| format!("node {}", node.index()), str::to_string);
         let map = baked.get("name").and_then(Value::as_str).ok_or_else(|| {
-            anyhow!("node '{name}': extras.bundlebake.{BAKED_LIGHTMAP}.name is missing")
+            anyhow!(
+                "{}: node '{name}': extras.bundlebake.{BAKED_LIGHTMAP}.name is missing",
+                what()
+            )
         })?;
         nodes.push((name, map.to_string()));
     }
