@@ -14,8 +14,13 @@
 //! CI machine another dependency tree to compile costs more than the test runs. Case `n`
 //! draws from its own seed, so any case is reproduced alone.
 //!
-//! Measured (dev test profile, 2 shared cores): 3000 cases in about 40 s; see the report
-//! printed at the end for the spread of outcomes.
+//! Measured (`cargo test --release`, 2 cores shared with other builds): 10,000 cases in
+//! 13.3 s (26.6 s to 38 s while other builds ran), about 3,150 loading and 6,850 refused with a named error, the slowest
+//! case 0.04–0.2 s; the report printed at the end gives the figures of each run. Before the
+//! fixes that came with it, the first 3,000 cases found 8 panics inside gltf-json's own
+//! validation (POSITION naming an accessor that does not exist), and the 10,000 one more
+//! (indices above u32 truncated by gltf-json, so the loader read mesh 0 while the baked
+//! glTF's JSON said 4294967296) and 11 errors that named no file.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};

@@ -165,7 +165,11 @@ fn accessors_the_spec_forbids_are_named_before_the_readers_see_them() {
             "u8_positions",
             "/accessors/0/componentType",
             json!(5121),
-            &["POSITION", "accessor 0", "VEC3 of FLOAT"],
+            &[
+                "POSITION",
+                "accessor 0 is VEC3 of UNSIGNED_BYTE (5121)",
+                "allows VEC3 of FLOAT",
+            ],
         ),
         (
             "count_past_end",
@@ -178,7 +182,10 @@ fn accessors_the_spec_forbids_are_named_before_the_readers_see_them() {
             // Over the normals' view, where VEC3 elements fit.
             "/accessors/3",
             json!({"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"}),
-            &["TEXCOORD_1 is unusable", "Vec3"],
+            &[
+                "TEXCOORD_1 is unusable",
+                "accessor 3 is VEC3 of FLOAT (5126)",
+            ],
         ),
     ];
     for (name, pointer, value, words) in cases {
@@ -194,7 +201,10 @@ fn accessors_the_spec_forbids_are_named_before_the_readers_see_them() {
                 ..LoadOptions::default()
             };
             let (_dir, result) = load_doc(&doc, name, &options);
-            let message = format!("{:#}", result.err().expect("--uv keep refuses it"));
+            let Err(e) = result else {
+                panic!("{name}: --uv keep loaded it")
+            };
+            let message = format!("{e:#}");
             assert!(
                 words.iter().all(|w| message.contains(w)),
                 "{name}: {message}"

@@ -366,11 +366,39 @@ pub(super) fn accessor_kind(accessor: &gltf::Accessor, semantic: Semantic) -> Re
         return Ok(());
     }
     Err(format!(
-        "accessor {} is {d:?} of {}{t:?}; glTF allows {}",
+        "accessor {} is {} of {}{}; glTF allows {}",
         accessor.index(),
+        spec_name(d),
         if normalized { "normalized " } else { "" },
+        component_name(t),
         semantic.allowed()
     ))
+}
+
+/// glTF's own name of an element type, as in the file.
+fn spec_name(d: Dimensions) -> &'static str {
+    match d {
+        Dimensions::Scalar => "SCALAR",
+        Dimensions::Vec2 => "VEC2",
+        Dimensions::Vec3 => "VEC3",
+        Dimensions::Vec4 => "VEC4",
+        Dimensions::Mat2 => "MAT2",
+        Dimensions::Mat3 => "MAT3",
+        Dimensions::Mat4 => "MAT4",
+    }
+}
+
+/// glTF's name of a component type (the number is what the file says).
+fn component_name(t: DataType) -> String {
+    let (name, code) = match t {
+        DataType::I8 => ("BYTE", 5120),
+        DataType::U8 => ("UNSIGNED_BYTE", 5121),
+        DataType::I16 => ("SHORT", 5122),
+        DataType::U16 => ("UNSIGNED_SHORT", 5123),
+        DataType::U32 => ("UNSIGNED_INT", 5125),
+        DataType::F32 => ("FLOAT", 5126),
+    };
+    format!("{name} ({code})")
 }
 
 /// `accessor`'s elements lie inside its bufferView (and those of its sparse substitution),
