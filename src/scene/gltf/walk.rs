@@ -417,8 +417,15 @@ fn check_accessors(
             }
             kind => validate::named(&at, kind)?,
         }
-        // TEXCOORD_1's length is the UV step's business (unusable UVs, like its kind).
-        if accessor.count() != n && ours != Semantic::TexCoord(1) {
+        // TEXCOORD_1's length is the UV step's business (unusable UVs, like its kind); it is
+        // not read then (the reader underflows on a count of 0).
+        if accessor.count() != n && ours == Semantic::TexCoord(1) {
+            uv1_problem.get_or_insert(format!(
+                "TEXCOORD_1 (accessor {}) has {} entries for {n} positions",
+                accessor.index(),
+                accessor.count()
+            ));
+        } else if accessor.count() != n {
             bail!(
                 "{at} (accessor {}) has {} elements for POSITION's {n} (accessor {})",
                 accessor.index(),
@@ -431,6 +438,9 @@ fn check_accessors(
         let at = format!("{what}: indices");
         validate::named(&at, validate::accessor_layout(&indices, buffers, false))?;
         validate::named(&at, validate::accessor_kind(&indices, Semantic::Indices))?;
+        if indices.count() == 0 {
+            bail!("{at} (accessor {}) has count 0", indices.index());
+        }
     }
     for (t, target) in primitive.morph_targets().enumerate() {
         for accessor in [target.positions(), target.normals(), target.tangents()]
