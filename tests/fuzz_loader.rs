@@ -20,7 +20,9 @@
 //! fixes that came with it, the first 3,000 cases found 8 panics inside gltf-json's own
 //! validation (POSITION naming an accessor that does not exist), and the 10,000 one more
 //! (indices above u32 truncated by gltf-json, so the loader read mesh 0 while the baked
-//! glTF's JSON said 4294967296) and 11 errors that named no file.
+//! glTF's JSON said 4294967296) and 11 errors that named no file; the dev profile (overflow
+//! checks on) then found 8 underflows in the reader on accessors of count 0. Dev profile,
+//! quiet machine: 10,000 cases in 7.1 s.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
