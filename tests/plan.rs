@@ -74,3 +74,19 @@ fn a_scene_without_light_runs_nothing_and_says_why() {
     );
     assert_eq!(plan.burn_in, 0);
 }
+
+/// `--focus-windows off` is said as such, not as "the pixels are fine enough".
+#[test]
+fn focus_windows_turned_off_say_so() {
+    let settings = BakeSettings {
+        focus_windows: false,
+        ..BakeSettings::default()
+    };
+    let plan = BakePlan::new(
+        &common::scene(&library::cornell_box(), "plan_focus_off"),
+        &settings,
+    );
+    let entry = plan.entry(Pass::FocusWindows).unwrap();
+    assert!(!entry.runs);
+    assert_eq!(entry.why, "turned off (--focus-windows off)");
+}

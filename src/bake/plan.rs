@@ -148,7 +148,14 @@ impl BakePlan {
             importance_pass(scene, runs_bundles, settings.env_importance),
             bounces,
             tessellation_pass(scene, runs_bundles, settings.tessellation_cap),
-            focus_pass(scene, &windows, settings.bundle_res),
+            match settings.focus_windows {
+                true => focus_pass(scene, &windows, settings.bundle_res),
+                false => PlannedPass {
+                    pass: Pass::FocusWindows,
+                    runs: false,
+                    why: "turned off (--focus-windows off)".into(),
+                },
+            },
             cutout_pass(scene),
         ];
         Self {
