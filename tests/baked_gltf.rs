@@ -30,18 +30,8 @@ const SETTINGS: [&str; 6] = [
 ];
 
 fn bundlebake(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_bundlebake"))
-        .args(args)
-        .env("BUNDLEBAKE_VALIDATION", "1")
-        .output()
-        .expect("running bundlebake");
-    let text =
-        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "bundlebake {}:\n{text}",
-        args.join(" ")
-    );
+    let (ok, text) = common::run_bundlebake(args);
+    assert!(ok, "bundlebake {}:\n{text}", args.join(" "));
     text
 }
 

@@ -10,14 +10,7 @@ use bundlebake::scene::builder::{LightDesc, MaterialDesc, MeshDesc, NodeDesc, Sc
 use bundlebake::scene::library;
 
 fn bundlebake(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bundlebake"))
-        .args(args)
-        .env("BUNDLEBAKE_VALIDATION", "1")
-        .output()
-        .expect("running bundlebake");
-    let text =
-        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
-    (out.status.success(), text)
+    common::run_bundlebake(args)
 }
 
 /// `bundlebake bake SCENE -o OUT --directions N --bundle-res 64`.

@@ -393,3 +393,16 @@ pub fn check_reads_one(maps: &[Image]) -> usize {
     );
     texels
 }
+
+/// Runs the `bundlebake` binary with `args` and the validation layer on; whether it
+/// succeeded, and its stderr followed by its stdout.
+pub fn run_bundlebake(args: &[&str]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bundlebake"))
+        .args(args)
+        .env("BUNDLEBAKE_VALIDATION", "1")
+        .output()
+        .expect("running bundlebake");
+    let text =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
+    (out.status.success(), text)
+}

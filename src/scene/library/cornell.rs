@@ -10,9 +10,7 @@ use glam::Vec3;
 use serde_json::Value;
 
 use super::GUTTER_TEXELS;
-use crate::scene::builder::{
-    chart_quads, look_at_rotation, orient_quad, CameraDesc, MaterialDesc, NodeDesc, SceneBuilder,
-};
+use crate::scene::builder::{chart_quads, orient_quad, MaterialDesc, NodeDesc, SceneBuilder};
 
 /// Resolution of the Cornell box's single shared atlas (`lightmap: "cornell"`).
 pub const CORNELL_LIGHTMAP_RES: u32 = 256;
@@ -259,18 +257,5 @@ fn tall_block() -> Vec<[Vec3; 4]> {
 fn add_camera(s: &mut SceneBuilder) {
     let eye = Vec3::new(0.278, 0.274, -0.8);
     let target = Vec3::new(0.278, 0.274, 0.28);
-    s.camera(
-        CameraDesc {
-            name: "camera".into(),
-            yfov: 0.69,
-            aspect_ratio: Some(1.0),
-            znear: 0.01,
-            zfar: None,
-        },
-        NodeDesc {
-            translation: eye.to_array(),
-            rotation: look_at_rotation(eye, target, Vec3::Y),
-            ..NodeDesc::new("camera", None)
-        },
-    );
+    super::add_look_at_camera(s, eye, target, 0.69, Some(1.0));
 }

@@ -4,9 +4,7 @@
 use glam::Vec3;
 
 use super::GUTTER_TEXELS;
-use crate::scene::builder::{
-    chart_quads, look_at_rotation, CameraDesc, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
-};
+use crate::scene::builder::{chart_quads, LightDesc, MaterialDesc, NodeDesc, SceneBuilder};
 
 /// Height of the checker plane over the floor, and the lamp's position.
 pub const CUTOUT_PLANE_Y: f32 = 1.0;
@@ -100,21 +98,7 @@ pub fn cutout_checker(masked: bool, sky: f32, lamp: Option<f32>) -> SceneBuilder
 /// looking down at the floor past the plane's edge.
 pub fn cutout() -> SceneBuilder {
     let mut s = cutout_checker(true, 1.0, Some(10.0));
-    let eye = Vec3::new(2.2, 1.6, 2.2);
-    let target = Vec3::new(0.0, 0.3, 0.0);
-    s.camera(
-        CameraDesc {
-            name: "camera".into(),
-            yfov: 0.9,
-            aspect_ratio: None,
-            znear: 0.01,
-            zfar: None,
-        },
-        NodeDesc {
-            translation: eye.to_array(),
-            rotation: look_at_rotation(eye, target, Vec3::Y),
-            ..NodeDesc::new("camera", None)
-        },
-    );
+    let (eye, target) = (Vec3::new(2.2, 1.6, 2.2), Vec3::new(0.0, 0.3, 0.0));
+    super::add_look_at_camera(&mut s, eye, target, 0.9, None);
     s
 }

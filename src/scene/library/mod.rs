@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
+use super::builder::{look_at_rotation, CameraDesc, NodeDesc, SceneBuilder};
 use super::geometry::orient_quad;
 
 pub mod analytic;
@@ -58,6 +59,30 @@ pub fn horizontal_square(side: f32, y: f32, facing: Vec3) -> [Vec3; 4] {
         ],
         facing,
     )
+}
+
+/// Adds a perspective camera named "camera" at `eye` looking at `target` (up +y).
+fn add_look_at_camera(
+    s: &mut SceneBuilder,
+    eye: Vec3,
+    target: Vec3,
+    yfov: f32,
+    aspect_ratio: Option<f32>,
+) {
+    s.camera(
+        CameraDesc {
+            name: "camera".into(),
+            yfov,
+            aspect_ratio,
+            znear: 0.01,
+            zfar: None,
+        },
+        NodeDesc {
+            translation: eye.to_array(),
+            rotation: look_at_rotation(eye, target, Vec3::Y),
+            ..NodeDesc::new("camera", None)
+        },
+    );
 }
 
 /// Writes `cornell_box.gltf`, `open_sky.gltf`, `furnace.gltf` (albedo 0.5, emission 1, so
