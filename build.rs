@@ -1,7 +1,8 @@
 //! Compiles every GLSL stage under `glsl/` to SPIR-V with shaderc (the system's libshaderc, see
 //! `.cargo/config.toml`) and generates `shaders.rs`:
 //! - one `pub static NAME_STAGE: &[u32]` per stage file (`glsl/bundle.frag` -> `BUNDLE_FRAG`,
-//!   `glsl/tess/phong.tese` -> `TESS_PHONG_TESE`);
+//!   `glsl/tess/phong.tese` -> `TESS_PHONG_TESE`), and one more per `// variant: V` line in
+//!   it, compiled with `V` defined (`EXCHANGE_COMP_MEASURE_TRANSPORT`);
 //! - one `pub const NAME: u32` per `#define NAME value` in `glsl/include/bindings.glsl`, so
 //!   descriptor bindings and shared limits have a single source for GLSL and Rust.
 //!
@@ -47,61 +48,80 @@ fn main() {
         let rel = path.strip_prefix(&root).unwrap();
         let display_name = format!("glsl/{}", rel.display());
 
-        let mut options = shaderc::CompileOptions::new().unwrap();
-        options.set_target_env(
-            shaderc::TargetEnv::Vulkan,
-            shaderc::EnvVersion::Vulkan1_2 as u32,
-        );
-        options.set_target_spirv(shaderc::SpirvVersion::V1_5);
-        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
-        options.set_generate_debug_info();
-        options.set_warnings_as_errors();
-        let include_root = include_dir.clone();
-        let glsl_root = root.clone();
-        let included_by_stage = Rc::clone(&included);
-        options.set_include_callback(move |requested, _ty, requester, _depth| {
-            let requester = Path::new(requester);
-            let requester_dir = if requester.is_absolute() {
-                requester.parent().unwrap().to_path_buf()
-            } else {
-                // Top-level stages are named `glsl/<path>` (relative to the crate root).
-                glsl_root
-                    .parent()
-                    .unwrap()
-                    .join(requester)
-                    .parent()
-                    .unwrap()
-                    .to_path_buf()
-            };
-            for dir in [requester_dir, include_root.clone()] {
-                let candidate = dir.join(requested);
-                if let Ok(content) = std::fs::read_to_string(&candidate) {
-                    let candidate = candidate.canonicalize().unwrap();
-                    included_by_stage.borrow_mut().insert(candidate.clone());
-                    return Ok(shaderc::ResolvedInclude {
-                        resolved_name: candidate.display().to_string(),
-                        content,
-                    });
-                }
+        // `// variant: NAME` lines ask for the stage compiled a second time with NAME
+        // defined, as `<STAGE>_<NAME>`: for code that must not even be present in the plain
+        // stage (it can cost where it never runs).
+        let variants = source
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("// variant:"))
+            .map(|v| Some(v.trim().to_string()));
+        for variant in std::iter::once(None).chain(variants) {
+            let mut options = shaderc::CompileOptions::new().unwrap();
+            options.set_target_env(
+                shaderc::TargetEnv::Vulkan,
+                shaderc::EnvVersion::Vulkan1_2 as u32,
+            );
+            options.set_target_spirv(shaderc::SpirvVersion::V1_5);
+            options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+            options.set_generate_debug_info();
+            options.set_warnings_as_errors();
+            if let Some(v) = &variant {
+                options.add_macro_definition(v, None);
             }
-            Err(format!("cannot find include \"{requested}\""))
-        });
-
-        match compiler.compile_into_spirv(&source, kind, &display_name, "main", Some(&options)) {
-            Ok(artifact) => {
-                let name = const_name(rel);
-                let words = artifact.as_binary();
-                writeln!(generated, "/// SPIR-V of `{display_name}`.").unwrap();
-                write!(generated, "pub static {name}: &[u32] = &[").unwrap();
-                for (i, w) in words.iter().enumerate() {
-                    if i % 8 == 0 {
-                        generated.push_str("\n    ");
+            let include_root = include_dir.clone();
+            let glsl_root = root.clone();
+            let included_by_stage = Rc::clone(&included);
+            options.set_include_callback(move |requested, _ty, requester, _depth| {
+                let requester = Path::new(requester);
+                let requester_dir = if requester.is_absolute() {
+                    requester.parent().unwrap().to_path_buf()
+                } else {
+                    // Top-level stages are named `glsl/<path>` (relative to the crate root).
+                    glsl_root
+                        .parent()
+                        .unwrap()
+                        .join(requester)
+                        .parent()
+                        .unwrap()
+                        .to_path_buf()
+                };
+                for dir in [requester_dir, include_root.clone()] {
+                    let candidate = dir.join(requested);
+                    if let Ok(content) = std::fs::read_to_string(&candidate) {
+                        let candidate = candidate.canonicalize().unwrap();
+                        included_by_stage.borrow_mut().insert(candidate.clone());
+                        return Ok(shaderc::ResolvedInclude {
+                            resolved_name: candidate.display().to_string(),
+                            content,
+                        });
                     }
-                    write!(generated, "0x{w:08x}, ").unwrap();
                 }
-                generated.push_str("\n];\n\n");
+                Err(format!("cannot find include \"{requested}\""))
+            });
+
+            match compiler.compile_into_spirv(&source, kind, &display_name, "main", Some(&options))
+            {
+                Ok(artifact) => {
+                    let name = match &variant {
+                        Some(v) => format!("{}_{v}", const_name(rel)),
+                        None => const_name(rel),
+                    };
+                    let with = variant
+                        .as_ref()
+                        .map_or(String::new(), |v| format!(" with {v}"));
+                    let words = artifact.as_binary();
+                    writeln!(generated, "/// SPIR-V of `{display_name}`{with}.").unwrap();
+                    write!(generated, "pub static {name}: &[u32] = &[").unwrap();
+                    for (i, w) in words.iter().enumerate() {
+                        if i % 8 == 0 {
+                            generated.push_str("\n    ");
+                        }
+                        write!(generated, "0x{w:08x}, ").unwrap();
+                    }
+                    generated.push_str("\n];\n\n");
+                }
+                Err(err) => failures.push(err.to_string()),
             }
-            Err(err) => failures.push(err.to_string()),
         }
     }
 

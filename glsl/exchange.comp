@@ -15,6 +15,11 @@
 // Each gathered radiance goes into the receiving texel's per-direction sum as 64-bit fixed
 // point, so the total does not depend on the order in which invocations add (the lists are
 // sorted with a total order, too), and the same seed gives bit-identical light maps.
+//
+// The MEASURE_TRANSPORT variant also sums the transport the burn-in follows (see
+// measure_transport); the plain stage leaves that code out, as its mere presence slowed the
+// exchange by 60 % on lavapipe.
+// variant: MEASURE_TRANSPORT
 #include "bake.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
@@ -120,6 +125,54 @@ Sky environment_of_bundle() {
     return Sky(environment_map_radiance(-forward), environment_map_radiance(forward));
 }
 
+#ifdef MEASURE_TRANSPORT
+// The measured transport: over this direction's receivers, the reflected light they gather
+// (albedo x the source's lookup) against their own lookups. In a closed furnace of albedo
+// rho the ratio is rho; where no gathered light comes off a lit surface (a convex object
+// under the sky) it is 0: the rate at which bounces still change the lookups, which the
+// host's burn-in follows (src/bake/update.rs). Summed per invocation, then into slots.
+vec3 transport_reflected = vec3(0.0);
+vec3 transport_lookup = vec3(0.0);
+
+void measure_transport(Fragment receiver, bool has_source, Fragment source) {
+    transport_lookup += irradiance_estimate(receiver.texel);
+    if (has_source && source.texel != NO_TEXEL && faces_camera(source) != faces_camera(receiver)) {
+        uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
+        transport_reflected += surface_albedo(material, source.texel) * irradiance_estimate(source.texel);
+    }
+}
+
+// Adds `value` to the 64-bit fixed-point status sum at words (low, low + 1), as deposit does.
+void add_to_status(uint low_word, float value) {
+    float scale = exp2(float(int(pc.pass_info.z) - TRANSPORT_HEADROOM_BITS));
+    float x = min(max(value, 0.0) * scale, 9.2e18);
+    float high = floor(x * (1.0 / 4294967296.0));
+    uint low_bits = uint(min(x - high * 4294967296.0 + 0.5, 4294967295.0));
+    uint high_bits = uint(high);
+    uint old = atomicAdd(status[low_word], low_bits);
+    if (old + low_bits < old) {
+        high_bits += 1u;
+    }
+    if (high_bits != 0u) {
+        atomicAdd(status[low_word + 1u], high_bits);
+    }
+}
+
+// Adds this invocation's transport sums to one of TRANSPORT_SLOTS copies (by workgroup),
+// which the host adds up: no workgroup reduction and its barriers, and little contention
+// on one address.
+void flush_transport() {
+    if (transport_lookup == vec3(0.0)) {
+        return;
+    }
+    uint slot = STATUS_TRANSPORT + TRANSPORT_SLOT_WORDS * (gl_WorkGroupID.x % TRANSPORT_SLOTS);
+    for (uint c = 0u; c < 3u; ++c) {
+        add_to_status(slot + 2u * c, transport_reflected[c]);
+        add_to_status(slot + 6u + 2u * c, transport_lookup[c]);
+    }
+}
+#endif
+
 // Only fragments of the instances this window serves deposit; the others are here as
 // sources and occluders (their texels take their estimate from another window, or they have
 // none: the host never marks those depositing, and NO_TEXEL guards the writes regardless).
@@ -134,6 +187,9 @@ void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
         radiance = faces_camera(receiver) ? sky.facing_camera : sky.facing_away;
     }
     deposit(receiver.texel, radiance);
+#ifdef MEASURE_TRANSPORT
+    measure_transport(receiver, has_source, source);
+#endif
 }
 
 void main() {
@@ -198,6 +254,9 @@ void main() {
         if (n > 1u) {
             atomicAdd(status[1], n - 1u);
         }
+#ifdef MEASURE_TRANSPORT
+        flush_transport();
+#endif
         return;
     }
 
@@ -224,4 +283,7 @@ void main() {
         count++;
     }
     atomicAdd(status[1], count - 1u);
+#ifdef MEASURE_TRANSPORT
+    flush_transport();
+#endif
 }

@@ -138,9 +138,10 @@ pub fn run(
             row.bundle_res,
             row.directions,
             s.burn_in,
-            match out.plan.burn_in_wanted {
-                Some(w) => format!(", wants {w}"),
-                None => String::new(),
+            match (s.burn_in_cut, s.burn_in_wanted) {
+                (true, Some(w)) => format!(", cut: wants {w}"),
+                (true, None) => ", cut".to_string(),
+                _ => String::new(),
             },
             report::format_seconds(row.wall_seconds),
             report::format_seconds(row.device_seconds),

@@ -111,3 +111,133 @@ fn stopping_rules_end_the_bake_and_say_why() {
     assert_eq!(full.stats.stopped_by, StopReason::DirectionCount);
     assert_eq!(full.stats.directions, 64);
 }
+
+/// Mean E/π over the covered texels of every map.
+fn mean_of(maps: &[bundlebake::io::Image]) -> f64 {
+    let values: Vec<f64> = maps
+        .iter()
+        .flat_map(|m| {
+            m.rgba
+                .chunks_exact(4)
+                .filter(|t| t[3] > 0.0)
+                .map(|t| t[0] as f64)
+        })
+        .collect();
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// A convex cube of albedo 1 under a white sky: no light it gathers comes off another
+/// surface, so the measured transport is 0 and no direction is spent on burn-in (the
+/// largest-albedo rule asked for 42 million here); every texel sees the whole sky, E/π = 1.
+#[test]
+fn a_convex_object_runs_no_burn_in() {
+    use bundlebake::scene::builder::{
+        box_faces, chart_quads, MaterialDesc, NodeDesc, SceneBuilder,
+    };
+    let mut s = SceneBuilder::new();
+    let white = s.material(MaterialDesc::diffuse("white", [1.0; 3]));
+    let faces = box_faces(glam::Vec3::ZERO, glam::Vec3::splat(0.5));
+    let g = chart_quads(&[faces], 16, library::GUTTER_TEXELS).unwrap();
+    let mesh = s.mesh(g[0].to_mesh("cube", white));
+    s.node(NodeDesc::new("cube", Some(mesh)).with_lightmap("cube", 16));
+    s.environment([1.0; 3]);
+    let scene = common::scene(&s, "convex_cube");
+    let out = common::bake_checked(&scene, &common::small(128, 64));
+    let st = &out.stats;
+    eprintln!(
+        "convex cube, albedo 1: burn-in {}, transport {:?}, bias {:?}",
+        st.burn_in, st.transport, st.estimated_bias
+    );
+    assert_eq!((st.burn_in, st.burn_in_cut), (0, false));
+    // Lines that graze an edge can pair fragments of two faces: a trace of transport.
+    assert!(st.transport.unwrap() < 1e-3);
+    assert_eq!(st.estimated_bias, Some(0.0));
+    assert_eq!(st.not_converged(None), None);
+    let cmp = common::Comparison::constant(&out.lightmaps, 1.0);
+    let worst = cmp.deviation().worst;
+    cmp.check(worst < 1e-3, format!("worst texel off by {worst}"));
+}
+
+/// Furnaces have no noise to speak of, so their whole error is the bias of bounces that
+/// have not arrived: the estimate must see it. At 1024 directions the burn-in of 0.5 and
+/// 0.9 completes (their error is what the accumulated directions still miss), while 0.99
+/// needs 4231 and is cut at 512, far from converged. Estimate / measured within
+/// [0.67, 1.5] (the bound) against E/π = 1/(1 − ρ).
+#[test]
+fn the_estimate_sees_the_bias_of_unconverged_bounces() {
+    for albedo in [0.5f32, 0.9, 0.99] {
+        let scene = common::scene(&library::furnace(albedo, 1.0, 16), "estimate_furnace");
+        let out = common::bake_checked(&scene, &common::small(1024, 64));
+        let exact = 1.0 / (1.0 - albedo as f64);
+        let cmp = common::Comparison::constant(&out.lightmaps, exact as f32);
+        let measured = cmp.relative_rmse();
+        let st = &out.stats;
+        let estimated = st.estimated_rel_rmse.expect("an estimate");
+        eprintln!(
+            "furnace {albedo}: burn-in {} (cut {}), transport {:.4}, estimated {estimated:.5} (noise {:.2e}, bias {:.5}), measured {measured:.5}, ratio {:.3}",
+            st.burn_in,
+            st.burn_in_cut,
+            st.transport.unwrap(),
+            st.estimated_noise.unwrap(),
+            st.estimated_bias.unwrap(),
+            estimated / measured
+        );
+        assert!((st.transport.unwrap() - albedo as f64).abs() < 1e-3);
+        assert_eq!(st.burn_in_cut, albedo > 0.95);
+        cmp.check(
+            (0.67..=1.5).contains(&(estimated / measured)),
+            format!("furnace {albedo}: estimated {estimated}, measured {measured}"),
+        );
+    }
+}
+
+/// The case: a closed furnace of albedo 0.99 (E/π = 100) with `--target-error 0.01`
+/// stopped after 640 directions claiming 0.48 % while its mean was 27.1. Now the target
+/// counts the bounce bias, the burn-in runs as long as the transport needs, and only the
+/// budget caps it: with room it ends within 1 % of 100, stopped by the target; with a budget
+/// too small it says "not converged", and still writes what it has (not black).
+#[test]
+fn a_target_error_waits_for_the_bounces_and_a_short_budget_says_not_converged() {
+    let scene = common::scene(&library::furnace(0.99, 1.0, 16), "target_furnace099");
+    let settings = |budget: f64| BakeSettings {
+        target_error: Some(0.01),
+        time_budget: Some(budget),
+        ..common::small(1 << 20, 64)
+    };
+    let out = common::bake_checked(&scene, &settings(600.0));
+    let st = &out.stats;
+    let mean = mean_of(&out.lightmaps);
+    let wanted = bundlebake::bake::update::burn_in_for(0.99, 8.0, 1_000_000).unwrap();
+    eprintln!(
+        "furnace 0.99, target 1 %: {} directions, burn-in {} (model wants {wanted}), stopped by {}, estimate {:?}, mean {mean:.3}",
+        st.directions, st.burn_in, st.stopped_by, st.estimated_rel_rmse
+    );
+    assert_eq!(st.stopped_by, StopReason::TargetError);
+    assert!(!st.burn_in_cut && st.not_converged(Some(0.01)).is_none());
+    assert!(
+        st.burn_in.abs_diff(wanted) <= wanted / 50,
+        "burn-in {}",
+        st.burn_in
+    );
+    assert!((mean / 100.0 - 1.0).abs() < 0.01, "mean {mean}");
+
+    let short = common::bake_checked(&scene, &settings(1.0));
+    let st = &short.stats;
+    let mean = mean_of(&short.lightmaps);
+    let why = st.not_converged(Some(0.01));
+    eprintln!(
+        "furnace 0.99, 1 s budget: {} directions, burn-in {}, stopped by {}, estimate {:?}, mean {mean:.3}: {why:?}",
+        st.directions, st.burn_in, st.stopped_by, st.estimated_rel_rmse
+    );
+    assert_eq!(st.stopped_by, StopReason::TimeBudget);
+    assert!(st.burn_in_cut && st.directions > st.burn_in);
+    assert!(why.is_some_and(|w| w.starts_with("not converged")));
+    assert!(mean > 1.0, "mean {mean}: nothing accumulated");
+    // The bias estimate still describes what was written.
+    let measured = 1.0 - mean / 100.0;
+    let bias = st.estimated_bias.unwrap();
+    assert!(
+        (0.67..=1.5).contains(&(bias / measured)),
+        "bias {bias}, measured {measured}"
+    );
+}

@@ -55,7 +55,8 @@ fn tiny_very_bright_emitter_stays_finite_and_accurate() {
 }
 
 /// Furnace of albedo 0.99: E/π = 100. The iterative scheme's bias goes like ρ^i, so this
-/// needs the EMA lookups and a burn-in of W·ln(200)/(1−ρ) directions (W = 2: 1060).
+/// needs the EMA lookups and a burn-in of about W·ln(ρ/0.005)/(1−ρ) directions, which the
+/// measured transport (0.99) asks for (W = 2: about 1050).
 #[test]
 fn furnace_albedo_099_reaches_one_hundred() {
     let scene = common::scene(&library::furnace(0.99, 1.0, 16), "furnace099");
@@ -76,7 +77,8 @@ fn furnace_albedo_099_reaches_one_hundred() {
         "furnace 0.99: mean {mean:.3}, worst {worst:.4}, {n} texels, burn-in {} of {} directions",
         out.stats.burn_in, out.stats.directions
     );
-    assert!(out.plan.burn_in_wanted.is_none(), "burn-in was capped");
+    assert!(!out.stats.burn_in_cut, "burn-in was capped");
+    assert!(out.stats.burn_in > 1000, "burn-in {}", out.stats.burn_in);
     cmp.check((mean - 100.0).abs() / 100.0 < 0.03, format!("mean {mean}"));
     cmp.check(worst < 0.05, format!("worst texel {worst}"));
 }

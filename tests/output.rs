@@ -218,25 +218,34 @@ fn a_failure_while_moving_in_leaves_out_as_it_was() {
     );
 }
 
-/// A time budget the burn-in uses up accumulates no direction: that is no bake, so it
-/// exits non-zero, says why, and writes nothing.
+/// A time budget the burn-in would use up no longer ends in black maps (the Cornell
+/// box at `--time-budget 20`) or in nothing: past half the budget the burn-in is cut, even an
+/// asked one, so the bake writes its complete set and says it is not converged.
 #[test]
-fn a_bake_that_accumulated_nothing_writes_nothing() {
-    let tmp = common::temp_dir("out-empty");
+fn a_budget_spent_in_the_burn_in_still_bakes_and_says_not_converged() {
+    let tmp = common::temp_dir("out-short-budget");
     let scene = scene_of(&tmp.path().join("scenes"), "s.gltf", &["floor"]);
     let out = tmp.path().join("out");
     let more = [
         "--time-budget",
         "0.000001",
         "--burn-in",
-        "4",
+        "40",
         "--direct",
         "off",
     ];
     let (ok, text) = bake(&scene, &out, 64, &more);
-    assert!(!ok, "the bake succeeded:\n{text}");
-    assert!(text.contains("no direction was accumulated"), "{text}");
-    assert_eq!(names_in(tmp.path()), ["scenes"], "something was written");
+    assert!(ok, "the bake failed:\n{text}");
+    assert!(
+        text.contains("not converged: the burn-in was cut"),
+        "{text}"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let bake = &manifest["bake"];
+    assert_eq!(bake["burn_in_cut"], true, "{bake}");
+    assert!(bake["directions"].as_u64().unwrap() > bake["burn_in_directions"].as_u64().unwrap());
+    assert!(bake["not_converged"].as_str().is_some(), "{bake}");
 }
 
 /// Waits for `path` to exist, at most `limit`.

@@ -72,7 +72,6 @@ fn a_scene_without_light_runs_nothing_and_says_why() {
         "{}",
         bundles.why
     );
-    assert_eq!(plan.burn_in, 0);
 }
 
 /// `--focus-windows off` is said as such, not as "the pixels are fine enough".

@@ -24,7 +24,9 @@
 #define BINDING_ACCUM_SUM 7
 // Per texel: Kahan compensation of BINDING_ACCUM_SUM.
 #define BINDING_ACCUM_COMPENSATION 8
-// uint[0]: non-zero when some tile of this direction overflowed its node buffer.
+// uint[0]: non-zero when some tile of this direction overflowed its node buffer; [1]: the
+// fragment pairs; from STATUS_TRANSPORT on, the transport measure's fixed-point sums (the
+// MEASURE_TRANSPORT variant of exchange.comp).
 #define BINDING_STATUS 9
 // Texel G-buffer, per texel: vec4(world position, world size of the texel).
 #define BINDING_TEXEL_POSITION 10
@@ -98,6 +100,16 @@
 #define PASS_ENVIRONMENT_MAP 4u
 // This accumulated direction belongs to the odd half (self-estimated error).
 #define PASS_ODD_HALF 8u
+// First status word of the transport sums, in TRANSPORT_SLOTS slots of TRANSPORT_SLOT_WORDS:
+// per channel R, G, B a low and a high word of the reflected light, then the same of the
+// receivers' lookups.
+#define STATUS_TRANSPORT 2
+#define TRANSPORT_SLOTS 64
+#define TRANSPORT_SLOT_WORDS 12
+#define STATUS_WORDS 770
+// The transport sums count in units of 2^-(fixed-point bits - this): headroom for lists this
+// many times deeper than one fragment per pixel.
+#define TRANSPORT_HEADROOM_BITS 16
 // Material flags (the w of a material's first vec4, as a float).
 #define MATERIAL_DOUBLE_SIDED 1u
 #define MATERIAL_TEXTURED_ALBEDO 2u

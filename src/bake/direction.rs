@@ -15,6 +15,7 @@ use super::resolve::ResolvePass;
 use super::resources::GpuBake;
 use super::settings::BakeSettings;
 use super::trace::Trace;
+use super::update::TransportSample;
 use crate::vk::shaders::shared;
 use crate::vk::{Context, TimestampPool};
 
@@ -36,6 +37,8 @@ pub struct DirectionWork<'a> {
     pub push: Push,
     /// Copy the traced texels' sums after the resolve (accumulated directions only).
     pub trace: Option<&'a Trace>,
+    /// Measure the transport ([`super::update::BurnIn`]).
+    pub measure_transport: bool,
 }
 
 /// What one direction took.
@@ -49,6 +52,8 @@ pub struct DirectionCounts {
     pub raster_ns: f64,
     pub exchange_ns: f64,
     pub resolve_ns: f64,
+    /// The measured transport (zero unless the push asked for it).
+    pub transport: TransportSample,
 }
 
 impl DirectionPasses {
@@ -99,6 +104,7 @@ impl DirectionPasses {
                 fragments: counts.fragments.iter().sum(),
                 pairs: counts.pairs,
                 retries,
+                transport: counts.transport,
                 ..Default::default()
             };
             self.read_timings(&slots, work.windows.len(), &mut result)?;
@@ -144,7 +150,8 @@ impl DirectionPasses {
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, 1 + 2 * slot);
                 }
-                self.exchange.record(commands, layout, &push);
+                self.exchange
+                    .record(commands, layout, &push, work.measure_transport);
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, 2 + 2 * slot);
                 }

@@ -15,9 +15,9 @@ use super::push::Push;
 use super::resources::GpuBake;
 use super::sampling::{directions, LineDistribution};
 use super::settings::BakeSettings;
-use super::stopping::{estimate_error, StopReason, StoppingRule};
+use super::stopping::{self, estimate_error, StopReason, StoppingRule};
 use super::trace::Trace;
-use super::update;
+use super::update::{self, BurnIn, BurnInCap, BurnInStep};
 use super::BakeStats;
 use crate::scene::Scene;
 use crate::vk::shaders::shared;
@@ -79,7 +79,7 @@ pub fn run(
     if !(radius > 0.0 && radius.is_finite()) {
         bail!("the scene's geometry has no extent (all vertices coincide)");
     }
-    let stopping = StoppingRule::new(
+    let rule = StoppingRule::new(
         settings.time_budget,
         settings.target_error,
         stats.direct_seconds,
@@ -88,6 +88,12 @@ pub fn run(
     let mut trace = Trace::new(ctx, &settings.trace_texels, gpu.scene.texel_count)?;
     let sampler = DirectionSampler::new(scene, settings, plan);
     let base_push = base_push(scene, gpu.scene.texel_count, fixed_point_bits);
+    // An asked burn-in still leaves one direction to accumulate.
+    let asked = settings
+        .burn_in
+        .map(|b| b.min(settings.directions.saturating_sub(1)));
+    let mut burn_in = BurnIn::new(settings.lookup_window, asked);
+    let mut noise = None;
 
     for index in 0..settings.directions {
         // Between directions, so a signal stops the loop where no work is half-done.
@@ -96,7 +102,12 @@ pub fn run(
             break;
         }
         let (direction, weight) = sampler.sample(index);
-        let accumulate = index >= plan.burn_in;
+        // At least half the directions, and half the time budget, are left to accumulate.
+        let cap = BurnInCap {
+            time: rule.half_budget_spent(),
+            directions: index >= settings.directions / 2,
+        };
+        let accumulate = burn_in.accumulates(index, cap);
         let windows = plan
             .windows
             .iter()
@@ -109,7 +120,9 @@ pub fn run(
             .collect::<Vec<_>>();
         let mut push = base_push;
         windows[0].0.apply(&mut push, weight);
-        push.environment[3] = update::decay_at(settings.lookup_window, index, plan.burn_in);
+        let start = burn_in.start().unwrap_or(u32::MAX);
+        push.environment[3] = update::decay_at(settings.lookup_window, index, start);
+        let measure = burn_in.measures(index);
         if accumulate {
             push.pass_info[1] |= shared::PASS_ACCUMULATE;
             if directions::in_odd_half(index as u64) {
@@ -120,37 +133,54 @@ pub fn run(
             windows,
             push,
             trace: accumulate.then_some(&trace),
+            measure_transport: measure,
         };
         let counts = passes.run(ctx, gpu, &work)?;
         stats.add_direction(&counts);
         if accumulate {
             trace.add(fixed_point_bits, weight)?;
         }
+        let last = index + 1 == settings.directions;
+        let sample = measure.then_some(counts.transport);
+        if burn_in.after(index, sample, accumulate, !last) == BurnInStep::Restart {
+            gpu.texels.clear_accumulation(&mut gpu.commands)?;
+            trace.restart();
+        }
         progress(index + 1, settings.directions);
         stats.directions = index + 1;
-        if index + 1 == settings.directions {
+        if last {
             break;
         }
-        if stopping.out_of_time() {
+        // A budget never ends the loop before something accumulated: past half of it the
+        // burn-in is cut, so the next direction does.
+        if rule.out_of_time() && burn_in.accumulated() > 0 {
             stats.stopped_by = StopReason::TimeBudget;
             break;
         }
-        let accumulated = (index + 1).saturating_sub(plan.burn_in);
-        if let Some(target) = stopping.error_check_due(accumulated) {
-            if self_estimate(ctx, gpu, direct)?.is_some_and(|e| e < target) {
+        if let Some(target) = rule.error_check_due(burn_in.accumulated()) {
+            noise = self_estimate(ctx, gpu, direct)?;
+            if noise.is_some_and(|n| stopping::total_error(n, burn_in.bias()) < target) {
                 stats.stopped_by = StopReason::TargetError;
                 break;
             }
         }
     }
-    stats.burn_in = plan.burn_in.min(stats.directions);
+    stats.burn_in = burn_in.start().unwrap_or(stats.directions);
+    stats.burn_in_wanted = burn_in.was_cut().then(|| burn_in.wanted()).flatten();
+    stats.burn_in_cut = burn_in.was_cut();
+    stats.transport = burn_in.transport();
     stats.tiles_per_side = passes.lists.tiling.tiles_per_side;
     stats.node_capacity = passes.lists.capacity;
     // One readback of the sums serves the final estimate, the trace and the output.
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
-    if stats.directions.saturating_sub(plan.burn_in) >= 2 {
-        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-        stats.estimated_rel_rmse = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
+    if burn_in.accumulated() >= 2 {
+        if stats.stopped_by != StopReason::TargetError {
+            let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+            noise = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
+        }
+        stats.estimated_noise = noise;
+        stats.estimated_bias = Some(burn_in.bias());
+        stats.estimated_rel_rmse = noise.map(|n| stopping::total_error(n, burn_in.bias()));
     }
     stats.traced = trace.finish(&accumulated);
     Ok(accumulated)

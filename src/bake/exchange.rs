@@ -13,27 +13,38 @@ use crate::gpu::workgroups_for;
 use crate::vk::shaders;
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
+/// The exchange, plain and measuring the transport the burn-in follows (a variant of the
+/// same stage: the measure's code slowed the plain exchange by 60 % on lavapipe even where
+/// it did not run).
 pub struct ExchangePass {
-    pipeline: ComputePipeline,
+    plain: ComputePipeline,
+    measuring: ComputePipeline,
 }
 
 impl ExchangePass {
     pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
         Ok(Self {
-            pipeline: ComputePipeline::new(
+            plain: ComputePipeline::new(ctx, layout, shaders::EXCHANGE_COMP, "radiance exchange")?,
+            measuring: ComputePipeline::new(
                 ctx,
                 layout,
-                shaders::EXCHANGE_COMP,
-                "radiance exchange",
+                shaders::EXCHANGE_COMP_MEASURE_TRANSPORT,
+                "radiance exchange (measuring transport)",
             )?,
         })
     }
 
     /// Records the exchange over the tile the raster just filled: waits for the raster's
-    /// list writes, dispatches one invocation per pixel of `push.tile`.
-    pub fn record(&self, commands: &Commands, layout: &BindingLayout, push: &Push) {
+    /// list writes, dispatches one invocation per pixel of `push.tile`; `measure`: with the
+    /// transport sums.
+    pub fn record(&self, commands: &Commands, layout: &BindingLayout, push: &Push, measure: bool) {
         commands.raster_to_compute();
         let pixels = push.tile[0] * push.tile[1];
-        commands.dispatch(&self.pipeline, layout, push.bytes(), workgroups_for(pixels));
+        let pipeline = if measure {
+            &self.measuring
+        } else {
+            &self.plain
+        };
+        commands.dispatch(pipeline, layout, push.bytes(), workgroups_for(pixels));
     }
 }

@@ -15,6 +15,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context as _, Result};
 
 use super::settings::BakeSettings;
+use super::update::TransportSample;
 use crate::vk::shaders::shared;
 use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
 
@@ -56,7 +57,8 @@ pub struct ListBuffers {
     pub heads: Buffer,
     nodes: Buffer,
     counters: Buffer,
-    /// uint[0]: overflow flag; uint[1]: fragment pairs exchanged (see `exchange.comp`).
+    /// uint[0]: overflow flag; uint[1]: fragment pairs exchanged; then the transport sums
+    /// (see `exchange.comp`).
     status: Buffer,
     pub capacity: u64,
     limit: u64,
@@ -71,6 +73,8 @@ pub struct ListCounts {
     pub pairs: u64,
     /// Whether some slot overflowed its node buffer.
     pub overflowed: bool,
+    /// The transport measure's sums, when the direction measured it.
+    pub transport: TransportSample,
 }
 
 impl ListBuffers {
@@ -97,7 +101,11 @@ impl ListBuffers {
             heads: Self::heads_for(ctx, tiling)?,
             nodes: Self::nodes(ctx, capacity)?,
             counters: Buffer::new(ctx, "list counters", BufferDesc::readback(counter_bytes))?,
-            status: Buffer::new(ctx, "bake status", BufferDesc::readback(16))?,
+            status: Buffer::new(
+                ctx,
+                "bake status",
+                BufferDesc::readback(4 * shared::STATUS_WORDS as u64),
+            )?,
             capacity,
             limit,
             tiling,
@@ -147,6 +155,7 @@ impl ListBuffers {
             pairs: status[1] as u64,
             overflowed,
             fragments,
+            transport: TransportSample::from_status(&status[shared::STATUS_TRANSPORT as usize..]),
         })
     }
 

@@ -75,7 +75,6 @@ pub fn bake(
     let gbuffer = texels::gbuffer(scene, settings.tessellation_cap);
     let mut stats = BakeStats {
         directions: settings.directions,
-        burn_in: plan.burn_in,
         tiles_per_side: 1,
         ..Default::default()
     };
@@ -203,7 +202,14 @@ impl TexelResults {
 #[derive(Clone, Debug, Default)]
 pub struct BakeStats {
     pub directions: u32,
+    /// Directions run before accumulation started (all of them when none accumulated).
     pub burn_in: u32,
+    /// Whether half the directions or half the time budget cut the burn-in short of its
+    /// bias target; then the burn-in the measured transport wanted, when known.
+    pub burn_in_cut: bool,
+    pub burn_in_wanted: Option<u32>,
+    /// The measured transport λ (reflected light gathered over lookups) the burn-in followed.
+    pub transport: Option<f64>,
     /// Fragments rasterized over all directions (each gathers once).
     pub fragments: u64,
     /// Pairs of successive fragments along bundle lines (the "rays" of the paper).
@@ -223,9 +229,12 @@ pub struct BakeStats {
     pub bundle_seconds: f64,
     /// What ended the direction loop.
     pub stopped_by: StopReason,
-    /// Self-estimated relative RMSE of the light maps' bundle part (from two half-bakes),
-    /// when at least two directions were accumulated.
+    /// Self-estimated relative RMSE of the light maps' bundle part, when at least two
+    /// directions were accumulated: the noise (two half-bakes) and the bias of bounces that
+    /// had not arrived (the burn-in model), in quadrature ([`stopping::total_error`]).
     pub estimated_rel_rmse: Option<f64>,
+    pub estimated_noise: Option<f64>,
+    pub estimated_bias: Option<f64>,
     pub direct: DirectStats,
     /// Per light map: covered texels no fragment reached, filled from their neighbours.
     pub filled_texels: Vec<usize>,
@@ -236,6 +245,34 @@ pub struct BakeStats {
 }
 
 impl BakeStats {
+    /// Why the bake is not converged, when it is not: its burn-in was cut short of the bias
+    /// target, or it stopped before the estimated error reached `target_error`.
+    pub fn not_converged(&self, target_error: Option<f64>) -> Option<String> {
+        let percent = |x: f64| format!("{:.2} %", 100.0 * x);
+        if self.burn_in_cut {
+            return Some(format!(
+                "not converged: the burn-in was cut at {} directions{} (measured transport {}); bounces that had not arrived bias it by about {}",
+                self.burn_in,
+                self.burn_in_wanted
+                    .map_or(String::new(), |w| format!(" of the {w} it needs")),
+                self.transport.map_or("n/a".into(), |t| format!("{t:.3}")),
+                self.estimated_bias.map_or("n/a".into(), percent),
+            ));
+        }
+        let target = target_error?;
+        if self.stopped_by == StopReason::TargetError
+            || self.estimated_rel_rmse.is_some_and(|e| e < target)
+        {
+            return None;
+        }
+        Some(format!(
+            "not converged: stopped by {} with the estimated error {} above the target {}",
+            self.stopped_by,
+            self.estimated_rel_rmse.map_or("n/a".into(), percent),
+            percent(target)
+        ))
+    }
+
     fn add_direction(&mut self, counts: &DirectionCounts) {
         self.fragments += counts.fragments;
         self.fragment_pairs += counts.pairs;

@@ -7,7 +7,6 @@ use anyhow::{bail, Result};
 
 use super::lights;
 use super::settings::BakeSettings;
-use super::update;
 use super::windows::{self, WindowPlan};
 use crate::scene::tessellation;
 use crate::scene::{AlphaMode, LightKind, Scene};
@@ -70,9 +69,6 @@ pub struct PlannedPass {
 #[derive(Clone, Debug)]
 pub struct BakePlan {
     pub passes: Vec<PlannedPass>,
-    pub burn_in: u32,
-    /// Burn-in the albedo would need, when more than half the directions (then capped).
-    pub burn_in_wanted: Option<u32>,
     /// Per material: whether the direct pass samples its emission (else bundles carry it).
     pub sampled_materials: Vec<bool>,
     /// The windows every direction rasterizes: the scene window, then focus windows.
@@ -122,7 +118,10 @@ impl BakePlan {
             pass: Pass::Bounces,
             runs: runs_bundles && max_albedo > 0.0,
             why: if runs_bundles && max_albedo > 0.0 {
-                format!("largest albedo {max_albedo:.3}")
+                match settings.burn_in {
+                    Some(n) => format!("largest albedo {max_albedo:.3}; burn-in {n} directions (--burn-in)"),
+                    None => format!("largest albedo {max_albedo:.3}; the burn-in follows the transport each direction measures"),
+                }
             } else if max_albedo > 0.0 {
                 "no bundles run".into()
             } else {
@@ -134,12 +133,6 @@ impl BakePlan {
             true => vec![WindowPlan::scene(scene)],
             false => Vec::new(),
         };
-        let (burn_in, burn_in_wanted) = update::plan_burn_in(
-            bounces.runs.then_some(max_albedo),
-            settings.lookup_window,
-            settings.directions,
-            settings.burn_in,
-        );
         let passes = vec![
             direct,
             punctual,
@@ -160,8 +153,6 @@ impl BakePlan {
         ];
         Self {
             passes,
-            burn_in,
-            burn_in_wanted,
             sampled_materials,
             windows,
         }

@@ -6,8 +6,10 @@
 //! their difference estimates the error of their mean (for independent halves of equal
 //! weight, Var(mean) = Var(half)/2 = Var(difference)/4). The RMS over texels that both
 //! halves reached, over the mean output (bundles + direct), is the relative RMSE of the
-//! bundles' part; the direct pass's own (fixed-sample) error is not in it, nor is the bias
-//! of bounces that have not arrived.
+//! bundles' noise; the direct pass's own (fixed-sample) error is not in it. The halves share
+//! their lookups, so they cannot see the bias of bounces that had not arrived: that part is
+//! the burn-in model's ([`super::update::BurnIn::bias`]), and the two add in quadrature
+//! ([`total_error`]), which is what `--target-error` stops on.
 
 use std::time::Instant;
 
@@ -71,12 +73,24 @@ impl StoppingRule {
             .is_some_and(|b| self.spent_before + self.started.elapsed().as_secs_f64() >= b)
     }
 
+    /// Whether half the time budget is spent (the burn-in gets no more than that).
+    pub fn half_budget_spent(&self) -> bool {
+        self.time_budget
+            .is_some_and(|b| self.spent_before + self.started.elapsed().as_secs_f64() >= 0.5 * b)
+    }
+
     /// The error to stop below, when it is due for a check after `accumulated` directions.
     pub fn error_check_due(&self, accumulated: u32) -> Option<f64> {
         self.target_error.filter(|_| {
             accumulated >= 2 * ERROR_CHECK_EVERY && accumulated % ERROR_CHECK_EVERY == 0
         })
     }
+}
+
+/// The whole estimated relative error: the replicates' noise and the bounce bias they cannot
+/// see, in quadrature.
+pub fn total_error(noise: f64, bias: f64) -> f64 {
+    noise.hypot(bias)
 }
 
 /// The self-estimated relative RMSE from the accumulated sums `all` and the odd half's

@@ -130,6 +130,15 @@ impl TexelBuffers {
         commands.submit_and_wait()
     }
 
+    /// Clears the output accumulators (when what they held turns out to be burn-in).
+    pub fn clear_accumulation(&self, commands: &mut Commands) -> Result<()> {
+        commands.begin()?;
+        for b in [&self.accum_sum, &self.accum_compensation, &self.accum_half] {
+            commands.fill(b, 0);
+        }
+        commands.submit_and_wait()
+    }
+
     /// Records the clear of this direction's sums.
     pub fn record_direction_reset(&self, commands: &Commands) {
         commands.fill(&self.direction_lo, 0);

@@ -81,6 +81,11 @@ impl Trace {
         Ok(())
     }
 
+    /// Forgets the samples added so far (the accumulators were cleared).
+    pub fn restart(&mut self) {
+        self.host.iter_mut().for_each(|h| *h = [0.0; 4]);
+    }
+
     /// The traced texels against the GPU's final accumulated sums `accumulated`.
     pub fn finish(&self, accumulated: &[[f64; 4]]) -> Vec<TracedTexel> {
         self.texels

@@ -8,8 +8,9 @@
 //! still missing after 1024 directions at ρ = 0.9, the bias of its eq. 1). We instead let
 //! lookups read an exponential moving average over the last ≈ W directions (`lookup_window`;
 //! the decay 1 − 1/W is applied in `glsl/resolve.comp`), which moves each bounce forward
-//! within W directions, and start the output accumulation after a burn-in long enough for
-//! the remaining bias to fall below 0.5 % ([`burn_in_for`]). After that the window grows
+//! within W directions, and start the output accumulation after a burn-in that follows the
+//! scene: long enough, at the transport each direction measures, for the light gathered to
+//! miss less than 0.5 % of its bounces ([`BurnIn`]). After that the window grows
 //! with the accumulated directions ([`lookup_window_at`]), which takes the short window's
 //! noise out of the lookups. The output itself is the plain mean over the accumulated
 //! directions.
@@ -19,45 +20,280 @@
 //! bit-identical light maps. [`fixed_point_bits`] picks the fraction bits per scene.
 
 use crate::scene::Scene;
+use crate::vk::shaders::shared;
 
-/// Relative bias left in the lookups when accumulation starts.
+/// Relative shortfall of bounced light in what a direction gathers when accumulation starts.
 pub const BURN_IN_TARGET_BIAS: f64 = 0.005;
 
 /// After the burn-in, the lookup window grows by this many directions per accumulated one.
 pub const LOOKUP_WINDOW_GROWTH: f32 = 0.125;
 
-/// Directions needed before the lookups' missing bounces fall below `BURN_IN_TARGET_BIAS`.
-///
-/// With lookups averaging over W directions, the error of a closed scene of albedo ρ shrinks
-/// by a factor (1 - (1-ρ)/W) per direction (a furnace has exactly this recurrence), so it
-/// takes W·ln(1/ε)/(1-ρ) directions to reach ε.
-pub fn burn_in_for(max_albedo: f32, window: f32) -> u32 {
-    if max_albedo <= 0.0 {
-        return 0;
+/// Directions of burn-in a scene of transport λ needs: the first direction whose gathered
+/// light is short of its bounces by at most `BURN_IN_TARGET_BIAS`, under lookups averaging
+/// over the last W directions. The recurrence is the furnace's, exactly (a closed scene of
+/// albedo λ): L_n = (1 − λ) + λ·y_{n−1}, y the EMA of L, converged value 1; its error
+/// shrinks by about 1 − (1 − λ)/W a direction, so this is ≈ W·ln(λ/ε)/(1 − λ). `None` past
+/// `limit` directions.
+pub fn burn_in_for(lambda: f64, window: f32, limit: u32) -> Option<u32> {
+    let decay = 1.0 - 1.0 / window.max(1.0) as f64;
+    let lambda = lambda.clamp(0.0, 0.9999);
+    let (mut sum, mut weight) = (0.0f64, 0.0f64);
+    for n in 0..=limit {
+        let y = if weight > 0.0 { sum / weight } else { 0.0 };
+        if lambda * (1.0 - y) <= BURN_IN_TARGET_BIAS {
+            return Some(n);
+        }
+        sum = sum * decay + (1.0 - lambda) + lambda * y;
+        weight = weight * decay + 1.0;
     }
-    let rho = (max_albedo as f64).min(0.999_999);
-    let per_direction = (1.0 - (1.0 - rho) / window.max(1.0) as f64).max(1e-12);
-    (BURN_IN_TARGET_BIAS.ln() / per_direction.ln()).ceil() as u32
+    None
 }
 
-/// The burn-in a bake runs, and the one it would have wanted when that was capped.
+/// One direction's measured transport (`glsl/exchange.comp` with `PASS_MEASURE_TRANSPORT`):
+/// per channel, the reflected light its receivers gathered (albedo × the source's lookup)
+/// and the receivers' own lookups, in the same fixed-point unit (their ratio is what counts).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TransportSample {
+    pub reflected: [f64; 3],
+    pub lookup: [f64; 3],
+}
+
+impl TransportSample {
+    /// From the status words from `STATUS_TRANSPORT` on: slots of `TRANSPORT_SLOT_WORDS`, each per
+    /// channel a low and a high word of the reflected sum, then of the lookup sum.
+    pub fn from_status(words: &[u32]) -> Self {
+        let mut sample = Self::default();
+        for slot in words.chunks_exact(shared::TRANSPORT_SLOT_WORDS as usize) {
+            let sum =
+                |k: usize| ((u64::from(slot[2 * k + 1]) << 32) + u64::from(slot[2 * k])) as f64;
+            for c in 0..3 {
+                sample.reflected[c] += sum(c);
+                sample.lookup[c] += sum(3 + c);
+            }
+        }
+        sample
+    }
+}
+
+/// Directions that accumulate on trust before the measured transport decides whether they
+/// were burn-in: one lookup window's worth, as a single direction's measure is too noisy
+/// where few texels are lit yet (a small lamp carried by bundles).
+pub const TRUST_DIRECTIONS: u32 = 8;
+
+/// Measured directions the transport is averaged over.
+pub const TRANSPORT_WINDOW: f64 = 16.0;
+
+/// The burn-in that follows the scene, and the bias of unconverged bounces it leaves.
 ///
-/// `bounce_albedo` is the largest albedo when bounces run (else no burn-in is needed);
-/// `asked` is `--burn-in`. Without it the burn-in is capped at half the directions, so at
-/// least half of them accumulate; it always leaves one direction to accumulate.
-pub fn plan_burn_in(
-    bounce_albedo: Option<f32>,
+/// Each direction measures the transport λ: the reflected light receivers gather over their
+/// own lookups (a furnace of albedo ρ gives ρ; a convex object, whose light cannot bounce,
+/// 0). The lookups' relative error then follows the furnace recurrence with ρ = λ (see
+/// [`burn_in_for`]), run here alongside the bake: L = (1 − λ) + λ·y, y the EMA of L with the
+/// bake's own decay, normalized so the converged y is 1. A direction gathers light whose
+/// bounce part is short by λ·(1 − y): accumulation starts once that is at most
+/// `BURN_IN_TARGET_BIAS`, and the output's remaining bias is the mean shortfall over the
+/// accumulated directions ([`BurnIn::bias`]).
+///
+/// The first [`TRUST_DIRECTIONS`] accumulate on trust (no lookup is read before the second,
+/// and one direction's measure is noisy): when they measure λ above the target, what they
+/// added is dropped ([`BurnInStep::Restart`]) and the burn-in goes on. So a scene that
+/// cannot bounce runs none.
+#[derive(Clone, Debug)]
+pub struct BurnIn {
     window: f32,
-    directions: u32,
     asked: Option<u32>,
-) -> (u32, Option<u32>) {
-    let wanted = bounce_albedo.map_or(0, |albedo| burn_in_for(albedo, window));
-    let cap = directions / 2;
-    let burn_in = asked
-        .unwrap_or(wanted.min(cap))
-        .min(directions.saturating_sub(1));
-    let capped = (asked.is_none() && wanted > cap).then_some(wanted);
-    (burn_in, capped)
+    transport: TransportSample,
+    /// The model: EMA sum and weight of L, and the directions not yet run through it
+    /// because no λ was known.
+    model_sum: f64,
+    model_weight: f64,
+    unmodelled: Vec<u32>,
+    /// First accumulated direction, once accumulation started.
+    start: Option<u32>,
+    /// Whether the start came from a cap (half the directions or the budget) rather than
+    /// from the bias falling below the target.
+    cut: bool,
+    /// Whether the directions on trust confirmed their start.
+    confirmed: bool,
+    shortfall_sum: f64,
+    accumulated: u32,
+}
+
+/// What ends a burn-in before its bias target: half the time budget is spent (`time`), or
+/// half the directions (`directions`, which an asked burn-in overrides).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BurnInCap {
+    pub time: bool,
+    pub directions: bool,
+}
+
+/// What the direction loop does after a direction ([`BurnIn::after`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BurnInStep {
+    Continue,
+    /// Drop what was accumulated: it was burn-in after all.
+    Restart,
+}
+
+impl BurnIn {
+    /// `asked`: `--burn-in`, which fixes the burn-in (the model still estimates the bias).
+    pub fn new(window: f32, asked: Option<u32>) -> Self {
+        Self {
+            window,
+            asked,
+            transport: TransportSample::default(),
+            model_sum: 0.0,
+            model_weight: 0.0,
+            unmodelled: Vec::new(),
+            start: None,
+            cut: false,
+            confirmed: false,
+            shortfall_sum: 0.0,
+            accumulated: 0,
+        }
+    }
+
+    /// The measured transport λ, when some receiver had a lookup; clamped below 1.
+    pub fn transport(&self) -> Option<f64> {
+        let t = &self.transport;
+        (0..3)
+            .filter(|&c| t.lookup[c] > 0.0)
+            .map(|c| t.reflected[c] / t.lookup[c])
+            .reduce(f64::max)
+            .map(|l| l.clamp(0.0, 0.9999))
+    }
+
+    /// The model's lookup value (1 = converged) before the next direction.
+    fn lookup(&self) -> f64 {
+        match self.model_weight > 0.0 {
+            true => self.model_sum / self.model_weight,
+            false => 0.0,
+        }
+    }
+
+    /// The bounce shortfall of light gathered now, relative to the converged value.
+    pub fn shortfall(&self) -> f64 {
+        self.transport().unwrap_or(0.0) * (1.0 - self.lookup()).max(0.0)
+    }
+
+    /// Before direction `index`: whether it accumulates. `cap`: what the burn-in may not run
+    /// past now.
+    pub fn accumulates(&mut self, index: u32, cap: BurnInCap) -> bool {
+        if self.start.is_some() {
+            return true;
+        }
+        let starts = match self.asked {
+            Some(asked) if index >= asked => true,
+            // An asked burn-in yields only to the time budget.
+            Some(_) => {
+                self.cut |= cap.time;
+                cap.time
+            }
+            None if index < TRUST_DIRECTIONS => true,
+            None if self.shortfall() <= BURN_IN_TARGET_BIAS => true,
+            None => {
+                self.cut |= cap.time || cap.directions;
+                cap.time || cap.directions
+            }
+        };
+        if starts {
+            self.start = Some(index);
+        }
+        starts
+    }
+
+    /// Whether direction `index` measures the transport: those accumulated on trust (from
+    /// the second on, the first with lookups to read), then every 4th through the burn-in
+    /// and every 16th after it. The measuring exchange costs up to twice the plain one on
+    /// lavapipe, and the transport changes slowly.
+    pub fn measures(&self, index: u32) -> bool {
+        match self.start {
+            _ if index < TRUST_DIRECTIONS => index >= 1,
+            None => index % 4 == 1,
+            Some(_) => index % 16 == 1,
+        }
+    }
+
+    /// After direction `index`, which measured `sample` (when it did) and did (or not)
+    /// accumulate;
+    /// `may_restart`: whether more directions follow (else a start on trust stands, cut).
+    pub fn after(
+        &mut self,
+        index: u32,
+        sample: Option<TransportSample>,
+        accumulated: bool,
+        may_restart: bool,
+    ) -> BurnInStep {
+        if let Some(sample) = sample {
+            let keep = 1.0 - 1.0 / TRANSPORT_WINDOW;
+            for c in 0..3 {
+                let t = &mut self.transport;
+                t.reflected[c] = t.reflected[c] * keep + sample.reflected[c];
+                t.lookup[c] = t.lookup[c] * keep + sample.lookup[c];
+            }
+        }
+        if accumulated {
+            // The shortfall of this direction's light, under the lookups it read.
+            self.shortfall_sum += self.shortfall();
+            self.accumulated += 1;
+        }
+        self.unmodelled.push(index);
+        if let Some(lambda) = self.transport() {
+            for i in std::mem::take(&mut self.unmodelled) {
+                let decay = decay_at(self.window, i, self.start.unwrap_or(u32::MAX)) as f64;
+                let gathered = (1.0 - lambda) + lambda * self.lookup();
+                self.model_sum = self.model_sum * decay + gathered;
+                self.model_weight = self.model_weight * decay + 1.0;
+            }
+        }
+        // The trusted start: direction 0 read no lookup, so it missed every bounce (λ of it).
+        let trusted =
+            self.asked.is_none() && self.start == Some(0) && index + 1 == TRUST_DIRECTIONS;
+        self.confirmed |= trusted && self.transport().unwrap_or(0.0) <= BURN_IN_TARGET_BIAS;
+        if trusted && self.transport().unwrap_or(0.0) > BURN_IN_TARGET_BIAS {
+            if !may_restart {
+                self.cut = true;
+                return BurnInStep::Continue;
+            }
+            self.start = None;
+            self.shortfall_sum = 0.0;
+            self.accumulated = 0;
+            return BurnInStep::Restart;
+        }
+        BurnInStep::Continue
+    }
+
+    /// Directions of burn-in, once accumulation started.
+    pub fn start(&self) -> Option<u32> {
+        self.start
+    }
+
+    /// Directions accumulated so far.
+    pub fn accumulated(&self) -> u32 {
+        self.accumulated
+    }
+
+    /// Whether a cap ended the burn-in before the bias reached its target (or the loop
+    /// ended before the directions on trust could confirm their start).
+    pub fn was_cut(&self) -> bool {
+        let unconfirmed = self.asked.is_none() && self.start == Some(0) && !self.confirmed;
+        self.cut || unconfirmed
+    }
+
+    /// The estimated relative bias of the accumulated output from bounces that had not
+    /// arrived: the mean shortfall over the accumulated directions.
+    pub fn bias(&self) -> f64 {
+        match self.accumulated {
+            0 => 0.0,
+            n => self.shortfall_sum / n as f64,
+        }
+    }
+
+    /// The burn-in the bias target needs at the measured transport (for the warning of a cut
+    /// burn-in); `None` when not known or beyond 10⁸ directions.
+    pub fn wanted(&self) -> Option<u32> {
+        burn_in_for(self.transport()?, self.window, 100_000_000)
+    }
 }
 
 /// Lookup window of direction `index`: W through the burn-in, then growing with the
@@ -143,18 +379,98 @@ mod tests {
     }
 
     #[test]
-    fn burn_in_brings_the_furnace_lookup_bias_below_target() {
-        for albedo in [0.5f32, 0.9, 0.99] {
+    fn burn_in_brings_the_furnace_shortfall_below_target() {
+        for albedo in [0.5f64, 0.9, 0.99] {
             for window in [1.0f32, 4.0, 8.0] {
-                let k = burn_in_for(albedo, window);
-                let err = furnace_lookup_error(albedo as f64, window as f64, k);
+                let k = burn_in_for(albedo, window, 1_000_000).unwrap();
+                // Direction k reads lookups of k directions; it gathers ρ·(error) too little.
+                let short = |n| albedo * furnace_lookup_error(albedo, window as f64, n);
                 assert!(
-                    err > 0.0 && err <= BURN_IN_TARGET_BIAS * 1.5,
-                    "albedo {albedo}, window {window}: burn-in {k} leaves {err:.4}"
+                    short(k) <= BURN_IN_TARGET_BIAS && short(k - 1) > BURN_IN_TARGET_BIAS,
+                    "albedo {albedo}, window {window}: burn-in {k} leaves {:.5}",
+                    short(k)
                 );
             }
         }
-        assert_eq!(burn_in_for(0.0, 8.0), 0);
+        assert_eq!(burn_in_for(0.0, 8.0, 10), Some(0));
+        assert_eq!(burn_in_for(0.9999, 8.0, 1000), None);
+        // The geometric rate alone gives ln(0.005/0.9) / ln(1 - 0.1/8) = 413; the EMA's weights
+        // start at 0, so its first directions weigh more and it gets there sooner.
+        assert_eq!(burn_in_for(0.9, 8.0, 10_000), Some(393));
+    }
+
+    /// Drives [`BurnIn`] with what the GPU measures in a furnace of albedo ρ (the lookups, and
+    /// ρ × the lookups reflected) through `directions`, `capped` from `cap` on; returns the
+    /// controller and the true mean shortfall of what accumulated.
+    fn furnace_bake(albedo: f64, directions: u32, cap: u32, asked: Option<u32>) -> (BurnIn, f64) {
+        let mut burn_in = BurnIn::new(8.0, asked);
+        let (mut sum, mut weight) = (0.0f64, 0.0f64);
+        let (mut shortfall, mut n) = (0.0f64, 0u32);
+        for index in 0..directions {
+            let capped = BurnInCap {
+                directions: index >= cap,
+                time: false,
+            };
+            let accumulate = burn_in.accumulates(index, capped);
+            let y = if weight > 0.0 { sum / weight } else { 0.0 };
+            let gathered = (1.0 - albedo) + albedo * y;
+            let decay = decay_at(8.0, index, burn_in.start().unwrap_or(u32::MAX)) as f64;
+            sum = sum * decay + gathered;
+            weight = weight * decay + 1.0;
+            if accumulate {
+                shortfall += 1.0 - gathered;
+                n += 1;
+            }
+            let sample = burn_in.measures(index).then_some(TransportSample {
+                reflected: [albedo * y; 3],
+                lookup: [y; 3],
+            });
+            if burn_in.after(index, sample, accumulate, true) == BurnInStep::Restart {
+                (shortfall, n) = (0.0, 0);
+            }
+        }
+        (burn_in, shortfall / n.max(1) as f64)
+    }
+
+    #[test]
+    fn a_scene_that_cannot_bounce_runs_no_burn_in() {
+        let (b, bias) = furnace_bake(0.0, 64, u32::MAX, None);
+        assert_eq!(
+            (b.start(), b.was_cut(), b.transport()),
+            (Some(0), false, Some(0.0))
+        );
+        assert_eq!((b.bias(), bias), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_furnace_runs_the_burn_in_its_albedo_needs_and_its_bias_is_known() {
+        for albedo in [0.5, 0.9, 0.99] {
+            let wanted = burn_in_for(albedo, 8.0, 1_000_000).unwrap();
+            let (b, bias) = furnace_bake(albedo, wanted + 500, u32::MAX, None);
+            assert_eq!(b.start(), Some(wanted), "albedo {albedo}");
+            assert!((b.transport().unwrap() - albedo).abs() < 1e-12);
+            assert!(!b.was_cut());
+            assert!(bias > 0.0 && bias <= BURN_IN_TARGET_BIAS);
+            assert!(
+                (b.bias() / bias - 1.0).abs() < 1e-9,
+                "{} vs {bias}",
+                b.bias()
+            );
+        }
+    }
+
+    #[test]
+    fn a_capped_burn_in_is_cut_and_says_its_bias() {
+        let (b, bias) = furnace_bake(0.99, 1000, 500, None);
+        assert_eq!(b.start(), Some(500));
+        assert!(b.was_cut());
+        assert_eq!(b.wanted(), burn_in_for(0.99, 8.0, 1_000_000));
+        // The furnace at 0.99 after 500 directions still misses about a third of its light.
+        assert!(bias > 0.1 && (b.bias() / bias - 1.0).abs() < 1e-9, "{bias}");
+        // An asked burn-in is kept as asked, and its bias still estimated.
+        let (b, bias) = furnace_bake(0.9, 300, u32::MAX, Some(100));
+        assert_eq!((b.start(), b.was_cut()), (Some(100), false));
+        assert!(bias > BURN_IN_TARGET_BIAS && (b.bias() / bias - 1.0).abs() < 1e-9);
     }
 
     /// The paper's running mean (window = n) is what the EMA replaces: measure its bias.
@@ -170,19 +486,6 @@ mod tests {
         let ema_bias = furnace_lookup_error(albedo, 8.0, 1024);
         assert!(paper_bias > 0.4, "running mean bias {paper_bias}");
         assert!(ema_bias < 1e-3, "EMA bias {ema_bias}");
-    }
-
-    #[test]
-    fn burn_in_is_capped_at_half_the_directions_unless_asked() {
-        let wanted = burn_in_for(0.9, 8.0);
-        // ln(0.005) / ln(1 - 0.1/8) = 421.2 (the first-order W·ln(200)/(1-ρ) gives 423.9).
-        assert_eq!(wanted, 422);
-        assert_eq!(plan_burn_in(Some(0.9), 8.0, 400, None), (200, Some(wanted)));
-        assert_eq!(plan_burn_in(Some(0.9), 8.0, 2000, None), (wanted, None));
-        assert_eq!(plan_burn_in(Some(0.9), 8.0, 400, Some(300)), (300, None));
-        // An asked burn-in still leaves one direction to accumulate.
-        assert_eq!(plan_burn_in(Some(0.9), 8.0, 10, Some(50)), (9, None));
-        assert_eq!(plan_burn_in(None, 8.0, 400, None), (0, None));
     }
 
     #[test]

@@ -66,9 +66,10 @@ pub struct BakeCommand {
 
 #[derive(clap::Args, Clone)]
 pub struct BakeArgs {
-    /// Bundle directions, burn-in included (typical 256-10000).
-    #[arg(long, default_value_t = defaults().directions)]
-    directions: u32,
+    /// Bundle directions, burn-in included (typical 256-10000) [default: 1024; with
+    /// --target-error, as many as it takes, up to 1048576, unless given].
+    #[arg(long)]
+    directions: Option<u32>,
     /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere).
     #[arg(long, default_value_t = defaults().bundle_res)]
     bundle_res: u32,
@@ -112,8 +113,9 @@ pub struct BakeArgs {
     /// keeps half the directions uniform and every weight <= 2).
     #[arg(long)]
     env_offset: Option<f32>,
-    /// Stop early once the self-estimated relative RMSE (two half-bakes) is below this
-    /// fraction, e.g. 0.02; --directions is then the most it runs.
+    /// Stop once the self-estimated relative error (noise from two half-bakes and the bias of
+    /// bounces not yet arrived) is below this fraction, e.g. 0.02; --time-budget (and
+    /// --directions, when given) cap it, and a bake stopped short says "not converged".
     #[arg(long)]
     target_error: Option<f64>,
     /// Stop the direction loop after this many seconds of bake time.
@@ -126,10 +128,16 @@ pub struct BakeArgs {
     lighting: LightingArgs,
 }
 
+/// Directions a `--target-error` bake runs at most when `--directions` is not given.
+const TARGET_ERROR_MAX_DIRECTIONS: u32 = 1 << 20;
+
 impl BakeArgs {
     fn settings(&self) -> BakeSettings {
         BakeSettings {
-            directions: self.directions,
+            directions: self.directions.unwrap_or(match self.target_error {
+                Some(_) => TARGET_ERROR_MAX_DIRECTIONS,
+                None => defaults().directions,
+            }),
             bundle_res: self.bundle_res,
             seed: self.seed,
             sampler: match self.sampler {
@@ -178,13 +186,8 @@ impl BakeCommand {
         let output = run_bake(&ctx, &scene, &settings)?;
         stop_if_interrupted(out_dir)?;
         require_accumulated(&output, &settings)?;
-        if let Some(wanted) = output.plan.burn_in_wanted {
-            eprintln!(
-                "warning: albedo {:.3} needs {wanted} burn-in directions for <0.5% bias; only {} of {} were used — raise --directions",
-                scene.max_albedo(),
-                output.stats.burn_in,
-                settings.directions
-            );
+        if let Some(why) = output.stats.not_converged(settings.target_error) {
+            eprintln!("warning: {why}; raise --time-budget or --directions");
         }
         let device = ctx.describe();
         let run = manifest::Run {
@@ -270,11 +273,10 @@ fn require_accumulated(
         return Ok(());
     }
     bail!(
-        "no direction was accumulated: the loop stopped by {} after {} of {} directions, all of them burn-in ({} planned); nothing written — raise --time-budget or --directions, or lower --burn-in",
+        "no direction was accumulated: the loop stopped by {} after {} of {} directions, all of them burn-in; nothing written — raise --time-budget or --directions, or lower --burn-in",
         s.stopped_by,
         s.directions,
         settings.directions,
-        output.plan.burn_in
     )
 }
 
@@ -312,11 +314,14 @@ fn print_summary(
         s.seconds,
         out_dir.display()
     );
+    let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
-        "  stopped by {}; self-estimated relative RMSE (bundles): {}",
+        "  stopped by {}; self-estimated relative RMSE (bundles): {} (noise {}, unconverged bounces {}; measured transport {})",
         s.stopped_by,
-        s.estimated_rel_rmse
-            .map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e))
+        percent(s.estimated_rel_rmse),
+        percent(s.estimated_noise),
+        percent(s.estimated_bias),
+        s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
     if s.direct.lights > 0 {
         println!(
