@@ -13,8 +13,39 @@
 
 layout(location = 0) in vec2 lightmap_uv;
 layout(location = 1) in vec2 uv0;
+// surface.glsl `bundle_depth`: x the depth, y its vertex rounding bound, both interpolated.
+layout(location = 2) in vec2 line_depth;
+
+// How far this fragment's depth may be from the surface's true depth along its line, in
+// depth units: what decides whether two fragments coincide (exchange.comp). It follows the
+// coordinates that produced the depth, not the scene's extent, so a box 1 cm above a 50 km
+// ground stays apart from it while two faces of one plane still tie:
+// - the vertex depths' rounding (`depth_error`, interpolated: inside the triangle that is
+//   the same convex combination that carries the vertex errors to the fragment);
+// - the interpolation's: rasterizers evaluate a varying as a plane, lavapipe as
+//   a0 + x dz/dx + y dz/dy from the framebuffer's origin, whose rounding scales with those
+//   terms (bounded here by the fragment's slope and pixel coordinates; a plane evaluated
+//   from a vertex or a tile corner is smaller).
+// DEPTH_TIE_ULPS unit roundoffs (2^-24) of their sum bound the roundings along each chain
+// (one per product and per addition). Under the box 1 cm above a 50 km ground
+// (tests/hard_cases.rs) the ground's tolerance is at most half the gap along any line (45°
+// elevation, diagonal azimuth, code round-up included): such a gap ties only on a ground
+// twice as large, where f32 depths of vertices 50 km away cannot tell it from a wall.
+const float DEPTH_TIE_ULPS = 4.0;
+
+// The tolerance as FRAGMENT_TOLERANCE_BITS: quarter powers of two from 2^-64, rounded up
+// (exchange.comp decodes them), so the stored tolerance is never smaller than computed and
+// at most 19 % larger. Smaller ones clamp up to 2^-64, far below any depth's own ulp.
+uint tolerance_code(float tolerance) {
+    float code = ceil(4.0 * (log2(max(tolerance, 1e-30)) + 64.0));
+    return uint(clamp(code, 0.0, float((1u << FRAGMENT_TOLERANCE_BITS) - 1u)));
+}
 
 void main() {
+    float depth = line_depth.x;
+    float depth_error = line_depth.y;
+    // Before any discard: derivatives need the whole quad.
+    vec2 slope = abs(vec2(dFdx(depth), dFdy(depth)));
     uint material = sp.draw.w & ~DRAW_DEPOSITS;
     if (cut_away(material, uv0, lightmap_uv)) {
         discard;
@@ -33,8 +64,11 @@ void main() {
     uint texel_index = sp.draw.x + texel.y * width + texel.x;
 
     uint next = atomicExchange(heads[pixel_index], slot);
-    // Depth along the bundle: gl_FragCoord.z, linear in world depth for an orthographic view.
+    float tolerance = DEPTH_TIE_ULPS * (1.0 / 16777216.0)
+        * (depth_error + abs(depth) + dot(slope, gl_FragCoord.xy));
+    // Depth along the bundle: the varying, linear in world depth for an orthographic view.
     uint flags = (material << FRAGMENT_MATERIAL_SHIFT) | (gl_FrontFacing ? FRAGMENT_FACES_CAMERA : 0u)
-        | ((sp.draw.w & DRAW_DEPOSITS) != 0u ? FRAGMENT_DEPOSITS : 0u);
-    nodes[slot] = uvec4(floatBitsToUint(gl_FragCoord.z), texel_index, flags, next);
+        | ((sp.draw.w & DRAW_DEPOSITS) != 0u ? FRAGMENT_DEPOSITS : 0u)
+        | (tolerance_code(tolerance) << FRAGMENT_TOLERANCE_SHIFT);
+    nodes[slot] = uvec4(floatBitsToUint(depth), texel_index, flags, next);
 }

@@ -20,13 +20,15 @@
 layout(local_size_x = WORKGROUP_SIZE) in;
 
 struct Fragment {
-    float depth;
+    float depth;     // relative to the window's depth centre, in units of its depth range
     uint texel;
-    uint flags; // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
+    uint flags;      // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
+    float tolerance; // how far `depth` may be from the surface's (glsl/bundle.frag)
 };
 
 Fragment unpack(uvec4 node) {
-    return Fragment(uintBitsToFloat(node.x), node.y, node.z);
+    uint code = (node.z >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
+    return Fragment(uintBitsToFloat(node.x), node.y, node.z, exp2(float(code) * 0.25 - 64.0));
 }
 
 bool faces_camera(Fragment f) {
@@ -43,9 +45,14 @@ bool before(Fragment a, Fragment b) {
     return a.flags < b.flags;
 }
 
-// Depths closer than this (in units of the bundle's depth range) are one surface: two
-// triangles rasterized on the same plane interpolate depths that differ by a few ulps.
-const float ZERO_THICKNESS_DEPTH = 1.0 / 1048576.0;
+// Two fragments whose depths are within both their tolerances may lie on one plane: two
+// triangles rasterized on the same plane interpolate depths that differ by a few ulps. Each
+// fragment's tolerance follows the magnitudes its depth was computed from (bundle.frag), not
+// the scene's extent: a fixed fraction of the depth range (2^-20 once) grew past a 1 cm gap
+// under a box on a 10 km ground, which then swapped with the ground and gathered from below.
+bool coincide(Fragment a, Fragment b) {
+    return abs(a.depth - b.depth) <= a.tolerance + b.tolerance;
+}
 
 // Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
 // grazes a room's concave edge also meets an away-facing and then a camera-facing fragment
@@ -179,7 +186,7 @@ void main() {
         for (uint i = 1u; i < n; ++i) {
             uint j = i;
             while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
-                    && sorted[j].depth - sorted[j - 1u].depth <= ZERO_THICKNESS_DEPTH
+                    && coincide(sorted[j], sorted[j - 1u])
                     && back_to_back(sorted[j], sorted[j - 1u])) {
                 Fragment t = sorted[j];
                 sorted[j] = sorted[j - 1u];

@@ -13,6 +13,9 @@
 
 layout(location = 0) in vec2 lightmap_uv;
 layout(location = 1) in vec2 uv0;
+// The shared vertex stages' bundle depth (surface.glsl `bundle_depth`), meaningless under a
+// camera; see main for why it is read at all.
+layout(location = 2) in vec2 line_depth;
 
 vec3 lightmap_lookup(vec2 uv) {
     uint first = sp.draw.x;
@@ -34,6 +37,13 @@ void main() {
     uint index = pixel.y * width + pixel.x;
     uint depth = floatBitsToUint(gl_FragCoord.z);
     uint material = sp.draw.w & ~DRAW_DEPOSITS;
+    // Never true (y is a sum of magnitudes). Reading it keeps the shared stages' location 2
+    // consumed: the optimizer drops unread inputs, and the validation layer then warns
+    // about the unconsumed output on every preview pipeline. An engine's own fragment stage
+    // may leave it unread (that warning is about performance only).
+    if (line_depth.y < 0.0) {
+        discard;
+    }
     // Cut-away parts of alpha-masked materials are not there (both passes agree).
     if (cut_away(material, uv0, lightmap_uv)) {
         discard;

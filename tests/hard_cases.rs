@@ -241,7 +241,9 @@ fn grazing_sliver_plane_sees_the_whole_sky() {
 /// A zero-thickness wall: two rooms (1 m cubes, seen from inside) share the plane x = 0,
 /// where each room's wall is its own quad, back to back and exactly coincident. Room A has
 /// an emissive ceiling (carried by the bundles) and a point light (the direct pass); room B
-/// has no light and no path to A, so its light map should be black.
+/// has no light and no path to A, so its light map should be black. Baked at the origin and
+/// again 10 km out along x and z, where the vertex coordinates, and so the depths' rounding
+/// and the exchange's tie tolerance, are 10⁴ times larger than the rooms' own size.
 ///
 /// Bounds: B's mean below 1e-4 of A's mean, and every texel of B below 2e-3 of it. Not zero:
 /// a bundle line that passes exactly through an edge where both rooms' faces meet (the
@@ -250,6 +252,8 @@ fn grazing_sliver_plane_sees_the_whole_sky() {
 /// about 1e-3 of a texel's value. Before the wall fix the dark room's mean was 8.4 % of the
 /// lit room's; with black walls, the point light alone lit the dark texels next to the wall
 /// to 0.84 through the shadow maps, against a lit-room mean of 1.53.
+/// Measured (512 directions, 128², lavapipe): the dark room's mean 5.0e-6 and brightest
+/// texel 3.1e-4 of the lit mean at the origin, 0 and 0 at 10 km.
 #[test]
 fn zero_thickness_wall_does_not_leak() {
     use bundlebake::scene::builder::{
@@ -262,60 +266,69 @@ fn zero_thickness_wall_does_not_leak() {
             .map(reverse_quad)
             .collect()
     };
-    // box_faces order: +x, -x, +y, -y, +z, -z. A's +x wall and B's -x wall lie on x = 0.
-    let mut a = room(-0.5);
-    let ceiling = a.remove(2);
-    let b = room(0.5);
-    let mut s = SceneBuilder::new();
-    let grey = s.material(MaterialDesc::diffuse("grey", [0.7; 3]));
-    let light = s.material(MaterialDesc::emissive("ceiling", [0.7; 3], [2.0; 3]));
-    let g = chart_quads(&[a, vec![ceiling], b], 64, library::GUTTER_TEXELS).unwrap();
-    let meshes = [
-        s.mesh(g[0].to_mesh("room_a", grey)),
-        s.mesh(g[1].to_mesh("ceiling_a", light)),
-        s.mesh(g[2].to_mesh("room_b", grey)),
-    ];
-    s.node(NodeDesc::new("room_a", Some(meshes[0])).with_lightmap("lit", 64));
-    s.node(NodeDesc::new("ceiling_a", Some(meshes[1])).with_lightmap("lit", 64));
-    s.node(NodeDesc::new("room_b", Some(meshes[2])).with_lightmap("dark", 64));
-    s.light(
-        LightDesc::point("lamp", [1.0; 3], 2.0),
-        NodeDesc {
-            translation: [-0.5, 0.6, 0.5],
-            ..NodeDesc::new("lamp", None)
-        },
-    );
-    let scene = common::scene(&s, "zero_thickness_wall");
-    let out = common::bake_checked(&scene, &common::small(512, 128));
-    let covered = |name: &str| -> Vec<f32> {
-        let index = scene.lightmaps.iter().position(|l| l.name == name).unwrap();
-        out.lightmaps[index]
-            .rgba
-            .chunks_exact(4)
-            .filter(|t| t[3] > 0.0)
-            .map(|t| t[0])
-            .collect()
-    };
-    let (lit, dark) = (covered("lit"), covered("dark"));
-    let lit_mean = lit.iter().sum::<f32>() / lit.len() as f32;
-    let dark_max = dark.iter().copied().fold(0.0f32, f32::max);
-    let dark_mean = dark.iter().sum::<f32>() / dark.len() as f32;
-    eprintln!(
-        "zero-thickness wall: lit room mean {lit_mean:.4}; dark room {} texels, mean {:.2e} and brightest {:.2e} of the lit mean",
-        dark.len(),
-        dark_mean / lit_mean,
-        dark_max / lit_mean
-    );
-    assert!(lit_mean > 1.0, "the lit room is dark: {lit_mean}");
-    assert!(dark.iter().all(|v| v.is_finite()));
-    assert!(
-        dark_mean <= 1e-4 * lit_mean,
-        "light leaks through the wall: the dark room's mean is {dark_mean}, the lit room's {lit_mean}"
-    );
-    assert!(
-        dark_max <= 2e-3 * lit_mean,
-        "light leaks through the wall: a dark-room texel reads {dark_max}, the lit room's mean is {lit_mean}"
-    );
+    for offset in [[0.0f32; 3], [10_000.0, 0.0, 10_000.0]] {
+        // box_faces order: +x, -x, +y, -y, +z, -z. A's +x wall and B's -x wall lie on x = 0.
+        let mut a = room(-0.5);
+        let ceiling = a.remove(2);
+        let b = room(0.5);
+        let mut s = SceneBuilder::new();
+        let grey = s.material(MaterialDesc::diffuse("grey", [0.7; 3]));
+        let light = s.material(MaterialDesc::emissive("ceiling", [0.7; 3], [2.0; 3]));
+        let g = chart_quads(&[a, vec![ceiling], b], 64, library::GUTTER_TEXELS).unwrap();
+        let meshes = [
+            s.mesh(g[0].to_mesh("room_a", grey)),
+            s.mesh(g[1].to_mesh("ceiling_a", light)),
+            s.mesh(g[2].to_mesh("room_b", grey)),
+        ];
+        let at = |name: &str, mesh: Option<usize>| NodeDesc {
+            translation: offset,
+            ..NodeDesc::new(name, mesh)
+        };
+        s.node(at("room_a", Some(meshes[0])).with_lightmap("lit", 64));
+        s.node(at("ceiling_a", Some(meshes[1])).with_lightmap("lit", 64));
+        s.node(at("room_b", Some(meshes[2])).with_lightmap("dark", 64));
+        s.light(
+            LightDesc::point("lamp", [1.0; 3], 2.0),
+            NodeDesc {
+                translation: (Vec3::from(offset) + Vec3::new(-0.5, 0.6, 0.5)).to_array(),
+                ..NodeDesc::new("lamp", None)
+            },
+        );
+        let scene = common::scene(&s, "zero_thickness_wall");
+        let out = common::bake_checked(&scene, &common::small(512, 128));
+        let covered = |name: &str| -> Vec<f32> {
+            let index = scene.lightmaps.iter().position(|l| l.name == name).unwrap();
+            out.lightmaps[index]
+                .rgba
+                .chunks_exact(4)
+                .filter(|t| t[3] > 0.0)
+                .map(|t| t[0])
+                .collect()
+        };
+        let (lit, dark) = (covered("lit"), covered("dark"));
+        let lit_mean = lit.iter().sum::<f32>() / lit.len() as f32;
+        let dark_max = dark.iter().copied().fold(0.0f32, f32::max);
+        let dark_mean = dark.iter().sum::<f32>() / dark.len() as f32;
+        eprintln!(
+            "zero-thickness wall at {offset:?}: lit room mean {lit_mean:.4}; dark room {} texels, mean {:.2e} and brightest {:.2e} of the lit mean",
+            dark.len(),
+            dark_mean / lit_mean,
+            dark_max / lit_mean
+        );
+        assert!(
+            lit_mean > 1.0,
+            "the lit room is dark at {offset:?}: {lit_mean}"
+        );
+        assert!(dark.iter().all(|v| v.is_finite()));
+        assert!(
+            dark_mean <= 1e-4 * lit_mean,
+            "light leaks through the wall at {offset:?}: the dark room's mean is {dark_mean}, the lit room's {lit_mean}"
+        );
+        assert!(
+            dark_max <= 2e-3 * lit_mean,
+            "light leaks through the wall at {offset:?}: a dark-room texel reads {dark_max}, the lit room's mean is {lit_mean}"
+        );
+    }
 }
 
 /// The box's texels (light map 1) by face: the top's, the four sides', the bottom's values.
@@ -346,22 +359,26 @@ fn rms_from(values: &[f32], expected: f64) -> f64 {
     common::relative_rmse(values.iter().map(|&v| (v as f64, expected)))
 }
 
-/// Huge extents: the 1 m box over a 1 km black ground, under a white sky. With one window
-/// over the scene, a bundle pixel at 128² is 11 m wide and the box's texels (0.125 m) go
-/// without fragments in most directions; the plan gives the box a focus window of 0.0625 m
-/// pixels. Analytic values: the top sees only sky (E/π = 1), each side sky above the horizon
-/// and black ground below (0.5; the ground ends 500 m out, which adds 0.0005), the bottom
-/// only ground (0). The reference, "the box alone on a small plane": the same box over a
-/// 4 m black square under a map that is 1 above the horizon and black below, so past the
-/// square's edge it sees what the vast ground shows, baked with one 256² window.
-/// Bounds: 5 % relative RMS on top and sides against both, bottom below 0.005.
+/// Huge extents: the 1 m box 1 cm over a 1, 10 and 50 km black ground, under a white sky.
+/// With one window over the scene, a bundle pixel at 128² is 11 m wide at 1 km and the box's
+/// texels (0.125 m) go without fragments in most directions; the plan gives the box a focus
+/// window of 0.0625 m pixels. Analytic values: the top sees only sky (E/π = 1), each side sky
+/// above the horizon and black ground below (0.5; the ground ends 500 m out at 1 km, which
+/// adds 0.0005, less further out), the bottom only ground (0). The reference, "the box alone
+/// on a small plane": the same box over a 4 m black square under a map that is 1 above the
+/// horizon and black below, so past the square's edge it sees what the vast ground shows,
+/// baked with one 256² window.
+/// Bounds: 5 % relative RMS on top and sides against both, bottom below 0.005 at every
+/// size. The bottom is the test of the exchange's tie tolerance: at 10 km the old one (2⁻²⁰
+/// of the depth range) exceeded the 1 cm gap and the bottom read up to 0.26, at 50 km 0.50.
+/// Measured (lavapipe, 512 directions, 128²; the 256² reference at 512 too): at 1, 10 and
+/// 50 km the sides' relative RMS is 1.76 %, 1.75 %, 1.75 % against analytic and 1.96 %,
+/// 1.91 %, 1.91 % against the small plane, the top's below 0.01 %, and the bottom's worst
+/// texel 0 at all three (before the fix 0, 0.253, 0.494). At 1024 directions the sides read
+/// 1.3 %; 512 keeps a factor 2.5 below the 5 % bound at half the time.
 #[test]
 fn huge_ground_keeps_a_small_box_accurate() {
-    let huge = {
-        let mut s = library::box_over_ground(1000.0, 0.0, 0.01);
-        s.environment([1.0; 3]);
-        common::scene(&s, "huge_ground")
-    };
+    let directions = 512;
     let small = common::scene_with_map(
         library::box_over_ground(4.0, 0.0, 0.01),
         "small_ground",
@@ -374,70 +391,83 @@ fn huge_ground_keeps_a_small_box_accurate() {
             }
         },
     );
-    let focused = common::bake_checked(&huge, &common::small(1024, 128));
-    let unfocused = common::bake_checked(
-        &huge,
-        &BakeSettings {
-            focus_windows: false,
-            ..common::small(1024, 128)
-        },
-    );
-    let reference = common::bake_checked(&small, &common::small(1024, 256));
-    let focus = focused
-        .plan
-        .passes
-        .iter()
-        .find(|p| p.pass == bundlebake::bake::Pass::FocusWindows)
-        .unwrap();
-    assert!(focus.runs, "no focus window: {}", focus.why);
+    let reference = common::bake_checked(&small, &common::small(directions, 256));
     assert!(!reference.plan.runs(bundlebake::bake::Pass::FocusWindows));
-
-    let [top, sides, bottom] = box_faces_of(&huge, &focused);
     let [ref_top, ref_sides, _] = box_faces_of(&small, &reference);
-    let [bad_top, bad_sides, _] = box_faces_of(&huge, &unfocused);
     let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
     // Texel by texel against the small-plane bake (both light maps have the same layout).
     let against_reference = |a: &[f32], b: &[f32]| -> f64 {
         common::relative_rmse(a.iter().zip(b).map(|(&x, &y)| (x as f64, y as f64)))
     };
-    let box_map =
-        common::Comparison::reference(&focused.lightmaps, &reference.lightmaps).only_maps(&[1]);
-    let analytic = [rms_from(&top, 1.0), rms_from(&sides, 0.5005)];
-    let referenced = [
-        against_reference(&top, &ref_top),
-        against_reference(&sides, &ref_sides),
-    ];
-    let unfocused_rms = [rms_from(&bad_top, 1.0), rms_from(&bad_sides, 0.5005)];
-    let bottom_worst = bottom.iter().copied().fold(0.0f32, f32::max);
-    eprintln!(
-        "box over a 1 km ground ({}): top mean {:.4}, sides mean {:.4} (reference {:.4} / {:.4}); relative RMS top/sides against analytic {:.4}/{:.4}, against the 4 m plane {:.4}/{:.4}; without the focus window {:.4}/{:.4}; bottom worst {bottom_worst:.4}",
-        focus.why,
-        mean(&top),
-        mean(&sides),
-        mean(&ref_top),
-        mean(&ref_sides),
-        analytic[0],
-        analytic[1],
-        referenced[0],
-        referenced[1],
-        unfocused_rms[0],
-        unfocused_rms[1],
-    );
-    assert!(top.len() > 30 && sides.len() > 120 && bottom.len() > 30);
-    assert_eq!((top.len(), sides.len()), (ref_top.len(), ref_sides.len()));
-    for (what, rms) in [
-        ("top against analytic", analytic[0]),
-        ("sides against analytic", analytic[1]),
-        ("top against the small plane", referenced[0]),
-        ("sides against the small plane", referenced[1]),
-    ] {
-        box_map.check(rms < 0.05, format!("{what}: relative RMS {rms}"));
+    // Every size is baked and printed before any bound is checked, so one run measures all
+    // three; the images written are those of the first size that fails.
+    let mut failures = Vec::new();
+    let mut first_failed = None;
+    for ground in [1000.0f32, 10_000.0, 50_000.0] {
+        let huge = {
+            let mut s = library::box_over_ground(ground, 0.0, 0.01);
+            s.environment([1.0; 3]);
+            common::scene(&s, &format!("huge_ground_{ground}"))
+        };
+        let focused = common::bake_checked(&huge, &common::small(directions, 128));
+        let focus = focused
+            .plan
+            .passes
+            .iter()
+            .find(|p| p.pass == bundlebake::bake::Pass::FocusWindows)
+            .unwrap();
+        assert!(focus.runs, "no focus window at {ground} m: {}", focus.why);
+
+        let [top, sides, bottom] = box_faces_of(&huge, &focused);
+        // The ground's far edge, seen from the box, adds a sliver of sky below the horizon.
+        let side_expected = 0.5 + 0.5 / ground as f64;
+        let analytic = [rms_from(&top, 1.0), rms_from(&sides, side_expected)];
+        let referenced = [
+            against_reference(&top, &ref_top),
+            against_reference(&sides, &ref_sides),
+        ];
+        let bottom_worst = bottom.iter().copied().fold(0.0f32, f32::max);
+        eprintln!(
+            "box over a {ground} m ground ({}): top mean {:.4}, sides mean {:.4} (reference {:.4} / {:.4}); relative RMS top/sides against analytic {:.4}/{:.4}, against the 4 m plane {:.4}/{:.4}; bottom worst {bottom_worst:.4}",
+            focus.why,
+            mean(&top),
+            mean(&sides),
+            mean(&ref_top),
+            mean(&ref_sides),
+            analytic[0],
+            analytic[1],
+            referenced[0],
+            referenced[1],
+        );
+        assert!(top.len() > 30 && sides.len() > 120 && bottom.len() > 30);
+        assert_eq!((top.len(), sides.len()), (ref_top.len(), ref_sides.len()));
+        assert!(focused
+            .lightmaps
+            .iter()
+            .all(|l| l.rgba.iter().all(|v| v.is_finite())));
+        let failed_before = failures.len();
+        for (what, rms) in [
+            ("top against analytic", analytic[0]),
+            ("sides against analytic", analytic[1]),
+            ("top against the small plane", referenced[0]),
+            ("sides against the small plane", referenced[1]),
+        ] {
+            if rms >= 0.05 {
+                failures.push(format!("{ground} m, {what}: relative RMS {rms}"));
+            }
+        }
+        if bottom_worst >= 0.005 {
+            failures.push(format!("{ground} m: bottom reads {bottom_worst}"));
+        }
+        if failures.len() > failed_before && first_failed.is_none() {
+            first_failed = Some(focused);
+        }
     }
-    box_map.check(bottom_worst < 0.005, format!("bottom reads {bottom_worst}"));
-    assert!(focused
-        .lightmaps
-        .iter()
-        .all(|l| l.rgba.iter().all(|v| v.is_finite())));
+    if let Some(focused) = first_failed {
+        common::Comparison::reference(&focused.lightmaps, &reference.lightmaps)
+            .only_maps(&[1])
+            .check(false, failures.join("; "));
+    }
 }
 
 /// Long bakes: 10⁵ directions over a plane under a sky with a bright sun, importance

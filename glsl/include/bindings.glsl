@@ -86,10 +86,14 @@
 // SurfacePush.draw.w of the bundle raster: the material in the low bits, and this bit when
 // the draw's fragments deposit in the window being rasterized (see src/bake/windows.rs).
 #define DRAW_DEPOSITS 0x80000000u
-// Fragment flags of the bundle lists: faces the camera, deposits, material above.
+// Fragment flags of the bundle lists: faces the camera, deposits, the depth's tie tolerance
+// (FRAGMENT_TOLERANCE_BITS wide; glsl/bundle.frag encodes it, exchange.comp decodes it),
+// material above: at most 2^(32 - FRAGMENT_MATERIAL_SHIFT) materials (checked on upload).
 #define FRAGMENT_FACES_CAMERA 1u
 #define FRAGMENT_DEPOSITS 2u
-#define FRAGMENT_MATERIAL_SHIFT 2
+#define FRAGMENT_TOLERANCE_SHIFT 2
+#define FRAGMENT_TOLERANCE_BITS 8
+#define FRAGMENT_MATERIAL_SHIFT 10
 // Flags of the exchange and resolve passes (Push.pass_info.y, bake.glsl; set per direction
 // by src/bake/direction.rs). Add this direction to the output accumulators (after the
 // burn-in):

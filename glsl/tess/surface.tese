@@ -2,7 +2,8 @@
 // Tessellation evaluation stage shared by the bake and the runtime preview: evaluates the
 // material's surface (flat, Phong or PN, displaced) and projects it with sp.view_projection,
 // which is the bundle's orthographic window in the bake and the camera in the preview.
-// Outputs the light-map UV (location 0) and TEXCOORD_0 (location 1, for cut-outs), the
+// Outputs the light-map UV (location 0), TEXCOORD_0 (location 1, for cut-outs) and the bundle
+// depth with its rounding bound (location 2, surface.glsl `bundle_depth`), the
 // interface of the plain vertex stage (glsl/surface.vert); an engine's copy would add its own varyings (the evaluated normal is
 // at hand in `normal`).
 #include "surface.glsl"
@@ -21,6 +22,7 @@ layout(location = 3) in vec2 in_uv0[];
 
 layout(location = 0) out vec2 out_lightmap_uv;
 layout(location = 1) out vec2 out_uv0;
+layout(location = 2) out vec2 out_bundle_depth;
 
 void main() {
     vec3 b = gl_TessCoord;
@@ -33,4 +35,5 @@ void main() {
     out_uv0 = b.x * uv0[0] + b.y * uv0[1] + b.z * uv0[2];
     out_lightmap_uv = b.x * in_lightmap_uv[0] + b.y * in_lightmap_uv[1] + b.z * in_lightmap_uv[2];
     gl_Position = sp.view_projection * vec4(position, 1.0);
+    bundle_depth(position, out_bundle_depth.x, out_bundle_depth.y);
 }

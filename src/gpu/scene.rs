@@ -91,6 +91,15 @@ impl GpuScene {
             );
         }
 
+        // Bundle fragments keep their material above the flag and tie-tolerance bits.
+        let max_materials = 1u64 << (32 - shared::FRAGMENT_MATERIAL_SHIFT);
+        if scene.materials.len() as u64 > max_materials {
+            bail!(
+                "the scene has {} materials, more than the {max_materials} a bundle fragment can name",
+                scene.materials.len()
+            );
+        }
+
         let mut vertices: Vec<f32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
