@@ -67,6 +67,23 @@ bool back_to_back(Fragment a, Fragment b) {
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
 }
 
+// `neighbour` is a copy of `receiver`'s surface along the line (a duplicated face, a decal):
+// same facing, coincident, and (where both have texels) the same normal; the same angle test
+// as `back_to_back`, so that a line grazing a concave edge between two faces that both look
+// at the camera keeps them apart. The receiver then looks past it: whichever of the twins
+// sorts behind would otherwise gather from its twin's back side, nothing (21 % of the
+// energy of an albedo-0.5 furnace with one doubled wall), where it should receive what the
+// front one does.
+bool twins(Fragment receiver, Fragment neighbour) {
+    if (faces_camera(receiver) != faces_camera(neighbour) || !coincide(receiver, neighbour)) {
+        return false;
+    }
+    if (receiver.texel == NO_TEXEL || neighbour.texel == NO_TEXEL) {
+        return true;
+    }
+    return dot(texel_normal[receiver.texel].xyz, texel_normal[neighbour.texel].xyz) > 0.9;
+}
+
 // E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
 // pass's light-sampled part (zero when no direct pass ran).
 vec3 irradiance_estimate(uint texel) {
@@ -194,12 +211,21 @@ void main() {
                 j--;
             }
         }
+        // Each fragment gathers from the nearest fragment on its side that is not a twin.
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
             if (faces_camera(f)) {
-                gather(f, i > 0u, sorted[max(i, 1u) - 1u], sky);
+                uint k = i; // the neighbour is sorted[k - 1]
+                while (k > 0u && twins(f, sorted[k - 1u])) {
+                    k--;
+                }
+                gather(f, k > 0u, sorted[max(k, 1u) - 1u], sky);
             } else {
-                gather(f, i + 1u < n, sorted[min(i + 1u, n - 1u)], sky);
+                uint k = i + 1u;
+                while (k < n && twins(f, sorted[k])) {
+                    k++;
+                }
+                gather(f, k < n, sorted[min(k, n - 1u)], sky);
             }
         }
         if (n > 1u) {
@@ -208,8 +234,9 @@ void main() {
         return;
     }
 
-    // Deep list: for each fragment, find its neighbour by scanning the whole list. Only
-    // exactly equal depths get the zero-thickness order here (through `before`).
+    // Deep list: for each fragment, find its neighbour by scanning the whole list, passing
+    // over its twins as the sorted walk does. Only exactly equal depths get the
+    // zero-thickness order here (through `before`).
     uint count = 0u;
     for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
         Fragment f = unpack(nodes[a]);
@@ -220,7 +247,7 @@ void main() {
             if (b == a) continue;
             Fragment g = unpack(nodes[b]);
             bool candidate = toward_camera ? before(g, f) : before(f, g);
-            if (!candidate) continue;
+            if (!candidate || twins(f, g)) continue;
             bool closer = toward_camera ? before(best, g) : before(g, best);
             if (!found || closer) {
                 best = g;

@@ -85,18 +85,16 @@ fn furnace_albedo_099_reaches_one_hundred() {
 /// an albedo-0.5 furnace (emission 1, same material, its own light map) creates no energy:
 /// no texel above the furnace value E/π = 2 (3 % allowed for noise), no NaN.
 ///
-/// Energy is lost instead, by an amount we can derive. The two coincident squares (the +x
-/// wall and its twin) are one surface to every line, and which of them is in front along a
-/// line comes down to ulp-level depth differences (or, at equal depth, the texel order), so
-/// each is in front on about half the lines. In front, it gathers from the five other walls;
-/// behind, from the back of its twin, which gives nothing. With face-averaged form factors
-/// (a face of a cube sees each other face with F ≈ 0.2; the twins see only the other five)
-/// and radiance L = 1 + 0.5·E/π, the pair's E/π is p = ½(1 + 0.5e) and the other walls'
-/// e = 0.2(1 + 0.5p) + 0.8(1 + 0.5e): e = 1.05/0.575 = 1.8261, p = 0.9565 (mean over all
-/// texels 1.578). Measured (512 directions, 128² bundles, lavapipe): other walls 1.8230, the
-/// +x wall 0.9536, the twin 0.9474 (mean 1.5737). Tolerances: 1 % on the other walls, 2 % on
-/// each twin (the front/behind split is not exactly even: the two differ by 0.7 %); about
-/// twice the measured deviations (0.17 %, 0.95 %).
+/// Nor is energy lost: the two coincident squares (the +x wall and its twin) are one surface
+/// to every line, and which of them sorts in front along a line comes down to ulp-level
+/// depth differences (or, at equal depth, the texel order). The one behind looks past its
+/// twin (exchange.comp `twins`) and gathers what the front one does, so every texel, the
+/// twins' too, has the furnace value E/π = 1 / (1 - 0.5) = 2. Before that, the one behind
+/// gathered from its twin's back (nothing): the pair read 0.95 and the furnace's mean 1.57.
+/// Bounds: the mean of the other walls, of the +x wall and of the twin each within 1 % of 2.
+/// Measured (512 directions, 128² bundles, lavapipe): 1.9999 on the other walls, the +x wall
+/// and the twin alike (mean 1.9999, worst texel 1e-4 off); before, 1.8230, 0.9536 and
+/// 0.9474 (mean 1.5737).
 #[test]
 fn coplanar_overlapping_quads_create_no_energy() {
     use bundlebake::scene::builder::{
@@ -116,20 +114,12 @@ fn coplanar_overlapping_quads_create_no_energy() {
     s.node(NodeDesc::new("twin", Some(twin)).with_lightmap("twin", 32));
     let scene = common::scene(&s, "coplanar");
     let out = common::bake_checked(&scene, &common::small(512, 128));
-    let (other_walls, pair) = (1.05 / 0.575, 0.5 + 0.25 * 1.05 / 0.575);
+    let furnace = 1.0 / (1.0 - 0.5);
     // Is texel (x, y) of light map `map` on the coincident pair (box_faces order: +x first)?
     let on_pair = |map: usize, x: u32, y: u32| {
         common::texel_world_position(&scene, map, x, y).map(|p| (p.x - 0.5).abs() < 1e-4)
     };
-    let cmp = common::Comparison::per_texel(&out.lightmaps, |map, x, y| {
-        Some(
-            [if on_pair(map, x, y)? {
-                pair
-            } else {
-                other_walls
-            } as f32; 3],
-        )
-    });
+    let cmp = common::Comparison::constant(&out.lightmaps, furnace as f32);
     let values: Vec<f32> = out
         .lightmaps
         .iter()
@@ -143,6 +133,7 @@ fn coplanar_overlapping_quads_create_no_energy() {
         .collect();
     assert!(values.iter().all(|v| v.is_finite()));
     let brightest = values.iter().copied().fold(0.0f32, f32::max);
+    let mean = values.iter().map(|&v| v as f64).sum::<f64>() / values.len() as f64;
     // Mean E/π of light map `map`'s texels on (or off) the pair.
     let mean_of = |map: usize, pair_texels: bool| {
         let lm = &out.lightmaps[map];
@@ -159,8 +150,10 @@ fn coplanar_overlapping_quads_create_no_energy() {
     let (walls_mean, walls_n) = mean_of(0, false);
     let (wall_mean, wall_n) = mean_of(0, true);
     let (twin_mean, twin_n) = mean_of(1, true);
+    let worst = cmp.deviation().worst;
     eprintln!(
-        "coplanar quads in a furnace: brightest {brightest:.4} (bound 2); other walls {walls_n} texels mean {walls_mean:.4} (derived {other_walls:.4}); +x wall {wall_n} texels {wall_mean:.4}, twin {twin_n} texels {twin_mean:.4} (derived {pair:.4})"
+        "coplanar quads in a furnace: {} texels, mean {mean:.4}, brightest {brightest:.4}, worst relative deviation {worst:.4}; other walls {walls_n} texels mean {walls_mean:.4}; +x wall {wall_n} texels {wall_mean:.4}, twin {twin_n} texels {twin_mean:.4} (all {furnace})",
+        values.len()
     );
     cmp.check(
         brightest < 2.0 * 1.03,
@@ -170,14 +163,14 @@ fn coplanar_overlapping_quads_create_no_energy() {
         walls_n > 200 && wall_n > 40 && twin_n > 40,
         format!("texels: {walls_n} on the other walls, {wall_n} + {twin_n} on the pair"),
     );
-    cmp.check(
-        (walls_mean / other_walls - 1.0).abs() < 0.01,
-        format!("other walls: mean {walls_mean}, derived {other_walls} (1 %)"),
-    );
-    for (what, mean) in [("+x wall", wall_mean), ("twin", twin_mean)] {
+    for (what, mean) in [
+        ("other walls", walls_mean),
+        ("+x wall", wall_mean),
+        ("twin", twin_mean),
+    ] {
         cmp.check(
-            (mean / pair - 1.0).abs() < 0.02,
-            format!("{what}: mean {mean}, derived {pair} (2 %)"),
+            (mean / furnace - 1.0).abs() < 0.01,
+            format!("{what}: mean {mean}, furnace {furnace} (1 %)"),
         );
     }
 }

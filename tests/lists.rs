@@ -136,3 +136,45 @@ fn deep_lists_find_the_right_neighbours() {
         assert!(checked > 4, "layer {layer}: only {checked} texels checked");
     }
 }
+
+/// 40 coincident copies of one upward square (each its own light map, like a stack of decals)
+/// under a white sky: every list is deep, so the quadratic walk runs, and every copy must
+/// look past the others to the sky (E/π = 1 at every texel of every copy; exchange.comp
+/// `twins`). Without that, only the copy that sorts last along each line saw the sky and the
+/// rest gathered from a twin's back (nothing): with that skip removed from the deep walk
+/// the worst copy reads 0. Every gathered radiance is exactly 1, so the
+/// bound is the fixed-point sums' rounding, 1e-4 with room (measured: 0 at every texel).
+#[test]
+fn deep_lists_look_past_coincident_copies() {
+    const COPIES: usize = 40;
+    let mut s = SceneBuilder::new();
+    s.environment([1.0, 1.0, 1.0]);
+    let grey = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
+    let square = orient_quad(
+        [
+            Vec3::new(-1.0, 0.0, -1.0),
+            Vec3::new(1.0, 0.0, -1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(-1.0, 0.0, 1.0),
+        ],
+        Vec3::Y,
+    );
+    for k in 0..COPIES {
+        let charts = chart_quads(&[vec![square]], 16, 2).unwrap();
+        let mesh = s.mesh(charts[0].to_mesh(format!("copy{k}"), grey));
+        s.node(NodeDesc::new(format!("copy{k}"), Some(mesh)).with_lightmap(format!("copy{k}"), 16));
+    }
+    let scene = common::scene(&s, "deep_copies");
+    let out = common::bake_checked(&scene, &common::small(16, 64));
+    let mut worst = 0.0f32;
+    for (k, lm) in out.lightmaps.iter().enumerate() {
+        let mut checked = 0;
+        for t in lm.rgba.chunks_exact(4).filter(|t| t[3] > 0.0) {
+            worst = worst.max((t[0] - 1.0).abs());
+            checked += 1;
+        }
+        assert!(checked > 4, "copy {k}: only {checked} texels checked");
+    }
+    eprintln!("{COPIES} coincident copies: worst |E/pi - 1| {worst:.2e}");
+    assert!(worst < 1e-4, "a copy reads {worst} off the sky's 1");
+}
