@@ -25,13 +25,15 @@
 layout(local_size_x = WORKGROUP_SIZE) in;
 
 struct Fragment {
-    float depth;
+    float depth;     // relative to the window's depth centre, in units of its depth range
     uint texel;
-    uint flags; // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
+    uint flags;      // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
+    float tolerance; // how far `depth` may be from the surface's (glsl/bundle.frag)
 };
 
 Fragment unpack(uvec4 node) {
-    return Fragment(uintBitsToFloat(node.x), node.y, node.z);
+    uint code = (node.z >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
+    return Fragment(uintBitsToFloat(node.x), node.y, node.z, exp2(float(code) * 0.25 - 64.0));
 }
 
 bool faces_camera(Fragment f) {
@@ -48,9 +50,14 @@ bool before(Fragment a, Fragment b) {
     return a.flags < b.flags;
 }
 
-// Depths closer than this (in units of the bundle's depth range) are one surface: two
-// triangles rasterized on the same plane interpolate depths that differ by a few ulps.
-const float ZERO_THICKNESS_DEPTH = 1.0 / 1048576.0;
+// Two fragments whose depths are within both their tolerances may lie on one plane: two
+// triangles rasterized on the same plane interpolate depths that differ by a few ulps. Each
+// fragment's tolerance follows the magnitudes its depth was computed from (bundle.frag), not
+// the scene's extent: a fixed fraction of the depth range (2^-20 once) grew past a 1 cm gap
+// under a box on a 10 km ground, which then swapped with the ground and gathered from below.
+bool coincide(Fragment a, Fragment b) {
+    return abs(a.depth - b.depth) <= a.tolerance + b.tolerance;
+}
 
 // Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
 // grazes a room's concave edge also meets an away-facing and then a camera-facing fragment
@@ -63,6 +70,23 @@ bool back_to_back(Fragment a, Fragment b) {
         return true;
     }
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
+}
+
+// `neighbour` is a copy of `receiver`'s surface along the line (a duplicated face, a decal):
+// same facing, coincident, and (where both have texels) the same normal; the same angle test
+// as `back_to_back`, so that a line grazing a concave edge between two faces that both look
+// at the camera keeps them apart. The receiver then looks past it: whichever of the twins
+// sorts behind would otherwise gather from its twin's back side, nothing (21 % of the
+// energy of an albedo-0.5 furnace with one doubled wall), where it should receive what the
+// front one does.
+bool twins(Fragment receiver, Fragment neighbour) {
+    if (faces_camera(receiver) != faces_camera(neighbour) || !coincide(receiver, neighbour)) {
+        return false;
+    }
+    if (receiver.texel == NO_TEXEL || neighbour.texel == NO_TEXEL) {
+        return true;
+    }
+    return dot(texel_normal[receiver.texel].xyz, texel_normal[neighbour.texel].xyz) > 0.9;
 }
 
 // E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
@@ -235,7 +259,7 @@ void main() {
         for (uint i = 1u; i < n; ++i) {
             uint j = i;
             while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
-                    && sorted[j].depth - sorted[j - 1u].depth <= ZERO_THICKNESS_DEPTH
+                    && coincide(sorted[j], sorted[j - 1u])
                     && back_to_back(sorted[j], sorted[j - 1u])) {
                 Fragment t = sorted[j];
                 sorted[j] = sorted[j - 1u];
@@ -243,12 +267,21 @@ void main() {
                 j--;
             }
         }
+        // Each fragment gathers from the nearest fragment on its side that is not a twin.
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
             if (faces_camera(f)) {
-                gather(f, i > 0u, sorted[max(i, 1u) - 1u], sky);
+                uint k = i; // the neighbour is sorted[k - 1]
+                while (k > 0u && twins(f, sorted[k - 1u])) {
+                    k--;
+                }
+                gather(f, k > 0u, sorted[max(k, 1u) - 1u], sky);
             } else {
-                gather(f, i + 1u < n, sorted[min(i + 1u, n - 1u)], sky);
+                uint k = i + 1u;
+                while (k < n && twins(f, sorted[k])) {
+                    k++;
+                }
+                gather(f, k < n, sorted[min(k, n - 1u)], sky);
             }
         }
         if (n > 1u) {
@@ -260,8 +293,9 @@ void main() {
         return;
     }
 
-    // Deep list: for each fragment, find its neighbour by scanning the whole list. Only
-    // exactly equal depths get the zero-thickness order here (through `before`).
+    // Deep list: for each fragment, find its neighbour by scanning the whole list, passing
+    // over its twins as the sorted walk does. Only exactly equal depths get the
+    // zero-thickness order here (through `before`).
     uint count = 0u;
     for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
         Fragment f = unpack(nodes[a]);
@@ -272,7 +306,7 @@ void main() {
             if (b == a) continue;
             Fragment g = unpack(nodes[b]);
             bool candidate = toward_camera ? before(g, f) : before(f, g);
-            if (!candidate) continue;
+            if (!candidate || twins(f, g)) continue;
             bool closer = toward_camera ? before(best, g) : before(g, best);
             if (!found || closer) {
                 best = g;
