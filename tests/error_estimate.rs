@@ -127,10 +127,11 @@ fn mean_of(maps: &[bundlebake::io::Image]) -> f64 {
 }
 
 /// A convex cube of albedo 1 under a white sky: no light it gathers comes off another
-/// surface, so the measured transport is 0 and no direction is spent on burn-in (the
-/// largest-albedo rule asked for 42 million here); every texel sees the whole sky, E/π = 1.
+/// surface, so the measured transport is 0 and the burn-in is the one direction no lookup
+/// precedes (the largest-albedo rule asked for 42 million here); every texel sees the whole
+/// sky, E/π = 1.
 #[test]
-fn a_convex_object_runs_no_burn_in() {
+fn a_convex_object_burns_in_one_direction() {
     use bundlebake::scene::builder::{
         box_faces, chart_quads, MaterialDesc, NodeDesc, SceneBuilder,
     };
@@ -148,7 +149,7 @@ fn a_convex_object_runs_no_burn_in() {
         "convex cube, albedo 1: burn-in {}, transport {:?}, bias {:?}",
         st.burn_in, st.transport, st.estimated_bias
     );
-    assert_eq!((st.burn_in, st.burn_in_cut), (0, false));
+    assert_eq!((st.burn_in, st.burn_in_cut), (1, false));
     // Lines that graze an edge can pair fragments of two faces: a trace of transport.
     assert!(st.transport.unwrap() < 1e-3);
     assert_eq!(st.estimated_bias, Some(0.0));

@@ -94,10 +94,14 @@ pub const TRANSPORT_WINDOW: f64 = 16.0;
 /// `BURN_IN_TARGET_BIAS`, and the output's remaining bias is the mean shortfall over the
 /// accumulated directions ([`BurnIn::bias`]).
 ///
-/// The first [`TRUST_DIRECTIONS`] accumulate on trust (no lookup is read before the second,
-/// and one direction's measure is noisy): when they measure λ above the target, what they
-/// added is dropped ([`BurnInStep::Restart`]) and the burn-in goes on. So a scene that
-/// cannot bounce runs none.
+/// The first direction reads no lookup, so it misses every bounce: it never accumulates
+/// (unless a cap says so). Where the global λ is tiny its shortfall still lands on a few
+/// texels: a convex sphere under a white sky has 3 of 34,980 texels 9 % low with it, none
+/// without. Directions 1 to [`TRUST_DIRECTIONS`] − 1 then accumulate on trust (one
+/// direction's measure is noisy): when the λ they measure says direction 1 missed more than
+/// the target (λ², reading one direction's lookups), what they added is dropped
+/// ([`BurnInStep::Restart`]) and the burn-in goes on. So a scene that cannot bounce runs
+/// a burn-in of one direction.
 #[derive(Clone, Debug)]
 pub struct BurnIn {
     window: f32,
@@ -189,6 +193,10 @@ impl BurnIn {
                 self.cut |= cap.time;
                 cap.time
             }
+            None if index == 0 => {
+                self.cut |= cap.time || cap.directions;
+                cap.time || cap.directions
+            }
             None if index < TRUST_DIRECTIONS => true,
             None if self.shortfall() <= BURN_IN_TARGET_BIAS => true,
             None => {
@@ -246,11 +254,13 @@ impl BurnIn {
                 self.model_weight = self.model_weight * decay + 1.0;
             }
         }
-        // The trusted start: direction 0 read no lookup, so it missed every bounce (λ of it).
+        // The trusted start: direction 1 read the lookups of one direction, which held 1 − λ
+        // of the converged value, so it missed λ² of its light.
         let trusted =
-            self.asked.is_none() && self.start == Some(0) && index + 1 == TRUST_DIRECTIONS;
-        self.confirmed |= trusted && self.transport().unwrap_or(0.0) <= BURN_IN_TARGET_BIAS;
-        if trusted && self.transport().unwrap_or(0.0) > BURN_IN_TARGET_BIAS {
+            self.asked.is_none() && self.start == Some(1) && index + 1 == TRUST_DIRECTIONS;
+        let start_shortfall = self.transport().map_or(0.0, |l| l * l);
+        self.confirmed |= trusted && start_shortfall <= BURN_IN_TARGET_BIAS;
+        if trusted && start_shortfall > BURN_IN_TARGET_BIAS {
             if !may_restart {
                 self.cut = true;
                 return BurnInStep::Continue;
@@ -276,7 +286,7 @@ impl BurnIn {
     /// Whether a cap ended the burn-in before the bias reached its target (or the loop
     /// ended before the directions on trust could confirm their start).
     pub fn was_cut(&self) -> bool {
-        let unconfirmed = self.asked.is_none() && self.start == Some(0) && !self.confirmed;
+        let unconfirmed = self.asked.is_none() && self.start == Some(1) && !self.confirmed;
         self.cut || unconfirmed
     }
 
@@ -433,11 +443,11 @@ mod tests {
     }
 
     #[test]
-    fn a_scene_that_cannot_bounce_runs_no_burn_in() {
+    fn a_scene_that_cannot_bounce_burns_in_one_direction() {
         let (b, bias) = furnace_bake(0.0, 64, u32::MAX, None);
         assert_eq!(
             (b.start(), b.was_cut(), b.transport()),
-            (Some(0), false, Some(0.0))
+            (Some(1), false, Some(0.0))
         );
         assert_eq!((b.bias(), bias), (0.0, 0.0));
     }
