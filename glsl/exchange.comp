@@ -112,24 +112,6 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
     return (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
 }
 
-// Whether `source` would send `receiver` reflected light from a texel no bundle fragment has
-// reached yet: its lookup is not 0 but unknown, and the sample is left out (no deposit, no
-// count) instead of counting as black. Read as black, it cost a texel 1/n of its light:
-// tiny texels of a sphere on the rim, read before their first fragment, sat 5-9 % low.
-// After a few directions every reachable texel has an estimate, so this only thins the
-// first directions' samples.
-// (An emitter's sample is kept: its emission is known, and it is most of what it sends.)
-bool reflects_unknown(Fragment receiver, Fragment source) {
-    if (faces_camera(source) == faces_camera(receiver) || source.texel == NO_TEXEL
-            || estimate[source.texel].w != 0.0) {
-        return false;
-    }
-    uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
-    bool carries_emission = materials[2u * material + 1u].w == 0.0
-        && surface_emission(material, source.texel) != vec3(0.0);
-    return !carries_emission;
-}
-
 // Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
 void deposit(uint texel, vec3 radiance) {
     float scale = exp2(float(int(pc.pass_info.z))); // signed: bright scenes count coarser
@@ -220,9 +202,6 @@ void flush_transport() {
 // none: the host never marks those depositing, and NO_TEXEL guards the writes regardless).
 void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
     if ((receiver.flags & FRAGMENT_DEPOSITS) == 0u || receiver.texel == NO_TEXEL) {
-        return;
-    }
-    if (has_source && reflects_unknown(receiver, source)) {
         return;
     }
     vec3 radiance;

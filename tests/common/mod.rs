@@ -372,7 +372,7 @@ pub fn reference_images(maps: &[bundlebake::reference::ReferenceMap]) -> Vec<Ima
 /// snapping of so steep a plane), and the two then gather each other's reflection (0.5)
 /// instead of the sky. On a texel with n fragments that costs 1/n. Measured at 64 directions
 /// with the burn-in of one direction these scenes now run (32 accumulated under the old
-/// largest-albedo rule): the box 12 of 49 686 texels off by > 1 %, worst 2.8 %; the sphere 3
+/// largest-albedo rule): the box 15 of 49 686 texels off by > 1 %, worst 5.6 %; the sphere 3
 /// of 34 980, its tiny pole texels with 11, 18 and 21 fragments at 1/11, 1/18, 1/21 low.
 pub fn check_reads_one(maps: &[Image]) -> usize {
     let cmp = Comparison::constant(maps, 1.0);
