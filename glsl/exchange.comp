@@ -24,16 +24,22 @@
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
+// Three words: the sort moves and compares these in a private array, which lavapipe keeps
+// in scratch memory, so the tolerance is decoded from `flags` where it is needed.
 struct Fragment {
-    float depth;     // relative to the window's depth centre, in units of its depth range
+    float depth; // relative to the window's depth centre, in units of its depth range
     uint texel;
-    uint flags;      // FRAGMENT_* bits, material << FRAGMENT_MATERIAL_SHIFT
-    float tolerance; // how far `depth` may be from the surface's (glsl/bundle.frag)
+    uint flags;  // FRAGMENT_* bits, tolerance code, material << FRAGMENT_MATERIAL_SHIFT
 };
 
 Fragment unpack(uvec4 node) {
-    uint code = (node.z >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
-    return Fragment(uintBitsToFloat(node.x), node.y, node.z, exp2(float(code) * 0.25 - 64.0));
+    return Fragment(uintBitsToFloat(node.x), node.y, node.z);
+}
+
+// How far `depth` may be from the surface's (glsl/bundle.frag encodes it).
+float tolerance(Fragment f) {
+    uint code = (f.flags >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
+    return exp2(float(code) * 0.25 - 64.0);
 }
 
 bool faces_camera(Fragment f) {
@@ -56,7 +62,7 @@ bool before(Fragment a, Fragment b) {
 // the scene's extent: a fixed fraction of the depth range (2^-20 once) grew past a 1 cm gap
 // under a box on a 10 km ground, which then swapped with the ground and gathered from below.
 bool coincide(Fragment a, Fragment b) {
-    return abs(a.depth - b.depth) <= a.tolerance + b.tolerance;
+    return abs(a.depth - b.depth) <= tolerance(a) + tolerance(b);
 }
 
 // Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
@@ -268,21 +274,20 @@ void main() {
             }
         }
         // Each fragment gathers from the nearest fragment on its side that is not a twin.
+        // One walk and one gather for both facings: lavapipe runs the invocations of a SIMD
+        // group in lockstep, so two branches that each gather ran both gathers (and their
+        // atomics) for every fragment, half of them masked off.
         for (uint i = 0u; i < n; ++i) {
             Fragment f = sorted[i];
-            if (faces_camera(f)) {
-                uint k = i; // the neighbour is sorted[k - 1]
-                while (k > 0u && twins(f, sorted[k - 1u])) {
-                    k--;
-                }
-                gather(f, k > 0u, sorted[max(k, 1u) - 1u], sky);
-            } else {
-                uint k = i + 1u;
-                while (k < n && twins(f, sorted[k])) {
-                    k++;
-                }
-                gather(f, k < n, sorted[min(k, n - 1u)], sky);
+            // Sorted positions shifted by one, so that 0 is "in front of the first" and
+            // n + 1 "behind the last": the neighbour is sorted[k - 1].
+            bool toward_camera = faces_camera(f);
+            uint k = toward_camera ? i : i + 2u;
+            while (k > 0u && k <= n && twins(f, sorted[k - 1u])) {
+                k = toward_camera ? k - 1u : k + 1u;
             }
+            bool has_source = k > 0u && k <= n;
+            gather(f, has_source, sorted[has_source ? k - 1u : i], sky);
         }
         if (n > 1u) {
             atomicAdd(status[1], n - 1u);
