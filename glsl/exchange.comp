@@ -102,20 +102,34 @@ vec3 irradiance_estimate(uint texel) {
     return (e.w > 0.0 ? e.xyz / e.w : vec3(0.0)) + direct[texel].rgb;
 }
 
-// Radiance that `source` sends along the line towards `receiver`, which looks at it.
+// Radiance that `source` sends along the line towards `receiver`, which looks at it. (What
+// `surface_emission` and `surface_albedo` give, with each word of the material loaded once:
+// lavapipe loads from a storage buffer lane by lane, so each load is a loop.)
 vec3 radiance_towards(Fragment receiver, Fragment source) {
     uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
+    vec4 base = materials[2u * material];       // albedo, flags
+    vec4 light = materials[2u * material + 1u]; // emission, sampled by the direct pass
+    uint flags = uint(base.w);
     // Emitters the direct pass sampled (w = 1) reach receivers through light sampling.
-    vec3 emission = materials[2u * material + 1u].w != 0.0
-        ? vec3(0.0) : surface_emission(material, source.texel);
+    vec3 emission = vec3(0.0);
+    if (light.w == 0.0) {
+        emission = light.rgb;
+        if ((flags & MATERIAL_TEXTURED_EMISSION) != 0u && source.texel != NO_TEXEL) {
+            emission = texel_emission[source.texel].rgb;
+        }
+    }
     if (faces_camera(source) != faces_camera(receiver)) {
         // A surface without a light map keeps no irradiance: it reflects nothing.
         if (source.texel == NO_TEXEL) {
             return emission;
         }
-        return emission + surface_albedo(material, source.texel) * irradiance_estimate(source.texel);
+        vec3 albedo = base.rgb;
+        if ((flags & MATERIAL_TEXTURED_ALBEDO) != 0u) {
+            albedo = texel_albedo[source.texel].rgb;
+        }
+        return emission + albedo * irradiance_estimate(source.texel);
     }
-    return (material_flags(material) & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
+    return (flags & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
 }
 
 // Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
@@ -128,9 +142,11 @@ void deposit(uint texel, vec3 radiance) {
         float low = x - high * 4294967296.0; // exact: both are multiples of x's ulp
         uint low_bits = uint(min(low + 0.5, 4294967295.0));
         uint high_bits = uint(high);
-        uint old = atomicAdd(direction_lo[4u * texel + c], low_bits);
-        if (old + low_bits < old) {
-            high_bits += 1u; // carry out of the low word
+        if (low_bits != 0u) { // a black channel (a back face, a dark sky) adds nothing
+            uint old = atomicAdd(direction_lo[4u * texel + c], low_bits);
+            if (old + low_bits < old) {
+                high_bits += 1u; // carry out of the low word
+            }
         }
         if (high_bits != 0u) {
             atomicAdd(direction_hi[4u * texel + c], high_bits);
@@ -222,21 +238,8 @@ void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
 #endif
 }
 
-void main() {
-    uint pixel = gl_GlobalInvocationID.x;
-    if (pixel >= pc.tile.x * pc.tile.y) {
-        return;
-    }
-    if (counters[pc.tile.z] > pc.tile.w) {
-        // Some fragments of this tile were dropped: results would be wrong, so write
-        // nothing and tell the host, which retries the direction with more room.
-        if (pixel == 0u) {
-            atomicOr(status[0], 1u);
-        }
-        return;
-    }
-
-    Sky sky = environment_of_bundle();
+// Exchanges along the line of bundle pixel `pixel`; returns the fragment pairs it counted.
+uint exchange_line(uint pixel, Sky sky) {
     Fragment sorted[SORTED_LIST_CAPACITY];
     uint n = 0u;
     uint node = heads[pixel];
@@ -289,13 +292,10 @@ void main() {
             bool has_source = k > 0u && k <= n;
             gather(f, has_source, sorted[has_source ? k - 1u : i], sky);
         }
-        if (n > 1u) {
-            atomicAdd(status[1], n - 1u);
-        }
 #ifdef MEASURE_TRANSPORT
         flush_transport();
 #endif
-        return;
+        return max(n, 1u) - 1u;
     }
 
     // Deep list: for each fragment, find its neighbour by scanning the whole list, passing
@@ -321,8 +321,27 @@ void main() {
         gather(f, found, best, sky);
         count++;
     }
-    atomicAdd(status[1], count - 1u);
 #ifdef MEASURE_TRANSPORT
     flush_transport();
 #endif
+    return count - 1u;
+}
+
+void main() {
+    uint pixel = gl_GlobalInvocationID.x;
+    if (pixel >= pc.tile.x * pc.tile.y) {
+        return;
+    }
+    if (counters[pc.tile.z] > pc.tile.w) {
+        // Some fragments of this tile were dropped: results would be wrong, so write
+        // nothing and tell the host, which retries the direction with more room.
+        if (pixel == 0u) {
+            atomicOr(status[0], 1u);
+        }
+        return;
+    }
+    uint pairs = exchange_line(pixel, environment_of_bundle());
+    if (pairs != 0u) {
+        atomicAdd(status[1], pairs);
+    }
 }
