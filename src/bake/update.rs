@@ -49,7 +49,7 @@ pub fn burn_in_for(lambda: f64, window: f32, limit: u32) -> Option<u32> {
     None
 }
 
-/// One direction's measured transport (`glsl/exchange.comp` with `PASS_MEASURE_TRANSPORT`):
+/// One direction's measured transport (the `MEASURE_TRANSPORT` variant of `glsl/exchange.comp`):
 /// per channel, the reflected light its receivers gathered (albedo × the source's lookup)
 /// and the receivers' own lookups, in the same fixed-point unit (their ratio is what counts).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
