@@ -132,19 +132,24 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
     return (flags & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
 }
 
+// `value` x `scale` as 64-bit fixed point: its (low, high) 32-bit words. The host picks the
+// scale so that the largest possible sum stays below 2^63.
+uvec2 fixed_point(float value, float scale) {
+    float x = min(max(value, 0.0) * scale, 9.2e18);
+    float high = floor(x * (1.0 / 4294967296.0));
+    float low = x - high * 4294967296.0; // exact: both are multiples of x's ulp
+    return uvec2(uint(min(low + 0.5, 4294967295.0)), uint(high));
+}
+
 // Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
 void deposit(uint texel, vec3 radiance) {
     float scale = exp2(float(int(pc.pass_info.z))); // signed: bright scenes count coarser
     for (uint c = 0u; c < 3u; ++c) {
-        // The host picks the scale so that the largest possible sum stays below 2^63.
-        float x = min(max(radiance[c], 0.0) * scale, 9.2e18);
-        float high = floor(x * (1.0 / 4294967296.0));
-        float low = x - high * 4294967296.0; // exact: both are multiples of x's ulp
-        uint low_bits = uint(min(low + 0.5, 4294967295.0));
-        uint high_bits = uint(high);
-        if (low_bits != 0u) { // a black channel (a back face, a dark sky) adds nothing
-            uint old = atomicAdd(direction_lo[4u * texel + c], low_bits);
-            if (old + low_bits < old) {
+        uvec2 words = fixed_point(radiance[c], scale);
+        uint high_bits = words.y;
+        if (words.x != 0u) { // a black channel (a back face, a dark sky) adds nothing
+            uint old = atomicAdd(direction_lo[4u * texel + c], words.x);
+            if (old + words.x < old) {
                 high_bits += 1u; // carry out of the low word
             }
         }
@@ -190,13 +195,10 @@ void measure_transport(Fragment receiver, bool has_source, Fragment source) {
 
 // Adds `value` to the 64-bit fixed-point status sum at words (low, low + 1), as deposit does.
 void add_to_status(uint low_word, float value) {
-    float scale = exp2(float(int(pc.pass_info.z) - TRANSPORT_HEADROOM_BITS));
-    float x = min(max(value, 0.0) * scale, 9.2e18);
-    float high = floor(x * (1.0 / 4294967296.0));
-    uint low_bits = uint(min(x - high * 4294967296.0 + 0.5, 4294967295.0));
-    uint high_bits = uint(high);
-    uint old = atomicAdd(status[low_word], low_bits);
-    if (old + low_bits < old) {
+    uvec2 words = fixed_point(value, exp2(float(int(pc.pass_info.z) - TRANSPORT_HEADROOM_BITS)));
+    uint high_bits = words.y;
+    uint old = atomicAdd(status[low_word], words.x);
+    if (old + words.x < old) {
         high_bits += 1u;
     }
     if (high_bits != 0u) {

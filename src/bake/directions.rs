@@ -165,25 +165,31 @@ pub fn run(
             }
         }
     }
-    stats.burn_in = burn_in.start().unwrap_or(stats.directions);
-    stats.burn_in_wanted = burn_in.was_cut().then(|| burn_in.wanted()).flatten();
-    stats.burn_in_cut = burn_in.was_cut();
-    stats.transport = burn_in.transport();
     stats.tiles_per_side = passes.lists.tiling.tiles_per_side;
     stats.node_capacity = passes.lists.capacity;
     // One readback of the sums serves the final estimate, the trace and the output.
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
+    if burn_in.accumulated() >= 2 && stats.stopped_by != StopReason::TargetError {
+        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+        noise = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
+    }
+    record_burn_in(stats, &burn_in, noise);
+    stats.traced = trace.finish(&accumulated);
+    Ok(accumulated)
+}
+
+/// The burn-in's figures and the two-part self-estimate (`noise`: the replicates') in
+/// `stats`; the estimate only once two directions accumulated.
+fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<f64>) {
+    stats.burn_in = burn_in.start().unwrap_or(stats.directions);
+    stats.burn_in_cut = burn_in.was_cut();
+    stats.burn_in_wanted = burn_in.was_cut().then(|| burn_in.wanted()).flatten();
+    stats.transport = burn_in.transport();
     if burn_in.accumulated() >= 2 {
-        if stats.stopped_by != StopReason::TargetError {
-            let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-            noise = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
-        }
         stats.estimated_noise = noise;
         stats.estimated_bias = Some(burn_in.bias());
         stats.estimated_rel_rmse = noise.map(|n| stopping::total_error(n, burn_in.bias()));
     }
-    stats.traced = trace.finish(&accumulated);
-    Ok(accumulated)
 }
 
 /// The push constants every direction starts from: texel count, flags, fixed-point bits

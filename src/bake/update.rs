@@ -37,16 +37,39 @@ pub const LOOKUP_WINDOW_GROWTH: f32 = 0.125;
 pub fn burn_in_for(lambda: f64, window: f32, limit: u32) -> Option<u32> {
     let decay = 1.0 - 1.0 / window.max(1.0) as f64;
     let lambda = lambda.clamp(0.0, 0.9999);
-    let (mut sum, mut weight) = (0.0f64, 0.0f64);
+    let mut model = LookupModel::default();
     for n in 0..=limit {
-        let y = if weight > 0.0 { sum / weight } else { 0.0 };
-        if lambda * (1.0 - y) <= BURN_IN_TARGET_BIAS {
+        if lambda * (1.0 - model.lookup()) <= BURN_IN_TARGET_BIAS {
             return Some(n);
         }
-        sum = sum * decay + (1.0 - lambda) + lambda * y;
-        weight = weight * decay + 1.0;
+        model.step(lambda, decay);
     }
     None
+}
+
+/// The furnace recurrence of the lookups, normalized so the converged value is 1: each
+/// direction gathers L = (1 − λ) + λ·y and the lookup y is the EMA of L.
+#[derive(Clone, Copy, Debug, Default)]
+struct LookupModel {
+    sum: f64,
+    weight: f64,
+}
+
+impl LookupModel {
+    /// The lookup the next direction reads (0 before any).
+    fn lookup(&self) -> f64 {
+        match self.weight > 0.0 {
+            true => self.sum / self.weight,
+            false => 0.0,
+        }
+    }
+
+    /// One direction at transport `lambda`, the estimate aging by `decay`.
+    fn step(&mut self, lambda: f64, decay: f64) {
+        let gathered = (1.0 - lambda) + lambda * self.lookup();
+        self.sum = self.sum * decay + gathered;
+        self.weight = self.weight * decay + 1.0;
+    }
 }
 
 /// One direction's measured transport (the `MEASURE_TRANSPORT` variant of `glsl/exchange.comp`):
@@ -107,11 +130,10 @@ pub struct BurnIn {
     window: f32,
     asked: Option<u32>,
     transport: TransportSample,
-    /// The model: EMA sum and weight of L, and the directions not yet run through it
-    /// because no λ was known.
-    model_sum: f64,
-    model_weight: f64,
-    unmodelled: Vec<u32>,
+    /// The lookups' model, and how many directions it has run: those before the first
+    /// known λ wait for it.
+    model: LookupModel,
+    modelled: u32,
     /// First accumulated direction, once accumulation started.
     start: Option<u32>,
     /// Whether the start came from a cap (half the directions or the budget) rather than
@@ -146,9 +168,8 @@ impl BurnIn {
             window,
             asked,
             transport: TransportSample::default(),
-            model_sum: 0.0,
-            model_weight: 0.0,
-            unmodelled: Vec::new(),
+            model: LookupModel::default(),
+            modelled: 0,
             start: None,
             cut: false,
             confirmed: false,
@@ -167,17 +188,9 @@ impl BurnIn {
             .map(|l| l.clamp(0.0, 0.9999))
     }
 
-    /// The model's lookup value (1 = converged) before the next direction.
-    fn lookup(&self) -> f64 {
-        match self.model_weight > 0.0 {
-            true => self.model_sum / self.model_weight,
-            false => 0.0,
-        }
-    }
-
     /// The bounce shortfall of light gathered now, relative to the converged value.
     pub fn shortfall(&self) -> f64 {
-        self.transport().unwrap_or(0.0) * (1.0 - self.lookup()).max(0.0)
+        self.transport().unwrap_or(0.0) * (1.0 - self.model.lookup()).max(0.0)
     }
 
     /// Before direction `index`: whether it accumulates. `cap`: what the burn-in may not run
@@ -245,14 +258,13 @@ impl BurnIn {
             self.shortfall_sum += self.shortfall();
             self.accumulated += 1;
         }
-        self.unmodelled.push(index);
         if let Some(lambda) = self.transport() {
-            for i in std::mem::take(&mut self.unmodelled) {
-                let decay = decay_at(self.window, i, self.start.unwrap_or(u32::MAX)) as f64;
-                let gathered = (1.0 - lambda) + lambda * self.lookup();
-                self.model_sum = self.model_sum * decay + gathered;
-                self.model_weight = self.model_weight * decay + 1.0;
+            for i in self.modelled..=index {
+                let start = self.start.unwrap_or(u32::MAX);
+                self.model
+                    .step(lambda, decay_at(self.window, i, start) as f64);
             }
+            self.modelled = index + 1;
         }
         // The trusted start: direction 1 read the lookups of one direction, which held 1 − λ
         // of the converged value, so it missed λ² of its light.
