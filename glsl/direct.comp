@@ -6,7 +6,7 @@
 //   point or spot light (weight = intensity in cd):             I cos_x / d^2 * cone * range
 //   directional light (weight = illuminance in lux):            E cos_x
 // The texel's point comes from the texel G-buffer. The shadow test looks up from a point
-// moved a fraction of a texel along the normal, and compares the map's nearest distance
+// moved a fraction of a texel towards the light sample, and compares the map's nearest distance
 // with the receiver's plane where the map sampled it: the distance, along the ray through
 // the centre of the map pixel, to the plane through the lookup point. Comparing with the
 // receiver point itself instead needs a slope-scaled bias (a tilted receiver spans more
@@ -59,7 +59,10 @@ void main() {
     vec3 n = n4.xyz;
     vec3 p = texel_position[texel].xyz;
     float texel_size = texel_position[texel].w;
-    vec3 lookup_point = p + n * (texel_size * lp.bias.z);
+    // Towards the light, not along the normal: a point moved along the normal sees past an
+    // occluder's edge along grazing rays, which shifted penumbrae on walls (the Cornell box's
+    // tall-block shadow read up to 40 % dark in its outer part with half a texel).
+    float lift = texel_size * lp.bias.z;
 
     vec3 sum = vec3(0.0);
     for (uint i = 0u; i < lp.batch.y; ++i) {
@@ -70,6 +73,7 @@ void main() {
             float cos_x = dot(n, -light.axis.xyz);
             if (cos_x <= 0.0) continue;
             float radius = light.frame_u.w;
+            vec3 lookup_point = p - light.axis.xyz * lift;
             vec3 d = to_light_frame(light, lookup_point - light.position.xyz);
             uvec2 pixel = map_pixel(d.xy / radius, resolution);
             float stored = stored_distance(light.shadow.x + pixel.y * resolution + pixel.x);
@@ -106,6 +110,7 @@ void main() {
             if (factor <= 0.0) continue;
         }
 
+        vec3 lookup_point = p + l * min(lift, 0.5 * dist);
         vec3 d = to_light_frame(light, lookup_point - light.position.xyz);
         uint face = cube_face_of(d);
         if (((light.shadow.z >> face) & 1u) == 0u) continue;

@@ -5,7 +5,8 @@ mod common;
 
 use bundlebake::bake::{BakeOutput, BakeSettings, Pass};
 use bundlebake::scene::builder::{
-    box_faces, chart_quads, look_at_rotation, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
+    box_faces, chart_quads, look_at_rotation, orient_quad, LightDesc, MaterialDesc, NodeDesc,
+    SceneBuilder,
 };
 use bundlebake::scene::{library, Scene};
 use glam::Vec3;
@@ -337,4 +338,89 @@ fn directional_light_gives_cosine_irradiance_and_a_sharp_shadow() {
     let texels = classify_floor(&scene, |_| (-direction, 100.0));
     let expected = (lux * -direction.y) as f64 / std::f64::consts::PI;
     check_floor("directional light", &out, &texels, |_| expected, 0.01);
+}
+
+/// A sun 5° above the horizon behind a 0.1 m zero-thickness wall across a black floor: the
+/// wall's shadow on the floor is 0.1 / tan 5° = 1.14 m long. Every floor row across the light
+/// must be dark over that length within 1.5 texels (the shadow map's pixels, 1 texel on the
+/// floor at this grazing angle, and the texel grid). A shadow lookup from a point moved along
+/// the normal instead of towards the light sees over the wall's top edge sooner, by the move
+/// over tan 5°: half a texel gave a shadow 5.7 texels short (the Cornell box's tall-block
+/// penumbra on the red wall read 18-70 % dark the same way, against the CPU reference).
+#[test]
+fn grazing_sun_casts_a_shadow_of_the_analytic_length() {
+    const RES: u32 = 128;
+    let (wall_x, wall_height, elevation) = (-1.5f32, 0.1f32, 5.0f32.to_radians());
+    let mut s = SceneBuilder::new();
+    let black = s.material(MaterialDesc::diffuse("black", [0.0; 3]));
+    let floor = library::horizontal_square(FLOOR_SIDE, 0.0, Vec3::Y);
+    let wall = orient_quad(
+        [
+            Vec3::new(wall_x, 0.0, -1.0),
+            Vec3::new(wall_x, 0.0, 1.0),
+            Vec3::new(wall_x, wall_height, 1.0),
+            Vec3::new(wall_x, wall_height, -1.0),
+        ],
+        -Vec3::X,
+    );
+    let g = chart_quads(&[vec![floor], vec![wall]], RES, library::GUTTER_TEXELS).unwrap();
+    let floor = s.mesh(g[0].to_mesh("floor", black));
+    let wall = s.mesh(g[1].to_mesh("wall", black));
+    s.node(NodeDesc::new("floor", Some(floor)).with_lightmap("sun", RES));
+    s.node(NodeDesc::new("wall", Some(wall)).with_lightmap("sun", RES));
+    // Light travelling along +x and down.
+    let travel = Vec3::new(elevation.cos(), -elevation.sin(), 0.0);
+    let at = Vec3::new(0.0, 3.0, 0.0);
+    s.light(
+        LightDesc::directional("sun", [1.0; 3], 1.0),
+        NodeDesc {
+            translation: at.to_array(),
+            rotation: look_at_rotation(at, at + travel, Vec3::Z),
+            ..NodeDesc::new("sun", None)
+        },
+    );
+    let scene = common::scene(&s, "grazing_sun");
+    // Fine shadow-map pixels (0.9 texel on the floor at 5°), so that what is measured is
+    // where the shadow test looks from, not the map's resolution.
+    let settings = BakeSettings {
+        shadow_res: Some(2048),
+        ..common::small(1, 64)
+    };
+    let out = common::bake_checked(&scene, &settings);
+    let lit = elevation.sin() as f64 / std::f64::consts::PI;
+    let lm = &out.lightmaps[0];
+    // Floor texels behind the middle of the wall: dark where the analytic shadow covers the
+    // texel's centre; those that disagree must lie within 1.5 texels of the shadow's tip,
+    // and the shadow's mean length must be right within half a texel.
+    let texel = bundlebake::bake::windows::texel_size(&scene, 0).unwrap();
+    let tip = wall_x + wall_height / elevation.tan();
+    let (mut checked, mut dark, mut expected_dark, mut worst) = (0, 0i64, 0i64, 0.0f32);
+    for y in 0..RES {
+        for x in 0..RES {
+            let Some(p) = common::texel_world_position(&scene, 0, x, y) else {
+                continue;
+            };
+            // Texels touching the wall's foot are left to the zero-thickness tests.
+            if p.y.abs() > 1e-4 || p.z.abs() > 0.8 || p.x < wall_x + 2.0 * texel || p.x > 1.8 {
+                continue;
+            }
+            checked += 1;
+            let is_dark = (lm.texel(x, y)[0] as f64) < 0.5 * lit;
+            let in_shadow = p.x < tip;
+            dark += is_dark as i64;
+            expected_dark += in_shadow as i64;
+            if is_dark != in_shadow {
+                worst = worst.max((p.x - tip).abs() / texel);
+            }
+        }
+    }
+    let rows = 1.6 / texel;
+    let shift = (dark - expected_dark) as f32 / rows;
+    eprintln!(
+        "grazing sun: {checked} floor texels, shadow {:.2} texels long; measured {shift:+.2} texels longer on average, disagreeing texels up to {worst:.2} texels from its tip",
+        (tip - wall_x) / texel
+    );
+    assert!(checked > 1000, "only {checked} floor texels checked");
+    assert!(shift.abs() <= 0.5, "the shadow is {shift:+.2} texels longer than 0.1 / tan 5°");
+    assert!(worst <= 1.5, "a texel {worst:.2} texels from the shadow's tip is on the wrong side");
 }

@@ -11,7 +11,7 @@
 layout(push_constant) uniform LightPush {
     uvec4 batch; // first light of the batch, lights in it, texel count, face (shadow raster)
     uvec4 info;  // light index (shadow raster), flags, cut-out material + 1 (shadow raster; 0: opaque), -
-    vec4 bias;   // constant bias in map pixels, slope bias in map pixels, normal offset in texels, -
+    vec4 bias;   // constant bias in map pixels, slope bias in map pixels, offset towards the light in texels, -
 } lp;
 
 // Face f of a light's cube: its forward, right and up axes in the light's frame

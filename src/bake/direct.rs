@@ -169,7 +169,7 @@ impl DirectPass {
         let bias = [
             bias.constant_pixels,
             bias.slope_pixels,
-            bias.normal_offset_texels,
+            bias.light_offset_texels,
             0.0,
         ];
         for (batch, chunk) in placed.chunks(per_batch).enumerate() {

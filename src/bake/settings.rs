@@ -151,9 +151,12 @@ impl BakeSettings {
 /// Shadow-test margins, in shadow-map pixels and light-map texels (see direct.comp).
 #[derive(Clone, Copy, Debug)]
 pub struct ShadowBias {
+    /// Added to the distance the map stores, in map pixels.
     pub constant_pixels: f32,
+    /// Added per unit of the receiver's slope towards the light (tan θ, at most 10), in map pixels.
     pub slope_pixels: f32,
-    pub normal_offset_texels: f32,
+    /// How far the lookup point moves from the texel towards each light, in texels.
+    pub light_offset_texels: f32,
 }
 
 impl Default for ShadowBias {
@@ -161,7 +164,7 @@ impl Default for ShadowBias {
         Self {
             constant_pixels: 0.25,
             slope_pixels: 0.0,
-            normal_offset_texels: 0.5,
+            light_offset_texels: 0.5,
         }
     }
 }
