@@ -130,9 +130,10 @@ pub fn run(
             device_seconds: (s.raster_ns + s.exchange_ns + s.resolve_ns) * 1e-9 + s.direct_seconds,
             rel_rmse: error.rel_rmse,
             noise_floor: error.reference_noise_rel_rmse,
+            estimated_rel_rmse: s.estimated_rel_rmse,
         };
         eprintln!(
-            "[{}/{}] {}² × {} directions (burn-in {}{}): {} s wall, {} s device, relative RMSE {}",
+            "[{}/{}] {}² × {} directions (burn-in {}{}): {} s wall, {} s device, relative RMSE {} (self-estimate {})",
             k + 1,
             cells.len(),
             row.bundle_res,
@@ -145,7 +146,9 @@ pub fn run(
             },
             report::format_seconds(row.wall_seconds),
             report::format_seconds(row.device_seconds),
-            report::format_percent(row.rel_rmse)
+            report::format_percent(row.rel_rmse),
+            row.estimated_rel_rmse
+                .map_or("n/a".into(), report::format_percent)
         );
         rows.push(row);
     }

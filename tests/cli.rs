@@ -228,12 +228,12 @@ fn sweep_csv(out: &Path) -> Vec<(u32, u32, f64, f64)> {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse")
+        Some("bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse")
     );
     lines
         .map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            assert_eq!(f.len(), 6, "{line}");
+            assert_eq!(f.len(), 7, "{line}");
             let seconds: [f64; 2] = [f[2].parse().unwrap(), f[3].parse().unwrap()];
             assert!(seconds.iter().all(|s| s.is_finite() && *s > 0.0), "{line}");
             (

@@ -22,6 +22,8 @@ pub struct Row {
     pub rel_rmse: f64,
     /// The reference's own noise on the same scale (0 for an analytic reference).
     pub noise_floor: f64,
+    /// The bake's own estimate of its relative RMSE (`BakeStats::estimated_rel_rmse`).
+    pub estimated_rel_rmse: Option<f64>,
 }
 
 impl Row {
@@ -31,6 +33,15 @@ impl Row {
         (self.rel_rmse.powi(2) - self.noise_floor.powi(2))
             .max(0.0)
             .sqrt()
+    }
+
+    /// The self-estimate over the measured error (the reference's noise removed): 1 when
+    /// the bake knows its error.
+    pub fn estimate_ratio(&self) -> Option<f64> {
+        let measured = self.denoised_rel_rmse();
+        self.estimated_rel_rmse
+            .filter(|_| measured > 0.0)
+            .map(|e| e / measured)
     }
 }
 
@@ -78,12 +89,15 @@ pub fn time_to_reach(points: &[(f64, f64)], target: f64) -> Reach {
 /// The CSV: a header and one line per row, errors as fractions (not percent).
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse\n",
+        "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse\n",
     );
     for r in rows {
+        let estimate = r
+            .estimated_rel_rmse
+            .map_or(String::new(), |e| e.to_string());
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{estimate}",
             r.bundle_res, r.directions, r.wall_seconds, r.device_seconds, r.rel_rmse, r.noise_floor
         );
     }
@@ -215,7 +229,8 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
     if cpu {
         out.push_str(" rel. RMSE, noise removed |");
     }
-    out.push_str("\n|---|---|---|---|---|---|");
+    out.push_str(" self-estimate | estimate / measured |");
+    out.push_str("\n|---|---|---|---|---|---|---|---|");
     if cpu {
         out.push_str("---|");
     }
@@ -234,6 +249,13 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
         if cpu {
             let _ = write!(out, " {} |", format_percent(r.denoised_rel_rmse()));
         }
+        let _ = write!(
+            out,
+            " {} | {} |",
+            r.estimated_rel_rmse.map_or("n/a".into(), format_percent),
+            r.estimate_ratio()
+                .map_or("n/a".into(), |q| format!("{q:.2}"))
+        );
         out.push('\n');
     }
     out.push_str(
@@ -266,6 +288,7 @@ mod tests {
             device_seconds: wall * 0.8,
             rel_rmse: err,
             noise_floor: 0.003,
+            estimated_rel_rmse: Some(err),
         }
     }
 
@@ -311,12 +334,12 @@ mod tests {
         assert_eq!(lines.len(), 3, "{text}");
         assert_eq!(
             lines[0],
-            "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse"
+            "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse"
         );
-        assert_eq!(lines[2], "256,256,4.25,3.4000000000000004,0.06,0.003");
+        assert_eq!(lines[2], "256,256,4.25,3.4000000000000004,0.06,0.003,0.06");
         for line in &lines[1..] {
             let fields: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
-            assert_eq!(fields.len(), 6);
+            assert_eq!(fields.len(), 7);
         }
     }
 
