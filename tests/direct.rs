@@ -421,6 +421,12 @@ fn grazing_sun_casts_a_shadow_of_the_analytic_length() {
         (tip - wall_x) / texel
     );
     assert!(checked > 1000, "only {checked} floor texels checked");
-    assert!(shift.abs() <= 0.5, "the shadow is {shift:+.2} texels longer than 0.1 / tan 5°");
-    assert!(worst <= 1.5, "a texel {worst:.2} texels from the shadow's tip is on the wrong side");
+    assert!(
+        shift.abs() <= 0.5,
+        "the shadow is {shift:+.2} texels longer than 0.1 / tan 5°"
+    );
+    assert!(
+        worst <= 1.5,
+        "a texel {worst:.2} texels from the shadow's tip is on the wrong side"
+    );
 }

@@ -66,6 +66,56 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
     }
 }
 
+/// The direct pass's own noise (two independent halves of its light samples) against the
+/// spread between seeds, on the Cornell box with black walls, where the direct pass is the
+/// whole bake (256 light samples, seeds 1-6, spread from the pairs (1, 2), (3, 4), (5, 6)).
+/// One pair of halves is a noisy measure: every texel sees the same samples, so their errors
+/// are one pattern, and here it read 0.75-1.9 of the spread (on a lone small emitter, whose
+/// error is a single smooth field, 0.2-5). Each estimate must be within [0.4, 2.5] of the
+/// spread, and their mean within [0.67, 1.5] (it was 1.16).
+#[test]
+fn direct_noise_estimate_tracks_the_seed_spread() {
+    let mut scene = common::scene(&library::cornell_box(), "estimate_direct_noise");
+    for m in &mut scene.materials {
+        m.albedo = glam::Vec3::ZERO;
+    }
+    let bakes: Vec<_> = (1..=6u64)
+        .map(|seed| {
+            common::bake_checked(
+                &scene,
+                &BakeSettings {
+                    seed,
+                    ..common::small(1, 64)
+                },
+            )
+        })
+        .collect();
+    let (mut estimates, mut spreads) = (0.0, 0.0);
+    for pair in bakes.chunks(2) {
+        let spread = common::Comparison::reference(&pair[0].lightmaps, &pair[1].lightmaps)
+            .relative_rmse()
+            / 2f64.sqrt();
+        spreads += spread;
+        for out in pair {
+            let s = &out.stats;
+            let estimated = s.estimated_rel_rmse.expect("an estimate");
+            assert_eq!(s.estimated_direct_noise, Some(estimated));
+            eprintln!(
+                "direct light alone: estimated {estimated:.5}, seed spread {spread:.5} (ratio {:.2})",
+                estimated / spread
+            );
+            assert!(
+                estimated > 0.4 * spread && estimated < 2.5 * spread,
+                "estimated {estimated}, seed spread {spread}"
+            );
+            estimates += estimated;
+        }
+    }
+    let ratio = (estimates / 6.0) / (spreads / 3.0);
+    eprintln!("mean estimate / mean seed spread: {ratio:.2}");
+    assert!(ratio > 0.67 && ratio < 1.5, "mean ratio {ratio}");
+}
+
 /// `--target-error` stops once the estimate is below it; `--time-budget` stops on time; the
 /// statistics say which rule ended the bake. No bound on wall time (no test asserts on it: it
 /// depends on the machine and its load); the time budget shows in the stop reason and in a

@@ -31,8 +31,19 @@ struct LightPush {
     bias: [f32; 4],
 }
 
+/// What the direct pass gives each texel.
+pub struct DirectLight {
+    /// E/π (rgb; w unused).
+    pub e_over_pi: Vec<[f32; 4]>,
+    /// Per texel, the variance of the light samples' estimate in `e_over_pi` (mean over
+    /// RGB), from the two independently randomized halves the samples come in
+    /// ([`lights::emitter_halves`]); `None` without at least one sample in each half.
+    /// Punctual lights are exact and add nothing to it.
+    pub variance: Option<Vec<f32>>,
+}
+
 /// The bake's direct step: light samples on the small emitters and the punctual lights, as
-/// the plan says, shadow-tested into every texel. Returns each texel's direct E/π.
+/// the plan says, shadow-tested into every texel.
 pub fn light_texels(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
@@ -40,33 +51,80 @@ pub fn light_texels(
     gbuffer: &TexelGbuffer,
     settings: &BakeSettings,
     plan: &BakePlan,
-) -> Result<(Vec<[f32; 4]>, DirectStats)> {
+) -> Result<(DirectLight, DirectStats)> {
     let resolution = settings
         .shadow_res
         .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
-    let mut samples = Vec::new();
+    let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
+    let mut stats = DirectStats {
+        resolution,
+        ..Default::default()
+    };
+    let mut add = |gpu: &mut GpuBake, lights: &[GpuLight]| -> Result<()> {
+        let (layout, commands, scene) = (&gpu.layout, &mut gpu.commands, &gpu.scene);
+        stats.add(&pass.run(ctx, layout, commands, scene, lights, settings.shadow_bias)?);
+        Ok(())
+    };
+    let mut variance = None;
     if plan.runs(Pass::DirectEmitters) {
-        samples = lights::emitter_samples(
+        let [first, second] = lights::emitter_halves(
             scene,
             &plan.sampled_materials,
             settings.light_samples,
             settings.seed,
         );
+        add(gpu, &first.lights)?;
+        if !first.lights.is_empty() && !second.lights.is_empty() {
+            let after_first = gpu.texels.direct_light(ctx, &mut gpu.commands)?;
+            add(gpu, &second.lights)?;
+            let after_both = gpu.texels.direct_light(ctx, &mut gpu.commands)?;
+            variance = Some(halves_variance(
+                &after_first,
+                &after_both,
+                first.share,
+                second.share,
+            ));
+        } else {
+            add(gpu, &second.lights)?;
+        }
     }
     if plan.runs(Pass::Punctual) {
-        samples.extend(lights::punctual_lights(scene));
+        add(gpu, &lights::punctual_lights(scene))?;
     }
-    let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
-    let stats = pass.run(
-        ctx,
-        &gpu.layout,
-        &mut gpu.commands,
-        &gpu.scene,
-        &samples,
-        settings.shadow_bias,
-    )?;
-    let direct = gpu.texels.direct_light(ctx, &mut gpu.commands)?;
-    Ok((direct, stats))
+    let e_over_pi = gpu.texels.direct_light(ctx, &mut gpu.commands)?;
+    Ok((
+        DirectLight {
+            e_over_pi,
+            variance,
+        },
+        stats,
+    ))
+}
+
+/// Per texel, the variance of a two-half estimate from the sums after the first half and
+/// after both, the halves weighted `share_1` and `share_2` of the whole (summing to 1): each
+/// half alone estimates h = its part / its share, and for independent halves
+/// Var(whole) ≈ share₁·share₂·(h₁ − h₂)² (equal halves: (h₁ − h₂)²/4).
+fn halves_variance(
+    after_first: &[[f32; 4]],
+    after_both: &[[f32; 4]],
+    share_1: f64,
+    share_2: f64,
+) -> Vec<f32> {
+    after_first
+        .iter()
+        .zip(after_both)
+        .map(|(first, both)| {
+            let squares: f64 = (0..3)
+                .map(|k| {
+                    let h1 = f64::from(first[k]) / share_1;
+                    let h2 = f64::from(both[k] - first[k]) / share_2;
+                    (h1 - h2).powi(2)
+                })
+                .sum();
+            (share_1 * share_2 * squares / 3.0) as f32
+        })
+        .collect()
 }
 
 /// Shadow-map resolution when none is asked for: a cube-face pixel at the scene's radius
@@ -98,6 +156,14 @@ pub struct DirectStats {
     pub batches: u32,
     pub shadow_faces: u32,
     pub resolution: u32,
+}
+
+impl DirectStats {
+    fn add(&mut self, run: &DirectStats) {
+        self.lights += run.lights;
+        self.batches += run.batches;
+        self.shadow_faces += run.shadow_faces;
+    }
 }
 
 impl DirectPass {
@@ -135,6 +201,9 @@ impl DirectPass {
         lights: &[GpuLight],
         bias: ShadowBias,
     ) -> Result<DirectStats> {
+        if lights.is_empty() {
+            return Ok(DirectStats::default());
+        }
         let r = self.resolution as u64;
         let map_words = CUBE_FACES as u64 * r * r;
         let budget = SHADOW_BATCH_BYTES.min(ctx.info.max_storage_buffer_range);

@@ -15,7 +15,7 @@ use super::push::Push;
 use super::resources::GpuBake;
 use super::sampling::{directions, LineDistribution};
 use super::settings::BakeSettings;
-use super::stopping::{self, estimate_error, StopReason, StoppingRule};
+use super::stopping::{self, estimate_error, DirectPart, NoiseEstimate, StopReason, StoppingRule};
 use super::trace::Trace;
 use super::update::{self, BurnIn, BurnInCap, BurnInStep};
 use super::BakeStats;
@@ -61,8 +61,8 @@ impl<'a> DirectionSampler<'a> {
     }
 }
 
-/// Runs the direction loop; `direct` is the direct pass's E/π (for the error estimate's
-/// mean) and `fixed_point_bits` the sums' fraction bits ([`update::fixed_point_bits`]).
+/// Runs the direction loop; `direct` is the direct pass's part (for the error estimate) and
+/// `fixed_point_bits` the sums' fraction bits ([`update::fixed_point_bits`]).
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     ctx: &Arc<Context>,
@@ -71,7 +71,7 @@ pub fn run(
     settings: &BakeSettings,
     plan: &BakePlan,
     fixed_point_bits: i32,
-    direct: Option<&[[f32; 4]]>,
+    direct: Option<DirectPart>,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<Vec<[f64; 4]>> {
@@ -159,7 +159,10 @@ pub fn run(
         }
         if let Some(target) = rule.error_check_due(burn_in.accumulated()) {
             noise = self_estimate(ctx, gpu, direct)?;
-            if noise.is_some_and(|n| stopping::total_error(n, burn_in.bias()) < target) {
+            if noise.is_some_and(|n| {
+                let direct_noise = n.direct.unwrap_or(0.0);
+                n.bundles.hypot(burn_in.bias()) < stopping::bundles_target(target, direct_noise)
+            }) {
                 stats.stopped_by = StopReason::TargetError;
                 break;
             }
@@ -178,17 +181,20 @@ pub fn run(
     Ok(accumulated)
 }
 
-/// The burn-in's figures and the two-part self-estimate (`noise`: the replicates') in
-/// `stats`; the estimate only once two directions accumulated.
-fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<f64>) {
+/// The burn-in's figures and the self-estimate (`noise`: the replicates' and the direct
+/// pass's) in `stats`; the estimate only once two directions accumulated.
+fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEstimate>) {
     stats.burn_in = burn_in.start().unwrap_or(stats.directions);
     stats.burn_in_cut = burn_in.was_cut();
     stats.burn_in_wanted = burn_in.was_cut().then(|| burn_in.wanted()).flatten();
     stats.transport = burn_in.transport();
     if burn_in.accumulated() >= 2 {
-        stats.estimated_noise = noise;
-        stats.estimated_bias = Some(burn_in.bias());
-        stats.estimated_rel_rmse = noise.map(|n| stopping::total_error(n, burn_in.bias()));
+        let bias = burn_in.bias();
+        stats.estimated_noise = noise.map(|n| n.bundles);
+        stats.estimated_direct_noise = noise.and_then(|n| n.direct);
+        stats.estimated_bias = Some(bias);
+        stats.estimated_rel_rmse =
+            noise.map(|n| stopping::total_error(n.bundles, bias, n.direct.unwrap_or(0.0)));
     }
 }
 
@@ -209,12 +215,12 @@ fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
     }
 }
 
-/// The bake's self-estimated relative RMSE so far ([`estimate_error`]).
+/// The bake's self-estimated noise so far ([`estimate_error`]).
 fn self_estimate(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
-    direct: Option<&[[f32; 4]]>,
-) -> Result<Option<f64>> {
+    direct: Option<DirectPart>,
+) -> Result<Option<NoiseEstimate>> {
     let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
     let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
     Ok(estimate_error(&all, &odd, &gpu.texels.covered, direct))

@@ -275,6 +275,37 @@ pub fn emitter_weight(scene: &Scene) -> f64 {
         .sum()
 }
 
+/// One of [`emitter_halves`]: its samples, and its share of the whole estimate.
+pub struct EmitterHalf {
+    pub lights: Vec<GpuLight>,
+    pub share: f64,
+}
+
+/// Mixes the second half's seed away from the first's.
+const SECOND_HALF_SEED: u64 = 0x5ec0_4d4a_1f5e_ed00;
+
+/// `count` light samples as two independently randomized sets of ⌈count/2⌉ and ⌊count/2⌋
+/// points ([`emitter_samples`] with their own seeds), each weighted by its share of `count`:
+/// together they are one estimate of the emitters' light, and their difference measures its
+/// noise ([`super::direct::DirectLight::variance`]). The odd and even points of one
+/// stratified set are no such pair: their difference read about 5× the set's error.
+pub fn emitter_halves(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -> [EmitterHalf; 2] {
+    [
+        (count - count / 2, seed),
+        (count / 2, seed ^ SECOND_HALF_SEED),
+    ]
+    .map(|(n, seed)| {
+        let share = f64::from(n) / f64::from(count.max(1));
+        let mut lights = emitter_samples(scene, sampled, n, seed);
+        for light in &mut lights {
+            for c in &mut light.power[..3] {
+                *c *= share as f32;
+            }
+        }
+        EmitterHalf { lights, share }
+    })
+}
+
 /// `count` stratified light samples on the emitters of the `sampled` materials (empty if
 /// none emits).
 pub fn emitter_samples(scene: &Scene, sampled: &[bool], count: u32, seed: u64) -> Vec<GpuLight> {

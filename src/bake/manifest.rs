@@ -116,6 +116,7 @@ struct Bake<'a> {
     estimated_relative_rmse: Option<f64>,
     estimated_noise: Option<f64>,
     estimated_bounce_bias: Option<f64>,
+    estimated_direct_noise: Option<f64>,
     not_converged: Option<String>,
     environment_map: Option<EnvironmentMap>,
     punctual_lights: usize,
@@ -199,6 +200,7 @@ fn bake_section<'a>(
         estimated_relative_rmse: s.estimated_rel_rmse,
         estimated_noise: s.estimated_noise,
         estimated_bounce_bias: s.estimated_bias,
+        estimated_direct_noise: s.estimated_direct_noise,
         not_converged: s.not_converged(settings.target_error),
         environment_map: scene.environment_map.as_ref().map(|m| EnvironmentMap {
             file: m.source.display().to_string(),

@@ -57,6 +57,7 @@ use crate::vk::Context;
 use direct::DirectStats;
 use direction::DirectionCounts;
 use resources::GpuBake;
+use stopping::DirectPart;
 
 /// Bakes every light map of `scene`. `progress(done, total)` is called after each direction.
 pub fn bake(
@@ -143,20 +144,30 @@ fn light_on_gpu(
 ) -> Result<TexelResults> {
     let mut gpu = GpuBake::new(ctx, scene, gbuffer, &plan.sampled_materials)?;
     let mut results = TexelResults::default();
+    let mut direct_variance = None;
     if plan.runs_direct() {
         let started = Instant::now();
         let (direct, direct_stats) =
             direct::light_texels(ctx, &mut gpu, scene, gbuffer, settings, plan)?;
-        (results.direct, stats.direct) = (Some(direct), direct_stats);
+        (results.direct, stats.direct) = (Some(direct.e_over_pi), direct_stats);
+        direct_variance = direct.variance;
         stats.direct_seconds = started.elapsed().as_secs_f64();
     }
-    if plan.runs(Pass::Bundles) {
+    let direct = results.direct.as_deref().map(|e_over_pi| DirectPart {
+        e_over_pi,
+        variance: direct_variance.as_deref(),
+    });
+    if !plan.runs(Pass::Bundles) {
+        // Direct light alone: its noise is the whole estimate.
+        stats.estimated_direct_noise =
+            direct.and_then(|d| stopping::direct_only_error(d, &gpu.texels.covered));
+        stats.estimated_rel_rmse = stats.estimated_direct_noise;
+    } else {
         let started = Instant::now();
-        let direct = results.direct.as_deref();
         let bits = update::fixed_point_bits_for(
             scene,
             &plan.sampled_materials,
-            direct,
+            direct.map(|d| d.e_over_pi),
             settings.bundle_res,
         );
         let bundles = directions::run(
@@ -229,12 +240,14 @@ pub struct BakeStats {
     pub bundle_seconds: f64,
     /// What ended the direction loop.
     pub stopped_by: StopReason,
-    /// Self-estimated relative RMSE of the light maps' bundle part, when at least two
-    /// directions were accumulated: the noise (two half-bakes) and the bias of bounces that
-    /// had not arrived (the burn-in model), in quadrature ([`stopping::total_error`]).
+    /// Self-estimated relative RMSE of the light maps, when at least two directions were
+    /// accumulated (or only direct light was baked): the bundles' noise (two half-bakes),
+    /// the bias of bounces that had not arrived (the burn-in model) and the direct pass's
+    /// noise (two halves of its light samples), in quadrature ([`stopping::total_error`]).
     pub estimated_rel_rmse: Option<f64>,
     pub estimated_noise: Option<f64>,
     pub estimated_bias: Option<f64>,
+    pub estimated_direct_noise: Option<f64>,
     pub direct: DirectStats,
     /// Per light map: covered texels no fragment reached, filled from their neighbours.
     pub filled_texels: Vec<usize>,
@@ -260,10 +273,20 @@ impl BakeStats {
             ));
         }
         let target = target_error?;
-        if self.stopped_by == StopReason::TargetError
-            || self.estimated_rel_rmse.is_some_and(|e| e < target)
-        {
+        if self.estimated_rel_rmse.is_some_and(|e| e < target) {
             return None;
+        }
+        let direct = self.estimated_direct_noise.unwrap_or(0.0);
+        if self.stopped_by == StopReason::TargetError {
+            // The bundles reached their share; the direct pass's noise, which directions
+            // do not lower, keeps the whole above the target.
+            return Some(format!(
+                "not converged: the direct pass's {} light samples leave an estimated {} of noise, and the whole estimate is {} against the target {}; raise --light-samples (its noise falls about as 1/sqrt(samples))",
+                self.direct.lights,
+                percent(direct),
+                self.estimated_rel_rmse.map_or("n/a".into(), percent),
+                percent(target)
+            ));
         }
         Some(format!(
             "not converged: stopped by {} with the estimated error {} above the target {}",

@@ -6,10 +6,12 @@
 //! their difference estimates the error of their mean (for independent halves of equal
 //! weight, Var(mean) = Var(half)/2 = Var(difference)/4). The RMS over texels that both
 //! halves reached, over the mean output (bundles + direct), is the relative RMSE of the
-//! bundles' noise; the direct pass's own (fixed-sample) error is not in it. The halves share
-//! their lookups, so they cannot see the bias of bounces that had not arrived: that part is
-//! the burn-in model's ([`super::update::BurnIn::bias`]), and the two add in quadrature
-//! ([`total_error`]), which is what `--target-error` stops on.
+//! bundles' noise. The direct pass's light samples come in two independent halves too
+//! ([`super::lights::emitter_halves`]), which give its noise on the same scale; it does not
+//! fall with directions. The bundle halves share their lookups, so they cannot see the bias
+//! of bounces that had not arrived: that part is the burn-in model's
+//! ([`super::update::BurnIn::bias`]). The three add in quadrature ([`total_error`]), which
+//! is what `--target-error` stops on.
 
 use std::time::Instant;
 
@@ -87,22 +89,50 @@ impl StoppingRule {
     }
 }
 
-/// The whole estimated relative error: the replicates' noise and the bounce bias they cannot
-/// see, in quadrature.
-pub fn total_error(noise: f64, bias: f64) -> f64 {
-    noise.hypot(bias)
+/// The whole estimated relative error: the bundle replicates' noise, the bounce bias they
+/// cannot see and the direct pass's noise, in quadrature.
+pub fn total_error(noise: f64, bias: f64, direct_noise: f64) -> f64 {
+    noise.hypot(bias).hypot(direct_noise)
 }
 
-/// The self-estimated relative RMSE from the accumulated sums `all` and the odd half's
-/// `odd` (per texel: Σ radiance rgb, Σ count), over the texels marked `covered`, relative to
-/// the mean output including `direct` E/π. `None` when no texel was reached by both halves.
+/// What the bundles' part (noise and bias) must fall below for the whole to reach `target`,
+/// given the direct pass's fixed noise; at least half the target, so that a direct part near
+/// or above it (which more directions cannot lower) does not keep the loop running for ever.
+pub fn bundles_target(target: f64, direct_noise: f64) -> f64 {
+    (target * target - direct_noise * direct_noise)
+        .max(0.0)
+        .sqrt()
+        .max(0.5 * target)
+}
+
+/// The direct pass's part of the output, as the estimate needs it.
+#[derive(Clone, Copy)]
+pub struct DirectPart<'a> {
+    /// E/π per texel (rgb).
+    pub e_over_pi: &'a [[f32; 4]],
+    /// Per texel, the variance of its light-sample estimate ([`super::direct::DirectLight`]).
+    pub variance: Option<&'a [f32]>,
+}
+
+/// The self-estimate's noise parts, each a relative RMSE over the same texels and mean.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseEstimate {
+    /// The bundle replicates'.
+    pub bundles: f64,
+    /// The direct pass's light samples' (`None` without two halves of samples).
+    pub direct: Option<f64>,
+}
+
+/// The self-estimated noise from the accumulated sums `all` and the odd half's `odd` (per
+/// texel: Σ radiance rgb, Σ count), over the texels marked `covered`, relative to the mean
+/// output including the `direct` part. `None` when no texel was reached by both halves.
 pub fn estimate_error(
     all: &[[f64; 4]],
     odd: &[[f64; 4]],
     covered: &[bool],
-    direct: Option<&[[f32; 4]]>,
-) -> Option<f64> {
-    let (mut squares, mut total, mut n) = (0.0f64, 0.0f64, 0usize);
+    direct: Option<DirectPart>,
+) -> Option<NoiseEstimate> {
+    let (mut squares, mut direct_squares, mut total, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
     for i in 0..all.len() {
         let (all, odd) = (all[i], odd[i]);
         let even: [f64; 4] = std::array::from_fn(|k| all[k] - odd[k]);
@@ -112,13 +142,37 @@ pub fn estimate_error(
         if !covered[i] || odd[3] <= 0.0 || even[3] <= 0.5 {
             continue;
         }
-        let d = direct.map_or([0.0; 4], |d| d[i]);
+        let d = direct.map_or([0.0; 4], |d| d.e_over_pi[i]);
+        if let Some(variance) = direct.and_then(|d| d.variance) {
+            direct_squares += 3.0 * f64::from(variance[i]);
+        }
         // Var(mean of all) = Var(difference) · n₁n₂/(n₁+n₂)², with the halves' weights as n.
         let share = odd[3] * even[3] / (all[3] * all[3]);
         for k in 0..3 {
             let difference = even[k] / even[3] - odd[k] / odd[3];
             squares += share * difference * difference;
             total += all[k] / all[3] + d[k] as f64;
+            n += 1;
+        }
+    }
+    let mean = total / n as f64;
+    (n > 0 && total > 0.0).then(|| NoiseEstimate {
+        bundles: (squares / n as f64).sqrt() / mean,
+        direct: direct
+            .and_then(|d| d.variance)
+            .map(|_| (direct_squares / n as f64).sqrt() / mean),
+    })
+}
+
+/// The direct pass's noise over the `covered` texels, relative to its mean, for a bake that
+/// is direct light alone (no bundles ran).
+pub fn direct_only_error(direct: DirectPart, covered: &[bool]) -> Option<f64> {
+    let variance = direct.variance?;
+    let (mut squares, mut total, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (i, e) in direct.e_over_pi.iter().enumerate() {
+        if covered[i] {
+            squares += f64::from(variance[i]);
+            total += e[..3].iter().map(|&c| f64::from(c)).sum::<f64>() / 3.0;
             n += 1;
         }
     }
@@ -146,11 +200,31 @@ mod tests {
         ];
         let all = vec![[m * 20.0, m * 20.0, m * 20.0, 20.0]; 4];
         let e = estimate_error(&all, &odd, &[true; 4], None).unwrap();
-        assert!((e - delta / m).abs() < 1e-12, "{e}");
-        // Direct light raises the mean the error is relative to.
+        assert!((e.bundles - delta / m).abs() < 1e-12, "{e:?}");
+        assert_eq!(e.direct, None);
+        // Direct light raises the mean the error is relative to, and its own variance
+        // (0.01 per texel: a standard deviation of 0.1) is on the same scale.
         let direct = vec![[2.0f32, 2.0, 2.0, 0.0]; 4];
-        let e = estimate_error(&all, &odd, &[true; 4], Some(&direct)).unwrap();
-        assert!((e - delta / (m + 2.0)).abs() < 1e-12, "{e}");
+        let variance = vec![0.01f32; 4];
+        let part = DirectPart {
+            e_over_pi: &direct,
+            variance: Some(&variance),
+        };
+        let e = estimate_error(&all, &odd, &[true; 4], Some(part)).unwrap();
+        assert!((e.bundles - delta / (m + 2.0)).abs() < 1e-12, "{e:?}");
+        assert!((e.direct.unwrap() - 0.1 / (m + 2.0)).abs() < 1e-7, "{e:?}");
+        let alone = direct_only_error(part, &[true; 4]).unwrap();
+        assert!((alone - 0.1 / 2.0).abs() < 1e-7, "{alone}");
+    }
+
+    /// The bundles' share of the target leaves room for the direct part, but never less
+    /// than half the target.
+    #[test]
+    fn bundles_target_leaves_room_for_the_direct_noise() {
+        assert!((bundles_target(0.01, 0.0) - 0.01).abs() < 1e-15);
+        assert!((bundles_target(0.05, 0.03) - 0.04).abs() < 1e-12);
+        assert_eq!(bundles_target(0.01, 0.02), 0.005);
+        assert!((total_error(0.03, 0.0, 0.04) - 0.05).abs() < 1e-15);
     }
 
     #[test]

@@ -316,11 +316,12 @@ fn print_summary(
     );
     let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
-        "  stopped by {}; self-estimated relative RMSE (bundles): {} (noise {}, unconverged bounces {}; measured transport {})",
+        "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, direct light samples {}; measured transport {})",
         s.stopped_by,
         percent(s.estimated_rel_rmse),
         percent(s.estimated_noise),
         percent(s.estimated_bias),
+        percent(s.estimated_direct_noise),
         s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
     if s.direct.lights > 0 {
