@@ -3,7 +3,7 @@
 
 mod common;
 
-use bundlebake::bake::{BakeSettings, StopReason};
+use bundlebake::bake::{BakeOutput, BakeSettings, StopReason};
 use bundlebake::scene::library;
 
 /// Estimated relative RMSE within a factor of 2 of the measured one (against a converged
@@ -51,19 +51,30 @@ fn self_estimate_matches_the_seed_spread_with_the_direct_pass() {
     };
     let a = common::bake_checked(&scene, &with(1));
     let b = common::bake_checked(&scene, &with(2));
-    let spread =
-        common::Comparison::reference(&a.lightmaps, &b.lightmaps).relative_rmse() / 2f64.sqrt();
+    let spread = seed_spread(&a, &b);
     for out in [&a, &b] {
-        let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
-        eprintln!(
-            "cornell, direct pass, 256², 1024 directions: estimated {estimated:.4}, seed spread {spread:.4} (ratio {:.2})",
-            estimated / spread
-        );
-        assert!(
-            estimated > 0.8 * spread && estimated < 1.25 * spread,
-            "estimated {estimated}, seed spread {spread}"
-        );
+        let what = "cornell, direct pass, 256², 1024 directions";
+        check_against_spread(what, out, spread, (0.8, 1.25));
     }
+}
+
+/// The noise of one bake from two that differ only in seed: RMS difference / √2, relative.
+fn seed_spread(a: &BakeOutput, b: &BakeOutput) -> f64 {
+    common::Comparison::reference(&a.lightmaps, &b.lightmaps).relative_rmse() / 2f64.sqrt()
+}
+
+/// Checks `out`'s self-estimate within `bounds` (factors) of `spread`; returns it.
+fn check_against_spread(what: &str, out: &BakeOutput, spread: f64, bounds: (f64, f64)) -> f64 {
+    let estimated = out.stats.estimated_rel_rmse.expect("an estimate");
+    eprintln!(
+        "{what}: estimated {estimated:.5}, seed spread {spread:.5} (ratio {:.2})",
+        estimated / spread
+    );
+    assert!(
+        estimated > bounds.0 * spread && estimated < bounds.1 * spread,
+        "{what}: estimated {estimated}, seed spread {spread}"
+    );
+    estimated
 }
 
 /// The direct pass's own noise (two independent halves of its light samples) against the
@@ -92,22 +103,11 @@ fn direct_noise_estimate_tracks_the_seed_spread() {
         .collect();
     let (mut estimates, mut spreads) = (0.0, 0.0);
     for pair in bakes.chunks(2) {
-        let spread = common::Comparison::reference(&pair[0].lightmaps, &pair[1].lightmaps)
-            .relative_rmse()
-            / 2f64.sqrt();
+        let spread = seed_spread(&pair[0], &pair[1]);
         spreads += spread;
         for out in pair {
-            let s = &out.stats;
-            let estimated = s.estimated_rel_rmse.expect("an estimate");
-            assert_eq!(s.estimated_direct_noise, Some(estimated));
-            eprintln!(
-                "direct light alone: estimated {estimated:.5}, seed spread {spread:.5} (ratio {:.2})",
-                estimated / spread
-            );
-            assert!(
-                estimated > 0.4 * spread && estimated < 2.5 * spread,
-                "estimated {estimated}, seed spread {spread}"
-            );
+            let estimated = check_against_spread("direct light alone", out, spread, (0.4, 2.5));
+            assert_eq!(out.stats.estimated_direct_noise, Some(estimated));
             estimates += estimated;
         }
     }
