@@ -18,7 +18,11 @@
 layout(local_size_x = WORKGROUP_SIZE) in;
 
 const float PI = 3.14159265358979;
-const float MAX_SLOPE = 10.0;
+// How far (in map pixels) the receiver's plane may stray from the lookup point along the
+// pixel's ray, i.e. the steepest receiver slope the plane test follows (tan 88.6 degrees).
+// At 10 (84 degrees), faces lit at grazing angles shadowed themselves: the Cornell blocks'
+// sides read 1-5 % dark in direct light alone against the CPU reference, about half that at 40.
+const float MAX_SLOPE = 40.0;
 
 float stored_distance(uint index) {
     uint bits = shadow_maps[index];
