@@ -54,6 +54,34 @@ fn overflowing_node_buffer_gives_identical_light_maps() {
     same_maps(&ample, &tiled);
 }
 
+/// Directions go several to a submission (64 at 64²); a bake that reads traced texels back
+/// after every direction runs them one at a time. With the burn-in fixed (so no decision
+/// waits for a measurement) both give the same bits, also when lists overflow inside a
+/// batch and the rest of it runs again.
+#[test]
+fn batched_directions_match_one_direction_per_submit() {
+    let scene = common::scene(&library::furnace(0.5, 1.0, 16), "batches");
+    let batched = BakeSettings {
+        burn_in: Some(20),
+        initial_node_capacity: Some(64),
+        ..common::small(96, 64)
+    };
+    let one_by_one = BakeSettings {
+        trace_texels: vec![0],
+        ..batched.clone()
+    };
+    let a = common::bake_checked(&scene, &batched);
+    let b = common::bake_checked(&scene, &one_by_one);
+    eprintln!(
+        "batched: {} retries; one by one: {} retries",
+        a.stats.overflow_retries, b.stats.overflow_retries
+    );
+    assert!(a.stats.overflow_retries > 0, "no overflow was provoked");
+    assert_eq!(a.stats.fragments, b.stats.fragments);
+    assert_eq!(a.stats.directions, 96);
+    same_maps(&a, &b);
+}
+
 #[test]
 fn same_seed_gives_bit_identical_light_maps() {
     let scene = common::scene(&library::cornell_box(), "determinism");

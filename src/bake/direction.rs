@@ -1,7 +1,10 @@
-//! One bundle direction on the GPU: for every window and tile, the bundle raster into the
-//! lists and the exchange along them, then the resolve; one submission, then the overflow
-//! check, and the whole direction again with more room when a list overflowed (the resolve
-//! skips an overflowed direction, so nothing of it counts).
+//! Bundle directions on the GPU: for every window and tile, the bundle raster into the
+//! lists and the exchange along them, then the resolve. A batch of directions goes in one
+//! submission (a small direction is otherwise bound by the submit's latency), each
+//! direction's counters copied aside for the host; then the overflow check, and from the
+//! first overflowed direction on, the batch again with more room (the resolve skips an
+//! overflowed direction and, the flag staying up, the rest of its batch, so nothing of them
+//! counts and the order of directions is kept).
 
 use std::sync::Arc;
 
@@ -9,7 +12,7 @@ use anyhow::Result;
 
 use super::bundle::{BundleRaster, RasterTarget, Window};
 use super::exchange::ExchangePass;
-use super::lists::ListBuffers;
+use super::lists::{CountsHistory, ListBuffers};
 use super::push::Push;
 use super::resolve::ResolvePass;
 use super::resources::GpuBake;
@@ -25,8 +28,13 @@ pub struct DirectionPasses {
     exchange: ExchangePass,
     resolve: ResolvePass,
     pub lists: ListBuffers,
-    /// Marks: the start; per (window, tile) slot, raster end and exchange end; resolve end.
+    /// Most directions in one submission.
+    batch: usize,
+    history: CountsHistory,
+    /// Per direction of a batch: the start; per (window, tile) slot, raster end and
+    /// exchange end; resolve end.
     timestamps: Option<TimestampPool>,
+    windows: usize,
 }
 
 /// What one direction rasterizes: each window with the instances depositing in it.
@@ -57,15 +65,22 @@ pub struct DirectionCounts {
 }
 
 impl DirectionPasses {
+    /// Passes for `windows` windows per direction and up to `batch` directions per
+    /// submission.
     pub fn new(
         ctx: &Arc<Context>,
         gpu: &GpuBake,
         settings: &BakeSettings,
         windows: usize,
+        batch: usize,
     ) -> Result<Self> {
         let lists = ListBuffers::new(ctx, settings, windows)?;
         lists.bind(&gpu.layout);
-        let marks = 2 * shared::MAX_TILES * windows as u32 + 2;
+        let batch = batch.max(1);
+        // A batch has untiled directions (see `batch_room`); one tiled direction needs
+        // marks for all its tiles.
+        let marks = (2 * shared::MAX_TILES * windows as u32 + 2)
+            .max(batch as u32 * (2 * windows as u32 + 2));
         Ok(Self {
             raster: BundleRaster::new(
                 ctx,
@@ -76,53 +91,112 @@ impl DirectionPasses {
             )?,
             exchange: ExchangePass::new(ctx, &gpu.layout)?,
             resolve: ResolvePass::new(ctx, &gpu.layout)?,
+            history: CountsHistory::new(ctx, &lists, batch)?,
             lists,
+            batch,
             timestamps: TimestampPool::new(ctx, marks)?,
+            windows,
         })
     }
 
-    /// Runs one direction to completion, growing or tiling the lists until it fits.
-    pub fn run(
-        &mut self,
-        ctx: &Arc<Context>,
-        gpu: &mut GpuBake,
-        work: &DirectionWork,
-    ) -> Result<DirectionCounts> {
-        let mut retries = 0;
-        loop {
-            let slots = self.record(gpu, work)?;
-            gpu.commands.submit_and_wait()?;
-            let counts = self.lists.counts(&slots)?;
-            if counts.overflowed {
-                retries += 1;
-                let needed = counts.fragments.iter().copied().max().unwrap_or(0);
-                self.lists.grow(ctx, needed)?;
-                self.lists.bind(&gpu.layout);
-                continue;
-            }
-            let mut result = DirectionCounts {
-                fragments: counts.fragments.iter().sum(),
-                pairs: counts.pairs,
-                retries,
-                transport: counts.transport,
-                ..Default::default()
-            };
-            self.read_timings(&slots, work.windows.len(), &mut result)?;
-            return Ok(result);
+    /// How many directions the next submission may hold: the batch while directions fit
+    /// untiled, else one (a tiled direction is large enough that its submit costs nothing
+    /// beside it).
+    pub fn batch_room(&self) -> usize {
+        match self.lists.tiling.tiles_per_side {
+            1 => self.batch,
+            _ => 1,
         }
     }
 
-    /// Records the whole direction; returns the (window, tile) slots it used.
-    fn record(&self, gpu: &mut GpuBake, work: &DirectionWork) -> Result<Vec<u32>> {
+    /// Marks one direction uses at the current tiling.
+    fn marks_per_direction(&self) -> u32 {
+        last_mark(self.windows, self.lists.tiling.tile_count()) + 1
+    }
+
+    /// Runs `works` (at most [`DirectionPasses::batch_room`] directions, in order) to
+    /// completion in as few submissions as the lists allow, growing or tiling them until
+    /// every direction fits; returns each direction's counts.
+    pub fn run_batch(
+        &mut self,
+        ctx: &Arc<Context>,
+        gpu: &mut GpuBake,
+        works: &[DirectionWork],
+    ) -> Result<Vec<DirectionCounts>> {
+        let mut done: Vec<DirectionCounts> = Vec::with_capacity(works.len());
+        let mut retries = 0;
+        while done.len() < works.len() {
+            let pending = &works[done.len()..];
+            let pending = &pending[..pending.len().min(self.batch_room())];
+            let per_direction = self.marks_per_direction();
+            gpu.commands.begin()?;
+            if let Some(ts) = &self.timestamps {
+                gpu.commands.reset_timestamps(ts);
+            }
+            let mut slots = Vec::new();
+            for (k, work) in pending.iter().enumerate() {
+                if k > 0 {
+                    gpu.commands.full_barrier();
+                }
+                slots = self.record(gpu, work, k, k as u32 * per_direction);
+                gpu.commands.compute_to_transfer();
+                self.lists.record_copy_to(&gpu.commands, &self.history, k);
+            }
+            gpu.commands.submit_and_wait()?;
+            let times = match &self.timestamps {
+                Some(ts) => Some(ts.read_ns(pending.len() as u32 * per_direction)?),
+                None => None,
+            };
+            for k in 0..pending.len() {
+                let counts = self.lists.counts(&self.history, k, &slots)?;
+                if counts.overflowed {
+                    // This direction and the rest of the batch were skipped: room, then
+                    // again from here. What the later ones needed counts for the growth.
+                    retries += 1;
+                    let mut needed = counts.fragments.iter().copied().max().unwrap_or(0);
+                    for j in k + 1..pending.len() {
+                        let later = self.lists.counts(&self.history, j, &slots)?;
+                        needed = needed.max(later.fragments.iter().copied().max().unwrap_or(0));
+                    }
+                    self.lists.grow(ctx, needed)?;
+                    self.lists.bind(&gpu.layout);
+                    break;
+                }
+                let mut result = DirectionCounts {
+                    fragments: counts.fragments.iter().sum(),
+                    pairs: counts.pairs,
+                    retries,
+                    transport: counts.transport,
+                    ..Default::default()
+                };
+                retries = 0;
+                if let Some(t) = &times {
+                    let first = k * per_direction as usize;
+                    let marks = &t[first..first + per_direction as usize];
+                    self.read_timings(marks, &slots, &mut result);
+                }
+                done.push(result);
+            }
+        }
+        Ok(done)
+    }
+
+    /// Records direction `k` of a batch, its timestamps from mark `first_mark`; returns the
+    /// (window, tile) slots it used.
+    fn record(
+        &self,
+        gpu: &mut GpuBake,
+        work: &DirectionWork,
+        k: usize,
+        first_mark: u32,
+    ) -> Vec<u32> {
         let tiling = self.lists.tiling;
         let mut push = work.push;
         let commands = &mut gpu.commands;
-        commands.begin()?;
         gpu.texels.record_direction_reset(commands);
-        self.lists.record_reset(commands);
+        self.lists.record_reset(commands, k > 0);
         if let Some(ts) = &self.timestamps {
-            commands.reset_timestamps(ts);
-            commands.timestamp(ts, 0);
+            commands.timestamp(ts, first_mark);
         }
         commands.transfer_to_shaders();
         // One pass per (window, tile); each has its own counter slot and timestamps.
@@ -148,12 +222,12 @@ impl DirectionPasses {
                 self.raster
                     .record(commands, layout, scene, &self.lists, window, target);
                 if let Some(ts) = &self.timestamps {
-                    commands.timestamp(ts, 1 + 2 * slot);
+                    commands.timestamp(ts, first_mark + 1 + 2 * slot);
                 }
                 self.exchange
                     .record(commands, layout, &push, work.measure_transport);
                 if let Some(ts) = &self.timestamps {
-                    commands.timestamp(ts, 2 + 2 * slot);
+                    commands.timestamp(ts, first_mark + 2 + 2 * slot);
                 }
                 commands.compute_to_next_raster();
             }
@@ -164,18 +238,15 @@ impl DirectionPasses {
             trace.record(commands, &gpu.texels);
         }
         if let Some(ts) = &self.timestamps {
-            commands.timestamp(ts, last_mark(work.windows.len(), tiling.tile_count()));
+            let last = last_mark(work.windows.len(), tiling.tile_count());
+            commands.timestamp(ts, first_mark + last);
         }
-        Ok(slots)
+        slots
     }
 
-    /// Splits the direction's GPU time into raster, exchange and resolve.
-    fn read_timings(&self, slots: &[u32], windows: usize, out: &mut DirectionCounts) -> Result<()> {
-        let Some(ts) = &self.timestamps else {
-            return Ok(());
-        };
-        let last = last_mark(windows, self.lists.tiling.tile_count());
-        let t = ts.read_ns(last + 1)?;
+    /// Splits a direction's GPU time (its marks `t`) into raster, exchange and resolve.
+    fn read_timings(&self, t: &[f64], slots: &[u32], out: &mut DirectionCounts) {
+        let last = last_mark(self.windows, self.lists.tiling.tile_count());
         // Each pass's raster runs from the previous pass's end (the start for the first) to
         // its own mark, then its exchange to the next mark.
         let mut previous_end = t[0];
@@ -186,7 +257,6 @@ impl DirectionPasses {
             previous_end = exchange_end;
         }
         out.resolve_ns += (t[last as usize] - previous_end).max(0.0);
-        Ok(())
     }
 }
 

@@ -84,10 +84,17 @@ pub fn run(
         settings.target_error,
         stats.direct_seconds,
     );
-    let mut passes = DirectionPasses::new(ctx, gpu, settings, plan.windows.len())?;
+    let batch = batch_size(settings, plan.windows.len());
+    let mut passes = DirectionPasses::new(ctx, gpu, settings, plan.windows.len(), batch)?;
     let mut trace = Trace::new(ctx, &settings.trace_texels, gpu.scene.texel_count)?;
-    let sampler = DirectionSampler::new(scene, settings, plan);
-    let base_push = base_push(scene, gpu.scene.texel_count, fixed_point_bits);
+    let planner = Planner {
+        settings,
+        plan,
+        rule: &rule,
+        sampler: DirectionSampler::new(scene, settings, plan),
+        base_push: base_push(scene, gpu.scene.texel_count, fixed_point_bits),
+        scene_window: (center, radius),
+    };
     // An asked burn-in still leaves one direction to accumulate.
     let asked = settings
         .burn_in
@@ -95,60 +102,47 @@ pub fn run(
     let mut burn_in = BurnIn::new(settings.lookup_window, asked);
     let mut noise = None;
 
-    for index in 0..settings.directions {
-        // Between directions, so a signal stops the loop where no work is half-done.
+    let mut index = 0;
+    while index < settings.directions {
+        // Between submissions, so a signal stops the loop where no work is half-done.
         if interrupt::requested() {
             stats.stopped_by = StopReason::Interrupted;
             break;
         }
-        let (direction, weight) = sampler.sample(index);
-        // At least half the directions, and half the time budget, are left to accumulate.
-        let cap = BurnInCap {
-            time: rule.half_budget_spent(),
-            directions: index >= settings.directions / 2,
+        // The batch's directions are planned before any of them runs, so the burn-in
+        // decides from what the directions before the batch measured.
+        let room = match burn_in.start() {
+            Some(_) => passes.batch_room(),
+            None => passes.batch_room().min(BURN_IN_BATCH),
         };
-        let accumulate = burn_in.accumulates(index, cap);
-        let windows = plan
-            .windows
-            .iter()
-            .map(|w| {
-                let focus = (w.center, w.radius);
-                let window =
-                    Window::focused(&direction, (center, radius), focus, settings.bundle_res);
-                (window, w.serves.as_slice())
-            })
-            .collect::<Vec<_>>();
-        let mut push = base_push;
-        windows[0].0.apply(&mut push, weight);
-        let start = burn_in.start().unwrap_or(u32::MAX);
-        push.environment[3] = update::decay_at(settings.lookup_window, index, start);
-        let measure = burn_in.measures(index);
-        if accumulate {
-            push.pass_info[1] |= shared::PASS_ACCUMULATE;
-            if directions::in_odd_half(index as u64) {
-                push.pass_info[1] |= shared::PASS_ODD_HALF;
+        let end = batch_end(index, room, settings.directions);
+        let mut works = Vec::with_capacity((end - index) as usize);
+        let mut planned = Vec::with_capacity(works.capacity());
+        for i in index..end {
+            let (work, one) = planner.direction(i, &mut burn_in, &trace);
+            works.push(work);
+            planned.push(one);
+        }
+        let counts = passes.run_batch(ctx, gpu, &works)?;
+        drop(works);
+        let accumulated_before = burn_in.accumulated();
+        for (k, (counts, one)) in counts.iter().zip(&planned).enumerate() {
+            let i = index + k as u32;
+            stats.add_direction(counts);
+            if one.accumulate {
+                trace.add(fixed_point_bits, one.weight)?;
             }
+            let last = i + 1 == settings.directions;
+            let sample = one.measure.then_some(counts.transport);
+            if burn_in.after(i, sample, one.accumulate, !last) == BurnInStep::Restart {
+                gpu.texels.clear_accumulation(&mut gpu.commands)?;
+                trace.restart();
+            }
+            progress(i + 1, settings.directions);
+            stats.directions = i + 1;
         }
-        let work = DirectionWork {
-            windows,
-            push,
-            trace: accumulate.then_some(&trace),
-            measure_transport: measure,
-        };
-        let counts = passes.run(ctx, gpu, &work)?;
-        stats.add_direction(&counts);
-        if accumulate {
-            trace.add(fixed_point_bits, weight)?;
-        }
-        let last = index + 1 == settings.directions;
-        let sample = measure.then_some(counts.transport);
-        if burn_in.after(index, sample, accumulate, !last) == BurnInStep::Restart {
-            gpu.texels.clear_accumulation(&mut gpu.commands)?;
-            trace.restart();
-        }
-        progress(index + 1, settings.directions);
-        stats.directions = index + 1;
-        if last {
+        index = end;
+        if index == settings.directions {
             break;
         }
         // A budget never ends the loop before something accumulated: past half of it the
@@ -157,7 +151,7 @@ pub fn run(
             stats.stopped_by = StopReason::TimeBudget;
             break;
         }
-        if let Some(target) = rule.error_check_due(burn_in.accumulated()) {
+        if let Some(target) = rule.error_check_due(accumulated_before, burn_in.accumulated()) {
             noise = self_estimate(ctx, gpu, direct)?;
             if noise.is_some_and(|n| {
                 let direct_noise = n.direct.unwrap_or(0.0);
@@ -179,6 +173,105 @@ pub fn run(
     record_burn_in(stats, &burn_in, noise);
     stats.traced = trace.finish(&accumulated);
     Ok(accumulated)
+}
+
+/// What the loop decided for a direction before it ran.
+struct Planned {
+    accumulate: bool,
+    measure: bool,
+    weight: f32,
+}
+
+/// Plans directions: their orientation, windows, push constants and burn-in decisions.
+struct Planner<'a> {
+    settings: &'a BakeSettings,
+    plan: &'a BakePlan,
+    rule: &'a StoppingRule,
+    sampler: DirectionSampler<'a>,
+    base_push: Push,
+    scene_window: (glam::Vec3, f32),
+}
+
+impl<'a> Planner<'a> {
+    /// Direction `i`'s work, asking `burn_in` whether it accumulates and measures.
+    fn direction(
+        &self,
+        i: u32,
+        burn_in: &mut BurnIn,
+        trace: &'a Trace,
+    ) -> (DirectionWork<'a>, Planned) {
+        let settings = self.settings;
+        let (direction, weight) = self.sampler.sample(i);
+        // At least half the directions, and half the time budget, are left to accumulate.
+        let cap = BurnInCap {
+            time: self.rule.half_budget_spent(),
+            directions: i >= settings.directions / 2,
+        };
+        let accumulate = burn_in.accumulates(i, cap);
+        let windows = self
+            .plan
+            .windows
+            .iter()
+            .map(|w| {
+                let focus = (w.center, w.radius);
+                let window =
+                    Window::focused(&direction, self.scene_window, focus, settings.bundle_res);
+                (window, w.serves.as_slice())
+            })
+            .collect::<Vec<_>>();
+        let mut push = self.base_push;
+        windows[0].0.apply(&mut push, weight);
+        let start = burn_in.start().unwrap_or(u32::MAX);
+        push.environment[3] = update::decay_at(settings.lookup_window, i, start);
+        let measure = burn_in.measures(i);
+        if accumulate {
+            push.pass_info[1] |= shared::PASS_ACCUMULATE;
+            if directions::in_odd_half(i as u64) {
+                push.pass_info[1] |= shared::PASS_ODD_HALF;
+            }
+        }
+        let work = DirectionWork {
+            windows,
+            push,
+            trace: accumulate.then_some(trace),
+            measure_transport: measure,
+        };
+        let planned = Planned {
+            accumulate,
+            measure,
+            weight,
+        };
+        (work, planned)
+    }
+}
+
+/// Most directions per submission: as many as make about 2¹⁸ bundle pixels (a 512²
+/// window, whose direction takes long enough that its submit's latency is a few per cent of
+/// it), up to 64; one when traced texels are read back after every direction.
+pub const BATCH_PIXELS: u64 = 1 << 18;
+pub const MAX_BATCH: usize = 64;
+
+/// Most directions per submission before accumulation starts: the burn-in decides once per
+/// batch, so this bounds how many directions past its target it may run.
+pub const BURN_IN_BATCH: usize = 8;
+
+fn batch_size(settings: &BakeSettings, windows: usize) -> usize {
+    if !settings.trace_texels.is_empty() {
+        return 1;
+    }
+    let pixels = u64::from(settings.bundle_res).pow(2) * windows.max(1) as u64;
+    ((BATCH_PIXELS / pixels.max(1)) as usize).clamp(1, MAX_BATCH)
+}
+
+/// Where a batch from `index` ends: after `room` directions, at the last direction, and
+/// after the last direction on trust ([`update::TRUST_DIRECTIONS`]), where the burn-in may
+/// drop everything accumulated so far, so that no direction of a batch runs past it.
+fn batch_end(index: u32, room: usize, directions: u32) -> u32 {
+    let mut end = index.saturating_add(room as u32).min(directions);
+    if index < update::TRUST_DIRECTIONS {
+        end = end.min(update::TRUST_DIRECTIONS);
+    }
+    end
 }
 
 /// The burn-in's figures and the self-estimate (`noise`: the replicates' and the direct

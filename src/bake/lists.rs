@@ -65,6 +65,32 @@ pub struct ListBuffers {
     pub tiling: Tiling,
 }
 
+/// Where the counters and status words of each direction of a batch are copied, to be
+/// read after its one submit.
+pub struct CountsHistory {
+    counters: Buffer,
+    status: Buffer,
+}
+
+impl CountsHistory {
+    /// Room for `directions` directions of `lists`.
+    pub fn new(ctx: &Arc<Context>, lists: &ListBuffers, directions: usize) -> Result<Self> {
+        let n = directions.max(1) as u64;
+        Ok(Self {
+            counters: Buffer::new(
+                ctx,
+                "list counters per direction",
+                BufferDesc::readback(n * lists.counters.size),
+            )?,
+            status: Buffer::new(
+                ctx,
+                "bake status per direction",
+                BufferDesc::readback(n * lists.status.size),
+            )?,
+        })
+    }
+}
+
 /// What one direction's lists held, read after its submit.
 pub struct ListCounts {
     /// Fragments per used (window, tile) slot, in the order the slots were given.
@@ -133,22 +159,47 @@ impl ListBuffers {
         layout.bind(shared::BINDING_STATUS, &self.status);
     }
 
-    /// Records the clear of every counter and the status word, at the start of a direction.
-    pub fn record_reset(&self, commands: &Commands) {
-        commands.fill(&self.status, 0);
+    /// Records the clear of every counter and the status words, at the start of a direction.
+    /// `keep_overflow`: leave the overflow flag (word 0) as it is, so that in a batch of
+    /// directions an overflow makes the resolve skip every later direction of the batch
+    /// too, which then run again, in order, with more room.
+    pub fn record_reset(&self, commands: &Commands, keep_overflow: bool) {
+        match keep_overflow {
+            true => commands.fill_range(&self.status, 4, self.status.size - 4, 0),
+            false => commands.fill(&self.status, 0),
+        }
         commands.fill(&self.counters, 0);
+    }
+
+    /// Records copies of the counters and the status words into slot `k` of `history`.
+    pub fn record_copy_to(&self, commands: &Commands, history: &CountsHistory, k: usize) {
+        let (counters, status) = (self.counters.size, self.status.size);
+        commands.copy_range(
+            &self.counters,
+            0,
+            &history.counters,
+            k as u64 * counters,
+            counters,
+        );
+        commands.copy_range(&self.status, 0, &history.status, k as u64 * status, status);
     }
 
     /// Records the clear of the heads of a tile of `size` pixels, before its raster.
     pub fn record_clear_heads(&self, commands: &Commands, size: [u32; 2]) {
         let bytes = size[0] as u64 * size[1] as u64 * 4;
-        commands.fill_range(&self.heads, bytes, shared::LIST_END);
+        commands.fill_range(&self.heads, 0, bytes, shared::LIST_END);
     }
 
-    /// After the submit: what the slots `slots` held, and whether any overflowed.
-    pub fn counts(&self, slots: &[u32]) -> Result<ListCounts> {
-        let counters: Vec<u32> = self.counters.read()?;
-        let status: Vec<u32> = self.status.read()?;
+    /// After the submit: what direction `k` of the batch held in the slots `slots` (from
+    /// `history`), and whether it overflowed.
+    pub fn counts(&self, history: &CountsHistory, k: usize, slots: &[u32]) -> Result<ListCounts> {
+        let words = |buffer: &Buffer, own: u64| -> Result<Vec<u32>> {
+            let all: Vec<u32> = buffer.read()?;
+            let per = (own / 4) as usize;
+            Ok(all[k * per..(k + 1) * per].to_vec())
+        };
+        let counters = words(&history.counters, self.counters.size)?;
+        let status = words(&history.status, self.status.size)?;
         let fragments: Vec<u64> = slots.iter().map(|&s| counters[s as usize] as u64).collect();
         let overflowed = status[0] != 0 || fragments.iter().any(|&n| n > self.capacity);
         Ok(ListCounts {

@@ -81,10 +81,12 @@ impl StoppingRule {
             .is_some_and(|b| self.spent_before + self.started.elapsed().as_secs_f64() >= 0.5 * b)
     }
 
-    /// The error to stop below, when it is due for a check after `accumulated` directions.
-    pub fn error_check_due(&self, accumulated: u32) -> Option<f64> {
+    /// The error to stop below, when it is due for a check: every [`ERROR_CHECK_EVERY`]
+    /// accumulated directions from twice that on, i.e. when a batch of directions took the
+    /// count from `before` to `after` across such a multiple.
+    pub fn error_check_due(&self, before: u32, after: u32) -> Option<f64> {
         self.target_error.filter(|_| {
-            accumulated >= 2 * ERROR_CHECK_EVERY && accumulated % ERROR_CHECK_EVERY == 0
+            after >= 2 * ERROR_CHECK_EVERY && after / ERROR_CHECK_EVERY > before / ERROR_CHECK_EVERY
         })
     }
 }
@@ -239,11 +241,14 @@ mod tests {
     fn error_checks_come_every_64_directions_from_128_on() {
         let rule = StoppingRule::new(None, Some(0.01), 0.0);
         let due: Vec<u32> = (1..=300)
-            .filter(|&a| rule.error_check_due(a).is_some())
+            .filter(|&a| rule.error_check_due(a - 1, a).is_some())
             .collect();
         assert_eq!(due, vec![128, 192, 256]);
+        // A batch that crosses a multiple triggers the check; one that stays between does not.
+        assert!(rule.error_check_due(120, 136).is_some());
+        assert!(rule.error_check_due(129, 191).is_none());
         assert!(StoppingRule::new(None, None, 0.0)
-            .error_check_due(128)
+            .error_check_due(127, 128)
             .is_none());
         assert!(StoppingRule::new(Some(1.0), None, 2.0).out_of_time());
         assert!(!StoppingRule::new(Some(100.0), None, 0.0).out_of_time());

@@ -78,12 +78,7 @@ impl Commands {
                     .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
             )?;
         }
-        self.barrier(Hazard {
-            src_stage: vk::PipelineStageFlags::ALL_COMMANDS,
-            src_access: vk::AccessFlags::MEMORY_WRITE,
-            dst_stage: vk::PipelineStageFlags::ALL_COMMANDS,
-            dst_access: vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE,
-        });
+        self.full_barrier();
         Ok(())
     }
 
@@ -192,18 +187,30 @@ impl Commands {
         }
     }
 
-    /// Fills the first `bytes` of `buffer` (a multiple of 4).
-    pub fn fill_range(&self, buffer: &Buffer, bytes: u64, value: u32) {
+    /// Fills `bytes` of `buffer` from `offset` (both multiples of 4; clamped to the buffer).
+    pub fn fill_range(&self, buffer: &Buffer, offset: u64, bytes: u64, value: u32) {
+        let offset = offset.min(buffer.size.saturating_sub(4));
         // SAFETY: as `fill`; the range lies within the buffer.
         unsafe {
             self.ctx.device.cmd_fill_buffer(
                 self.cmd,
                 buffer.handle,
-                0,
-                bytes.min(buffer.size).max(4),
+                offset,
+                bytes.min(buffer.size - offset).max(4),
                 value,
             )
         }
+    }
+
+    /// Everything recorded so far ends before anything recorded next begins (between two
+    /// directions of one submission).
+    pub fn full_barrier(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::ALL_COMMANDS,
+            src_access: vk::AccessFlags::MEMORY_WRITE,
+            dst_stage: vk::PipelineStageFlags::ALL_COMMANDS,
+            dst_access: vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE,
+        });
     }
 
     pub fn copy(&self, src: &Buffer, dst: &Buffer, bytes: u64) {
