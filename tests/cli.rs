@@ -183,6 +183,51 @@ fn bake_writes_exr_png_and_manifest() {
         .ends_with(".tmp")));
 }
 
+/// Without `--bundle-res` the bake picks a resolution from the light maps' texel size
+/// (`bake::resolution`), says which and why, and records both in the manifest; the maps are
+/// those of the same resolution asked for.
+#[test]
+fn a_bake_without_bundle_res_chooses_one_and_says_why() {
+    let tmp = common::temp_dir("cli-auto-res");
+    let dir = tmp.path();
+    let scene = dir.join("open_sky.gltf");
+    library::open_sky(32).write_gltf(&scene).unwrap();
+    let run = |out: &Path, more: &[&str]| {
+        let mut args = vec![
+            "bake",
+            scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--directions",
+            "8",
+        ];
+        args.extend_from_slice(more);
+        let (ok, text) = bundlebake(&args);
+        assert!(ok, "{text}");
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
+                .unwrap();
+        (text, manifest)
+    };
+    let (text, auto) = run(&dir.join("auto"), &[]);
+    let chosen = auto["bake"]["bundle_resolution"].as_u64().unwrap() as u32;
+    assert!(
+        chosen.is_power_of_two() && (64..=1024).contains(&chosen),
+        "chose {chosen}"
+    );
+    let line = format!("bundle resolution {chosen}²: ");
+    assert!(text.contains(&line), "no '{line}' line:\n{text}");
+    let why = auto["bake"]["bundle_resolution_chosen"].as_str().unwrap();
+    assert!(why.contains("area-median texel"), "{why}");
+
+    let asked = chosen.to_string();
+    let (text, explicit) = run(&dir.join("asked"), &["--bundle-res", &asked]);
+    assert!(!text.contains("bundle resolution "), "{text}");
+    assert!(explicit["bake"]["bundle_resolution_chosen"].is_null());
+    let map = |name: &str| bundlebake::io::read_exr(&dir.join(name).join("open_sky.exr")).unwrap();
+    assert_eq!(map("auto").rgba, map("asked").rgba);
+}
+
 /// Where stderr is no terminal (as here: the test pipes it), the bake prints plain progress
 /// lines (every 5 s; every direction with `BUNDLEBAKE_PROGRESS_SECONDS=0`).
 #[test]

@@ -36,6 +36,8 @@ pub struct Run<'a> {
     pub light_units: &'a str,
     /// The baked glTF written beside the maps.
     pub baked_gltf: Option<&'a BakedGltf>,
+    /// Why the bake chose its bundle resolution, when `--bundle-res` was not given.
+    pub bundle_resolution_chosen: Option<&'a str>,
 }
 
 #[derive(Serialize)]
@@ -100,6 +102,7 @@ struct Bake<'a> {
     sampler: String,
     seed: u64,
     bundle_resolution: u32,
+    bundle_resolution_chosen: Option<&'a str>,
     lookup_window: f32,
     fragments: u64,
     fragment_pairs: u64,
@@ -175,6 +178,7 @@ fn bake_section<'a>(
         sampler: format!("{:?}", settings.sampler).to_lowercase(),
         seed: settings.seed,
         bundle_resolution: settings.bundle_res,
+        bundle_resolution_chosen: run.bundle_resolution_chosen,
         lookup_window: settings.lookup_window,
         fragments: s.fragments,
         fragment_pairs: s.fragment_pairs,

@@ -29,6 +29,7 @@ pub mod manifest;
 pub mod plan;
 pub mod post;
 mod push;
+pub mod resolution;
 mod resolve;
 mod resources;
 pub mod sampling;
@@ -40,6 +41,7 @@ pub mod update;
 pub mod windows;
 
 pub use plan::{BakePlan, Pass, PlannedPass};
+pub use resolution::ResolutionChoice;
 pub use sampling::Sampler;
 pub use settings::BakeSettings;
 pub use stopping::StopReason;

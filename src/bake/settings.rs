@@ -13,7 +13,8 @@ pub struct BakeSettings {
     /// Bundle directions in all, burn-in included. Typical 256–10 000.
     pub directions: u32,
     /// Bundle resolution R (pixels per side). Pixel size is 2r/R for a scene of bounding
-    /// radius r; texels much smaller than a pixel get few fragments per direction.
+    /// radius r; texels much smaller than a pixel get few fragments per direction. The
+    /// command line, when not given one, takes [`super::resolution::choose`]'s.
     pub bundle_res: u32,
     pub seed: u64,
     /// How bundle orientations are drawn (stratified by default).

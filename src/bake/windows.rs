@@ -92,7 +92,7 @@ pub fn plan(scene: &Scene, resolution: u32) -> Vec<WindowPlan> {
 }
 
 /// The texel size that half the scene's surface area has finer texels than.
-fn area_median_texel(scene: &Scene) -> Option<f32> {
+pub fn area_median_texel(scene: &Scene) -> Option<f32> {
     let mut sized: Vec<(f32, f64)> = (0..scene.instances.len())
         .filter_map(|i| Some((texel_size(scene, i)?, surface_area(scene, i))))
         .collect();

@@ -12,9 +12,11 @@ use super::{
     load_scene, open_context, report_light_units, require_light, run_bake, LightingArgs,
     LightmapArgs,
 };
+use bundlebake::bake::resolution::{self, ResolutionChoice};
 use bundlebake::bake::{interrupt, manifest, BakePlan, BakeSettings, Pass, Sampler};
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
+use bundlebake::scene::Scene;
 
 fn defaults() -> BakeSettings {
     BakeSettings::default()
@@ -70,9 +72,10 @@ pub struct BakeArgs {
     /// --target-error, as many as it takes, up to 1048576, unless given].
     #[arg(long)]
     directions: Option<u32>,
-    /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere).
-    #[arg(long, default_value_t = defaults().bundle_res)]
-    bundle_res: u32,
+    /// Bundle resolution in pixels per side (the window spans the scene's bounding sphere)
+    /// [default: chosen from the light maps' texel size, 64-1024; the plan says which].
+    #[arg(long)]
+    bundle_res: Option<u32>,
     #[command(flatten)]
     lightmap: LightmapArgs,
     /// Seed of the direction sequence; the same seed gives the same light maps.
@@ -132,13 +135,23 @@ pub struct BakeArgs {
 const TARGET_ERROR_MAX_DIRECTIONS: u32 = 1 << 20;
 
 impl BakeArgs {
-    fn settings(&self) -> BakeSettings {
-        BakeSettings {
+    /// The bake's settings for `scene`, and the chosen bundle resolution when
+    /// `--bundle-res` was not given.
+    fn settings(&self, scene: &Scene) -> (BakeSettings, Option<ResolutionChoice>) {
+        let chosen = match self.bundle_res {
+            Some(_) => None,
+            None => Some(resolution::choose(scene)),
+        };
+        let bundle_res = self
+            .bundle_res
+            .or(chosen.as_ref().map(|c| c.resolution))
+            .unwrap_or(defaults().bundle_res);
+        let settings = BakeSettings {
             directions: self.directions.unwrap_or(match self.target_error {
                 Some(_) => TARGET_ERROR_MAX_DIRECTIONS,
                 None => defaults().directions,
             }),
-            bundle_res: self.bundle_res,
+            bundle_res,
             seed: self.seed,
             sampler: match self.sampler {
                 SamplerArg::Stratified => Sampler::Stratified,
@@ -157,7 +170,8 @@ impl BakeArgs {
             target_error: self.target_error,
             time_budget: self.time_budget,
             ..defaults()
-        }
+        };
+        (settings, chosen)
     }
 }
 
@@ -171,7 +185,11 @@ impl BakeCommand {
         let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path))?;
         let baked_seconds = started.elapsed().as_secs_f64();
         let ctx = open_context(args.device.clone())?;
-        let settings = args.settings().for_device(&ctx);
+        let (settings, chosen) = args.settings(&scene);
+        let settings = settings.for_device(&ctx);
+        if let Some(choice) = &chosen {
+            eprintln!("  bundle resolution {}²: {}", choice.resolution, choice.why);
+        }
         let plan = BakePlan::new(&scene, &settings);
         for p in &plan.passes {
             let mark = if p.runs { "+" } else { "-" };
@@ -198,6 +216,7 @@ impl BakeCommand {
             preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
             light_units: args.lighting.light_units().describe(),
             baked_gltf: Some(&baked_gltf),
+            bundle_resolution_chosen: chosen.as_ref().map(|c| c.why.as_str()),
         };
         write_outputs(staging, out_dir, &scene, &settings, &output, &run)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
