@@ -128,16 +128,19 @@ fn halves_variance(
 }
 
 /// Shadow-map resolution when none is asked for: a cube-face pixel at the scene's radius
-/// as wide as the median light-map texel, in [64, 2048].
+/// about as wide as the median light-map texel, the nearest power of two (in octaves) in
+/// [64, 2048]. Rounding up instead doubled the Cornell box's maps to 256² (136 wanted):
+/// the direct pass is fill-bound (1280 faces took 2.1, 4.5, 17 and 153 s at 64², 128², 256²
+/// and 1024² on a loaded lavapipe), and 128² gave the same error at 1024 directions (1.35 %
+/// against 1.32 % at 256²) in a quarter of the time.
 pub fn default_shadow_res(scene: &Scene, gbuffer: &TexelGbuffer) -> u32 {
     let texel = gbuffer.median_texel_size();
     if texel.is_nan() || texel <= 0.0 {
         return 256;
     }
-    let wanted = 2.0 * scene.bounds.radius() / texel;
-    (wanted.clamp(64.0, 2048.0) as u32)
-        .next_power_of_two()
-        .min(2048)
+    let wanted = f64::from(2.0 * scene.bounds.radius() / texel);
+    let octave = wanted.max(1.0).log2().round().clamp(6.0, 11.0);
+    1u32 << octave as u32
 }
 
 /// Most bytes one batch's shadow maps may take (they share one storage buffer).
