@@ -21,18 +21,16 @@ fn bake(scene: &Path, out: &Path, directions: u32) -> (bool, String) {
 /// [`bake`] with further arguments.
 fn bake_with(scene: &Path, out: &Path, directions: u32, more: &[&str]) -> (bool, String) {
     let directions = directions.to_string();
-    let mut args = vec![
-        "bake",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--directions",
-        &directions,
-        "--bundle-res",
-        "64",
-    ];
+    let mut args = vec!["--directions", &directions, "--bundle-res", "64"];
     args.extend_from_slice(more);
-    bundlebake(&args)
+    bake_args(scene, out, &args)
+}
+
+/// `bundlebake bake SCENE -o OUT` with `args` (no defaults of the tests').
+fn bake_args(scene: &Path, out: &Path, args: &[&str]) -> (bool, String) {
+    let mut all = vec!["bake", scene.to_str().unwrap(), "-o", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    bundlebake(&all)
 }
 
 fn assert_fails_cleanly(scene: &Path, expected_words: &[&str], out: &Path) {
@@ -193,16 +191,9 @@ fn a_bake_without_bundle_res_chooses_one_and_says_why() {
     let scene = dir.join("open_sky.gltf");
     library::open_sky(32).write_gltf(&scene).unwrap();
     let run = |out: &Path, more: &[&str]| {
-        let mut args = vec![
-            "bake",
-            scene.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--directions",
-            "8",
-        ];
+        let mut args = vec!["--directions", "8"];
         args.extend_from_slice(more);
-        let (ok, text) = bundlebake(&args);
+        let (ok, text) = bake_args(&scene, out, &args);
         assert!(ok, "{text}");
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
