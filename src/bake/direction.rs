@@ -147,15 +147,16 @@ impl DirectionPasses {
                 Some(ts) => Some(ts.read_ns(pending.len() as u32 * per_direction)?),
                 None => None,
             };
+            let read = self.history.read()?;
             for k in 0..pending.len() {
-                let counts = self.lists.counts(&self.history, k, &slots)?;
+                let counts = self.lists.counts(&read, k, &slots)?;
                 if counts.overflowed {
                     // This direction and the rest of the batch were skipped: room, then
                     // again from here. What the later ones needed counts for the growth.
                     retries += 1;
                     let mut needed = counts.fragments.iter().copied().max().unwrap_or(0);
                     for j in k + 1..pending.len() {
-                        let later = self.lists.counts(&self.history, j, &slots)?;
+                        let later = self.lists.counts(&read, j, &slots)?;
                         needed = needed.max(later.fragments.iter().copied().max().unwrap_or(0));
                     }
                     self.lists.grow(ctx, needed)?;

@@ -15,7 +15,7 @@ use super::push::Push;
 use super::resources::GpuBake;
 use super::sampling::{directions, LineDistribution};
 use super::settings::BakeSettings;
-use super::stopping::{self, estimate_error, DirectPart, NoiseEstimate, StopReason, StoppingRule};
+use super::stopping::{estimate_error, DirectPart, NoiseEstimate, StopReason, StoppingRule};
 use super::trace::Trace;
 use super::update::{self, BurnIn, BurnInCap, BurnInStep};
 use super::BakeStats;
@@ -153,10 +153,7 @@ pub fn run(
         }
         if let Some(target) = rule.error_check_due(accumulated_before, burn_in.accumulated()) {
             noise = self_estimate(ctx, gpu, direct)?;
-            if noise.is_some_and(|n| {
-                let direct_noise = n.direct.unwrap_or(0.0);
-                n.bundles.hypot(burn_in.bias()) < stopping::bundles_target(target, direct_noise)
-            }) {
+            if noise.is_some_and(|n| n.meets(target, burn_in.bias())) {
                 stats.stopped_by = StopReason::TargetError;
                 break;
             }
@@ -286,8 +283,7 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
         stats.estimated_noise = noise.map(|n| n.bundles);
         stats.estimated_direct_noise = noise.and_then(|n| n.direct);
         stats.estimated_bias = Some(bias);
-        stats.estimated_rel_rmse =
-            noise.map(|n| stopping::total_error(n.bundles, bias, n.direct.unwrap_or(0.0)));
+        stats.estimated_rel_rmse = noise.map(|n| n.total(bias));
     }
 }
 

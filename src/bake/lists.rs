@@ -89,6 +89,20 @@ impl CountsHistory {
             )?,
         })
     }
+
+    /// The words of every direction of the batch just submitted, read once.
+    pub fn read(&self) -> Result<ReadHistory> {
+        Ok(ReadHistory {
+            counters: self.counters.read()?,
+            status: self.status.read()?,
+        })
+    }
+}
+
+/// A batch's [`CountsHistory`] as the host read it.
+pub struct ReadHistory {
+    counters: Vec<u32>,
+    status: Vec<u32>,
 }
 
 /// What one direction's lists held, read after its submit.
@@ -191,15 +205,14 @@ impl ListBuffers {
     }
 
     /// After the submit: what direction `k` of the batch held in the slots `slots` (from
-    /// `history`), and whether it overflowed.
-    pub fn counts(&self, history: &CountsHistory, k: usize, slots: &[u32]) -> Result<ListCounts> {
-        let words = |buffer: &Buffer, own: u64| -> Result<Vec<u32>> {
-            let all: Vec<u32> = buffer.read()?;
+    /// the batch's `read` history), and whether it overflowed.
+    pub fn counts(&self, read: &ReadHistory, k: usize, slots: &[u32]) -> Result<ListCounts> {
+        fn words(all: &[u32], own: u64, k: usize) -> &[u32] {
             let per = (own / 4) as usize;
-            Ok(all[k * per..(k + 1) * per].to_vec())
-        };
-        let counters = words(&history.counters, self.counters.size)?;
-        let status = words(&history.status, self.status.size)?;
+            &all[k * per..(k + 1) * per]
+        }
+        let counters = words(&read.counters, self.counters.size, k);
+        let status = words(&read.status, self.status.size, k);
         let fragments: Vec<u64> = slots.iter().map(|&s| counters[s as usize] as u64).collect();
         let overflowed = status[0] != 0 || fragments.iter().any(|&n| n > self.capacity);
         Ok(ListCounts {

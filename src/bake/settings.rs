@@ -154,7 +154,8 @@ impl BakeSettings {
 pub struct ShadowBias {
     /// Added to the distance the map stores, in map pixels.
     pub constant_pixels: f32,
-    /// Added per unit of the receiver's slope towards the light (tan θ, at most 10), in map pixels.
+    /// Added per unit of the receiver's slope towards the light (tan θ, at most
+    /// `MAX_SLOPE` in direct.comp), in map pixels.
     pub slope_pixels: f32,
     /// How far the lookup point moves from the texel towards each light, in texels.
     pub light_offset_texels: f32,

@@ -125,6 +125,19 @@ pub struct NoiseEstimate {
     pub direct: Option<f64>,
 }
 
+impl NoiseEstimate {
+    /// The whole estimate with the bounce bias `bias` ([`total_error`]).
+    pub fn total(&self, bias: f64) -> f64 {
+        total_error(self.bundles, bias, self.direct.unwrap_or(0.0))
+    }
+
+    /// Whether `--target-error` `target` may stop the loop: the bundles' part (noise and
+    /// `bias`) is below what the direct part leaves of it ([`bundles_target`]).
+    pub fn meets(&self, target: f64, bias: f64) -> bool {
+        self.bundles.hypot(bias) < bundles_target(target, self.direct.unwrap_or(0.0))
+    }
+}
+
 /// The self-estimated noise from the accumulated sums `all` and the odd half's `odd` (per
 /// texel: Σ radiance rgb, Σ count), over the texels marked `covered`, relative to the mean
 /// output including the `direct` part. `None` when no texel was reached by both halves.

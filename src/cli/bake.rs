@@ -138,14 +138,13 @@ impl BakeArgs {
     /// The bake's settings for `scene`, and the chosen bundle resolution when
     /// `--bundle-res` was not given.
     fn settings(&self, scene: &Scene) -> (BakeSettings, Option<ResolutionChoice>) {
-        let chosen = match self.bundle_res {
-            Some(_) => None,
-            None => Some(resolution::choose(scene)),
+        let (bundle_res, chosen) = match self.bundle_res {
+            Some(asked) => (asked, None),
+            None => {
+                let choice = resolution::choose(scene);
+                (choice.resolution, Some(choice))
+            }
         };
-        let bundle_res = self
-            .bundle_res
-            .or(chosen.as_ref().map(|c| c.resolution))
-            .unwrap_or(defaults().bundle_res);
         let settings = BakeSettings {
             directions: self.directions.unwrap_or(match self.target_error {
                 Some(_) => TARGET_ERROR_MAX_DIRECTIONS,
