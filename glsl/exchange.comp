@@ -105,7 +105,9 @@ vec3 irradiance_estimate(uint texel) {
 // Radiance that `source` sends along the line towards `receiver`, which looks at it. (What
 // `surface_emission` and `surface_albedo` give, with each word of the material loaded once:
 // lavapipe loads from a storage buffer lane by lane, so each load is a loop.)
-vec3 radiance_towards(Fragment receiver, Fragment source) {
+// `back_face`: the receiver sees the source's back side and it is not double-sided, i.e. it
+// looks into a closed object (a floor under a block) or behind a one-sided surface.
+vec3 radiance_towards(Fragment receiver, Fragment source, out bool back_face) {
     uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
     vec4 base = materials[2u * material];       // albedo, flags
     vec4 light = materials[2u * material + 1u]; // emission, sampled by the direct pass
@@ -118,6 +120,7 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
             emission = texel_emission[source.texel].rgb;
         }
     }
+    back_face = false;
     if (faces_camera(source) != faces_camera(receiver)) {
         // A surface without a light map keeps no irradiance: it reflects nothing.
         if (source.texel == NO_TEXEL) {
@@ -129,7 +132,11 @@ vec3 radiance_towards(Fragment receiver, Fragment source) {
         }
         return emission + albedo * irradiance_estimate(source.texel);
     }
-    return (flags & MATERIAL_DOUBLE_SIDED) != 0u ? emission : vec3(0.0);
+    if ((flags & MATERIAL_DOUBLE_SIDED) != 0u) {
+        return emission;
+    }
+    back_face = true;
+    return vec3(0.0);
 }
 
 // `value` x `scale` as 64-bit fixed point: its (low, high) 32-bit words. The host picks the
@@ -141,8 +148,9 @@ uvec2 fixed_point(float value, float scale) {
     return uvec2(uint(min(low + 0.5, 4294967295.0)), uint(high));
 }
 
-// Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment.
-void deposit(uint texel, vec3 radiance) {
+// Adds `radiance` to the texel's fixed-point sum for this direction, and counts the fragment;
+// one that looks at a back face is counted a second time, as hidden (see resolve.comp).
+void deposit(uint texel, vec3 radiance, bool hidden) {
     float scale = exp2(float(int(pc.pass_info.z))); // signed: bright scenes count coarser
     for (uint c = 0u; c < 3u; ++c) {
         uvec2 words = fixed_point(radiance[c], scale);
@@ -158,6 +166,9 @@ void deposit(uint texel, vec3 radiance) {
         }
     }
     atomicAdd(direction_lo[4u * texel + 3u], 1u);
+    if (hidden) {
+        atomicAdd(direction_hi[4u * texel + 3u], 1u);
+    }
 }
 
 // What arrives from where nothing is in front, for receivers that face the camera (they
@@ -229,12 +240,13 @@ void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
         return;
     }
     vec3 radiance;
+    bool hidden = false;
     if (has_source) {
-        radiance = radiance_towards(receiver, source);
+        radiance = radiance_towards(receiver, source, hidden);
     } else {
         radiance = faces_camera(receiver) ? sky.facing_camera : sky.facing_away;
     }
-    deposit(receiver.texel, radiance);
+    deposit(receiver.texel, radiance, hidden);
 #ifdef MEASURE_TRANSPORT
     measure_transport(receiver, has_source, source);
 #endif

@@ -31,7 +31,15 @@ void main() {
     // incident radiance.
     vec4 direction_sample = vec4(sum, float(count)) * pc.forward.w;
 
-    estimate[texel] = estimate[texel] * pc.environment.w + direction_sample;
+    // Lookups stand for the light a texel sends to whoever sees it, and no line reaches the
+    // part of a texel hidden inside closed geometry (a floor texel half under a block): its
+    // fragments look at back faces and gather nothing. So the lookups' mean leaves them out
+    // (their radiance is 0; only their count goes), where the output keeps them, as the
+    // texel's mean over its whole footprint. With them in, a floor texel at a block's foot
+    // lent the block's lowest row half its bounced light (5-11 % dark on the Cornell box).
+    float hidden = float(direction_hi[4u * texel + 3u]);
+    vec4 lookup_sample = vec4(sum, float(count) - hidden) * pc.forward.w;
+    estimate[texel] = estimate[texel] * pc.environment.w + lookup_sample;
 
     if ((pc.pass_info.y & PASS_ACCUMULATE) != 0u) {
         vec4 s = accum_sum[texel];

@@ -568,3 +568,67 @@ fn very_bright_skies_bake_exactly_and_brighter_ones_are_refused() {
         "{err}"
     );
 }
+
+/// An object resting on a floor hides part of the floor texels along its foot. The bottom
+/// row of its sides gathers most of its bounced light from those texels, and must see the
+/// light of their visible part, not a mean diluted by the hidden part, which no line can
+/// reach. The scene: the grey 1 m box standing on a 4 m ground of albedo 0.8 under a white
+/// sky, 32² maps (texels of about 15 cm, so the ground's foot row is partly under the box),
+/// against the CPU reference (1024 paths a texel), which traces each point's light.
+/// Bound: the sides' bottom row within 2 % of the reference in the mean and 3 % relative
+/// RMSE, the rest of the sides within 2 % in the mean.
+/// Measured (lavapipe, 1024 directions, 128² bundles, 32 bottom-row texels): mean +0.73 %,
+/// relative RMSE 1.14 %, the rest +0.13 %. With the hidden fragments in the lookups' mean:
+/// bottom row -3.44 % and 3.58 %, the rest +0.09 %.
+#[test]
+fn a_box_on_a_bright_ground_gets_the_light_of_the_ground_at_its_foot() {
+    use bundlebake::reference::{reference, ReferenceSettings};
+    let mut builder = library::box_over_ground(4.0, 0.8, 0.0);
+    builder.environment([1.0; 3]);
+    let scene = common::scene(&builder, "box_on_ground");
+    let settings = ReferenceSettings {
+        samples_per_texel: 1024,
+        ..Default::default()
+    };
+    let truth = common::reference_images(&reference(&scene, &settings).unwrap());
+    let out = common::bake_checked(&scene, &common::small(1024, 128));
+
+    let gbuffer = bundlebake::scene::lightmap::texel_gbuffer(&scene);
+    let first = scene.lightmaps[0].texel_count();
+    let (baked, expected) = (&out.lightmaps[1], &truth[1]);
+    let (mut bottom, mut rest) = (Vec::new(), Vec::new());
+    for t in 0..baked.rgba.len() / 4 {
+        let g = first + t;
+        if !gbuffer.is_covered(g) || expected.rgba[4 * t + 3] == 0.0 {
+            continue;
+        }
+        if gbuffer.normals[g][1].abs() > 0.5 {
+            continue; // top or bottom face
+        }
+        let pair = (baked.rgba[4 * t] as f64, expected.rgba[4 * t] as f64);
+        let texel_size = gbuffer.positions[g][3];
+        if gbuffer.positions[g][1] < texel_size {
+            bottom.push(pair);
+        } else {
+            rest.push(pair);
+        }
+    }
+    let mean_error = |pairs: &[(f64, f64)]| {
+        let (b, e) = pairs
+            .iter()
+            .fold((0.0, 0.0), |(b, e), &(x, y)| (b + x, e + y));
+        b / e - 1.0
+    };
+    let (bottom_bias, rest_bias) = (mean_error(&bottom), mean_error(&rest));
+    let bottom_rmse = common::relative_rmse(bottom.iter().copied());
+    let report = format!(
+        "sides' bottom row ({} texels): mean {bottom_bias:+.4}, relative RMSE {bottom_rmse:.4}; rest of the sides ({} texels): mean {rest_bias:+.4}",
+        bottom.len(),
+        rest.len()
+    );
+    eprintln!("{report}");
+    let cmp = common::Comparison::reference(&out.lightmaps, &truth).only_maps(&[1]);
+    cmp.check(bottom.len() >= 16 && rest.len() >= 100, &report);
+    cmp.check(bottom_bias.abs() < 0.02 && bottom_rmse < 0.03, &report);
+    cmp.check(rest_bias.abs() < 0.02, &report);
+}

@@ -14,11 +14,13 @@
 // if the direct pass samples it, else 0). A textured material's albedo or emission is
 // read per texel instead (BINDING_TEXEL_ALBEDO, BINDING_TEXEL_EMISSION).
 #define BINDING_MATERIALS 3
-// Per texel: vec4(EMA of gathered radiance sums, EMA of fragment counts); lookups read it.
+// Per texel: vec4(EMA of gathered radiance sums, EMA of the counts of fragments that did not
+// look at a back face); lookups read it.
 #define BINDING_ESTIMATE 4
 // Per texel, this direction: uint[4] low words of fixed-point R, G, B sums and the count.
 #define BINDING_DIRECTION_LO 5
-// Per texel, this direction: uint[4] high words of the R, G, B sums (4th unused).
+// Per texel, this direction: uint[4] high words of the R, G, B sums, then the count of
+// fragments that looked at a back face (hidden inside closed geometry).
 #define BINDING_DIRECTION_HI 6
 // Per texel: vec4(sum of gathered radiance, sum of counts) over the accumulated directions.
 #define BINDING_ACCUM_SUM 7
