@@ -260,18 +260,40 @@ fn wait_for(path: &Path, limit: Duration) -> bool {
     false
 }
 
+/// What an interrupted bake is busy with when the signal comes.
+#[derive(Clone, Copy)]
+enum LongPart {
+    /// A million directions over a plain scene.
+    Directions,
+    /// The direct pass: the Cornell box with 10⁵ light samples into 1024² shadow maps
+    /// (hours), before any direction.
+    DirectPass,
+}
+
 /// Sends `signal` to a long bake once it is baking into its staging folder; OUT (holding
 /// an earlier bake) must be byte-for-byte as it was, nothing left beside it, exit non-zero.
-fn interrupt_a_bake(signal: &str) {
+fn interrupt_a_bake(signal: &str, part: LongPart) {
     let tmp = common::temp_dir("out-signal");
     let scenes = tmp.path().join("scenes");
     let out = tmp.path().join("out");
-    let scene = scene_of(&scenes, "s.gltf", &["floor", "wall"]);
+    let (scene, directions, more): (PathBuf, u32, &[&str]) = match part {
+        LongPart::Directions => (
+            scene_of(&scenes, "s.gltf", &["floor", "wall"]),
+            1_000_000,
+            &[],
+        ),
+        LongPart::DirectPass => (
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_box.gltf"),
+            8,
+            &["--light-samples", "100000", "--shadow-res", "1024"],
+        ),
+    };
     let (ok, text) = bake(&scene, &out, 8, &[]);
     assert!(ok, "{text}");
     let before = snapshot(&out);
+    let beside = names_in(tmp.path());
     let log = tmp.path().join("log.txt");
-    let mut child = bundlebake_cmd(&scene, &out, 1_000_000, &[])
+    let mut child = bundlebake_cmd(&scene, &out, directions, more)
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
@@ -302,14 +324,22 @@ fn interrupt_a_bake(signal: &str) {
     assert!(text.contains("interrupted"), "{text}");
     assert!(snapshot(&out) == before, "{signal} changed OUT");
     std::fs::remove_file(&log).unwrap();
-    assert_eq!(names_in(tmp.path()), ["out", "scenes"], "left beside OUT");
+    assert_eq!(names_in(tmp.path()), beside, "left beside OUT");
 }
 
 /// Issue 12: SIGINT while writing left `big.exr.tmp`, or a first map and no manifest.
 #[test]
 fn sigint_and_sigterm_leave_out_as_it_was() {
-    interrupt_a_bake("-INT");
-    interrupt_a_bake("-TERM");
+    interrupt_a_bake("-INT", LongPart::Directions);
+    interrupt_a_bake("-TERM", LongPart::Directions);
+}
+
+/// The direct pass heeded no signal: a bake with many light samples ran its whole direct
+/// pass (hours here) before the direction loop saw the flag. It now stops between batches
+/// of shadow maps.
+#[test]
+fn sigint_during_the_direct_pass_stops_it() {
+    interrupt_a_bake("-INT", LongPart::DirectPass);
 }
 
 /// Issue 12: SIGINT while the files were written left a first map and no manifest. A bake

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
+use super::interrupt;
 use super::lights::{self, GpuLight, CUBE_FACES};
 use super::plan::{BakePlan, Pass};
 use super::resources::GpuBake;
@@ -245,6 +246,12 @@ impl DirectPass {
             0.0,
         ];
         for (batch, chunk) in placed.chunks(per_batch).enumerate() {
+            // Between submissions, as the direction loop does: with many light samples the
+            // pass alone can take hours. What it leaves is partial, and the bake says
+            // `StopReason::Interrupted` as its loop stops before the first direction.
+            if interrupt::requested() {
+                break;
+            }
             let first = (batch * per_batch) as u32;
             commands.begin()?;
             commands.fill(&shadow_maps, shared::SHADOW_EMPTY);
