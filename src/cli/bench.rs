@@ -33,6 +33,11 @@ pub struct BenchCommand {
     /// displaced plane and on the Cornell box with tessellated blocks.
     #[arg(long)]
     tessellation: bool,
+    /// Instead, how cost grows: time per direction and peak device memory against triangles
+    /// (512 to 2M, fixed texels) and against texels (64k to 16M, fixed triangles), on a
+    /// gridded dome under a white sky, with the fitted exponents.
+    #[arg(long)]
+    scaling: bool,
     #[arg(long)]
     device: Option<String>,
 }
@@ -42,6 +47,9 @@ impl BenchCommand {
         let ctx = open_context(self.device.clone())?;
         if self.tessellation {
             return bench_tessellation(&ctx, self.bundle_res[0], self.directions);
+        }
+        if self.scaling {
+            return bench_scaling(&ctx, self.bundle_res[0], self.directions);
         }
         let scene = match &self.scene {
             Some(path) => load_scene(path, &LightmapArgs::default(), &Default::default())?,
@@ -213,6 +221,101 @@ fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Re
                 out.stats.seconds,
                 post::relative_rmse(&out.lightmaps, &converged.lightmaps)
             );
+        }
+    }
+    Ok(())
+}
+
+/// One row of `bench --scaling`: what one bake of the gridded dome cost.
+struct ScalingRow {
+    size: f64,
+    gpu_ms_per_direction: f64,
+    peak_mib: f64,
+}
+
+/// The growth exponent k of `cost ∝ size^k` between the last two rows (the log-log slope
+/// where fixed costs matter least), for GPU time per direction and for peak memory.
+fn fitted_exponents(rows: &[ScalingRow]) -> Option<(f64, f64)> {
+    let [.., a, b] = rows else {
+        return None;
+    };
+    let span = (b.size / a.size).ln();
+    (span > 0.0).then(|| {
+        (
+            (b.gpu_ms_per_direction / a.gpu_ms_per_direction).ln() / span,
+            (b.peak_mib / a.peak_mib).ln() / span,
+        )
+    })
+}
+
+/// How cost grows (the speed issue's item 4): the 2 x 2 m gridded dome of
+/// `library::displaced_ground` (no tessellation) under a white sky, first at a fixed 256²
+/// light map with 2·n² triangles for n = 16 ... 1024, then at n = 128 with light maps of 256²
+/// to 4096². Each row bakes `directions` directions at `bundle_res`² after no burn-in; a size
+/// the device refuses (per-texel buffers past its storage-buffer range) prints the refusal.
+/// GPU time per direction is the timestamps' raster + exchange + resolve; the wall time per
+/// direction also carries the bake's per-bake host work (readbacks, the error estimate),
+/// spread over the directions.
+fn bench_scaling(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result<()> {
+    println!("{directions} directions per row at {bundle_res}² bundles; gridded 2 x 2 m dome under a white sky");
+    let settings = BakeSettings {
+        directions,
+        bundle_res,
+        burn_in: Some(0),
+        direct_light: false,
+        ..Default::default()
+    };
+    let series: [(&str, Vec<(u32, u32)>); 2] = [
+        (
+            "triangles (light map 256²)",
+            [16, 64, 256, 1024].map(|n| (n, 256)).to_vec(),
+        ),
+        (
+            "texels (32k triangles)",
+            [256, 1024, 2048, 4096].map(|res| (128, res)).to_vec(),
+        ),
+    ];
+    for (what, sizes) in series {
+        println!();
+        println!("| {what} | triangles | texels | GPU ms/direction | raster+list ms | exchange ms | resolve ms | wall ms/direction | peak device MiB |");
+        println!("|---|---|---|---|---|---|---|---|---|");
+        let mut rows = Vec::new();
+        for (grid, res) in sizes {
+            let scene = bundled_scene(&library::displaced_ground(None, grid, 0.3, res), "scaling")?;
+            let (triangles, texels) = (scene.triangle_count(), scene.texel_count());
+            let size = if what.starts_with("texels") {
+                texels as f64
+            } else {
+                triangles as f64
+            };
+            ctx.reset_peak_allocated_bytes();
+            let label = format!("{grid}² grid, {res}² map | {triangles} | {texels}");
+            match run_bake(ctx, &scene, &settings) {
+                Ok(out) => {
+                    let s = &out.stats;
+                    let n = f64::from(directions);
+                    let gpu_ns = s.raster_ns + s.exchange_ns + s.resolve_ns;
+                    let row = ScalingRow {
+                        size,
+                        gpu_ms_per_direction: gpu_ns * 1e-6 / n,
+                        peak_mib: s.peak_device_bytes as f64 / (1024.0 * 1024.0),
+                    };
+                    println!(
+                        "| {label} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} | {:.1} |",
+                        row.gpu_ms_per_direction,
+                        s.raster_ns * 1e-6 / n,
+                        s.exchange_ns * 1e-6 / n,
+                        s.resolve_ns * 1e-6 / n,
+                        s.bundle_seconds * 1e3 / n,
+                        row.peak_mib
+                    );
+                    rows.push(row);
+                }
+                Err(err) => println!("| {label} | refused: {err:#} | | | | | |"),
+            }
+        }
+        if let Some((time, memory)) = fitted_exponents(&rows) {
+            println!("between the last two sizes baked: GPU time per direction ∝ size^{time:.2}, peak device memory ∝ size^{memory:.2}");
         }
     }
     Ok(())
