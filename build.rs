@@ -50,7 +50,7 @@ fn main() {
 
         // `// variant: NAME` lines ask for the stage compiled a second time with NAME
         // defined, as `<STAGE>_<NAME>`: for code that must not even be present in the plain
-        // stage (it can cost where it never runs).
+        // stage (it can cost where it never runs). `A+B` defines both, as `<STAGE>_A_B`.
         let variants = source
             .lines()
             .filter_map(|l| l.trim().strip_prefix("// variant:"))
@@ -66,7 +66,9 @@ fn main() {
             options.set_generate_debug_info();
             options.set_warnings_as_errors();
             if let Some(v) = &variant {
-                options.add_macro_definition(v, None);
+                for name in v.split('+') {
+                    options.add_macro_definition(name.trim(), None);
+                }
             }
             let include_root = include_dir.clone();
             let glsl_root = root.clone();
@@ -103,7 +105,7 @@ fn main() {
             {
                 Ok(artifact) => {
                     let name = match &variant {
-                        Some(v) => format!("{}_{v}", const_name(rel)),
+                        Some(v) => format!("{}_{}", const_name(rel), v.replace('+', "_")),
                         None => const_name(rel),
                     };
                     let with = variant

@@ -19,7 +19,14 @@
 // The MEASURE_TRANSPORT variant also sums the transport the burn-in follows (see
 // measure_transport); the plain stage leaves that code out, as its mere presence slowed the
 // exchange by 60 % on lavapipe.
+//
+// The TOUCHED_LIST variant also lists the texels the direction deposits into, for a resolve
+// that visits only those (resolve.comp); the host takes it where texels far outnumber the
+// bundle's pixels, as its atomics slowed the exchange by about 10 % where most texels are
+// reached anyway.
 // variant: MEASURE_TRANSPORT
+// variant: TOUCHED_LIST
+// variant: MEASURE_TRANSPORT+TOUCHED_LIST
 #include "bake.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
@@ -165,7 +172,19 @@ void deposit(uint texel, vec3 radiance, bool hidden) {
             atomicAdd(direction_hi[4u * texel + c], high_bits);
         }
     }
+#ifdef TOUCHED_LIST
+    if (atomicAdd(direction_lo[4u * texel + 3u], 1u) == 0u) {
+        // The texel's first fragment this direction: list it for the resolve, and widen
+        // the resolve's dispatch when it starts a new workgroup.
+        uint index = atomicAdd(touched[3], 1u);
+        touched[TOUCHED_HEADER_WORDS + index] = texel;
+        if (index % WORKGROUP_SIZE == 0u) {
+            atomicMax(touched[0], index / WORKGROUP_SIZE + 1u);
+        }
+    }
+#else
     atomicAdd(direction_lo[4u * texel + 3u], 1u);
+#endif
     if (hidden) {
         atomicAdd(direction_hi[4u * texel + 3u], 1u);
     }

@@ -1,5 +1,11 @@
 #version 460
-// Resolve, one invocation per light-map texel, after all tiles of a direction exchanged.
+// Resolve, after all tiles of a direction exchanged: one invocation per light-map texel,
+// or, in the TOUCHED_LIST variant, per texel that this direction's exchange deposited into
+// (BINDING_TOUCHED; the exchange sizes the dispatch too). Visiting every texel costs 8-10 ns
+// per texel per direction on lavapipe whether or not the direction reached it, half the GPU
+// time at 4M texels; the host takes the variant where texels far outnumber the bundle's
+// pixels. A texel the direction missed keeps its estimate as it is, so skipping it changes
+// nothing.
 //
 // 1. Folds this direction's sums into the irradiance estimate that later lookups read: an
 //    exponential moving average of radiance sums and fragment counts (decay pc.environment.w),
@@ -8,23 +14,54 @@
 //    the 1/n weight the plain running mean gives it (the bias of the paper's eq. 1).
 // 2. After the burn-in (PASS_ACCUMULATE), adds the sums to the output accumulators with
 //    Kahan compensation, in a fixed order per texel, so long bakes keep their precision.
-// Nothing happens when a tile overflowed: the host redoes the whole direction.
+// 3. TOUCHED_LIST: clears the texel's sums for the next direction, also when a tile
+//    overflowed (without the variant the host clears every texel's sums per direction).
+// Nothing is folded when a tile overflowed: the host redoes the whole direction.
+// variant: TOUCHED_LIST
 #include "bake.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
+// This direction's sums of `texel`: the low words of R, G, B and the fragment count.
+uvec4 low_words_of(uint texel) {
+    uint b = 4u * texel;
+    return uvec4(direction_lo[b], direction_lo[b + 1u], direction_lo[b + 2u], direction_lo[b + 3u]);
+}
+
+// The high words of R, G, B, and the count of hidden fragments (see below).
+uvec4 high_words_of(uint texel) {
+    uint b = 4u * texel;
+    return uvec4(direction_hi[b], direction_hi[b + 1u], direction_hi[b + 2u], direction_hi[b + 3u]);
+}
+
 void main() {
+#ifdef TOUCHED_LIST
+    uint slot = gl_GlobalInvocationID.x;
+    if (slot >= touched[3]) {
+        return;
+    }
+    uint texel = touched[TOUCHED_HEADER_WORDS + slot];
+    uvec4 low_words = low_words_of(texel);
+    uvec4 high_words = high_words_of(texel);
+    for (uint w = 0u; w < 4u; ++w) {
+        direction_lo[4u * texel + w] = 0u;
+        direction_hi[4u * texel + w] = 0u;
+    }
+    if (status[0] != 0u) {
+        return;
+    }
+#else
     uint texel = gl_GlobalInvocationID.x;
-    if (texel >= pc.pass_info.x || status[0] != 0u) {
+    if (texel >= pc.pass_info.x || status[0] != 0u || direction_lo[4u * texel + 3u] == 0u) {
         return;
     }
-    uint count = direction_lo[4u * texel + 3u];
-    if (count == 0u) {
-        return;
-    }
+    uvec4 low_words = low_words_of(texel);
+    uvec4 high_words = high_words_of(texel);
+#endif
+    uint count = low_words.w;
     float bits = float(int(pc.pass_info.z));
-    vec3 high = vec3(direction_hi[4u * texel], direction_hi[4u * texel + 1u], direction_hi[4u * texel + 2u]);
-    vec3 low = vec3(direction_lo[4u * texel], direction_lo[4u * texel + 1u], direction_lo[4u * texel + 2u]);
+    vec3 high = vec3(high_words.xyz);
+    vec3 low = vec3(low_words.xyz);
     vec3 sum = high * exp2(32.0 - bits) + low * exp2(-bits);
     // Importance-sampled directions count by their weight (1 for uniform ones), in the
     // radiance sums and the fragment counts alike, so the ratio stays exact for constant
@@ -37,7 +74,7 @@ void main() {
     // (their radiance is 0; only their count goes), where the output keeps them, as the
     // texel's mean over its whole footprint. With them in, a floor texel at a block's foot
     // lent the block's lowest row half its bounced light (5-11 % dark on the Cornell box).
-    float hidden = float(direction_hi[4u * texel + 3u]);
+    float hidden = float(high_words.w);
     vec4 lookup_sample = vec4(sum, float(count) - hidden) * pc.forward.w;
     estimate[texel] = estimate[texel] * pc.environment.w + lookup_sample;
 

@@ -82,6 +82,72 @@ fn batched_directions_match_one_direction_per_submit() {
     same_maps(&a, &b);
 }
 
+/// The resolve visits only the texels a direction reached where texels far outnumber the
+/// bundle's pixels, and clears their sums itself. It must give what visiting every texel
+/// gives, bit for bit: on the Cornell box (direct pass, bounces, the adaptive burn-in) at
+/// 64² bundles (16 texels a pixel), with lists that overflow inside batches; and with a
+/// traced texel (whose sums are copied before the resolve clears them; one direction per
+/// submission, so the burn-in is fixed for that pair). By default it is chosen there and not
+/// at 256².
+#[test]
+fn a_resolve_of_the_touched_texels_matches_one_of_every_texel() {
+    use bundlebake::bake::resolve::ResolveScope;
+    let scene = common::scene(&library::cornell_box(), "touched");
+    assert_eq!(
+        ResolveScope::for_bake(scene.texel_count() as u32, 64 * 64),
+        ResolveScope::TouchedTexels
+    );
+    assert_eq!(
+        ResolveScope::for_bake(scene.texel_count() as u32, 256 * 256),
+        ResolveScope::EveryTexel
+    );
+    let every = BakeSettings {
+        initial_node_capacity: Some(256),
+        resolve_scope: Some(ResolveScope::EveryTexel),
+        ..common::small(160, 64)
+    };
+    let touched = BakeSettings {
+        resolve_scope: Some(ResolveScope::TouchedTexels),
+        ..every.clone()
+    };
+    let a = common::bake_checked(&scene, &every);
+    let b = common::bake_checked(&scene, &touched);
+    eprintln!(
+        "every texel: {} retries, burn-in {}; touched: {} retries, burn-in {}",
+        a.stats.overflow_retries, a.stats.burn_in, b.stats.overflow_retries, b.stats.burn_in
+    );
+    assert!(b.stats.overflow_retries > 0, "no overflow was provoked");
+    assert_eq!(a.stats.burn_in, b.stats.burn_in);
+    same_maps(&a, &b);
+
+    let fixed = |s: &BakeSettings| BakeSettings {
+        burn_in: Some(40),
+        ..s.clone()
+    };
+    let traced = BakeSettings {
+        trace_texels: vec![5000, 20000],
+        ..fixed(&touched)
+    };
+    let c = common::bake_checked(&scene, &fixed(&every));
+    let d = common::bake_checked(&scene, &traced);
+    assert!(d.stats.overflow_retries > 0, "no overflow was provoked");
+    same_maps(&c, &d);
+    for t in &d.stats.traced {
+        let relative = |k: usize| (t.gpu[k] - t.host[k]).abs() / t.host[k].abs().max(1e-30);
+        assert!(
+            (0..4).all(|k| relative(k) < 1e-5),
+            "traced texel {}: GPU {:?}, host {:?}",
+            t.texel,
+            t.gpu,
+            t.host
+        );
+    }
+    assert!(
+        d.stats.traced.iter().all(|t| t.host[3] > 0.0),
+        "a traced texel got no fragment"
+    );
+}
+
 #[test]
 fn same_seed_gives_bit_identical_light_maps() {
     let scene = common::scene(&library::cornell_box(), "determinism");

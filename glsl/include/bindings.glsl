@@ -68,7 +68,12 @@
 // (cutout.glsl lays it out), then the alpha images as floats. A one-header dummy when no
 // material is cut out; read only for materials with MATERIAL_CUTOUT.
 #define BINDING_CUTOUTS 23
-#define BINDING_COUNT 24
+// The texels this direction's exchange deposited into, so the resolve visits only those:
+// uint[0..3] the resolve's workgroup counts (x grows as texels are added; y = z = 1),
+// [3] how many texels, then their indices (each once: added when its count leaves 0).
+#define BINDING_TOUCHED 24
+#define TOUCHED_HEADER_WORDS 4
+#define BINDING_COUNT 25
 
 #define LIST_END 0xffffffffu
 // The texel of fragments of surfaces without a light map (a draw's first texel, with a 1x1

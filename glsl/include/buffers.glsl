@@ -18,6 +18,7 @@ layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[];
 layout(std430, set = 0, binding = BINDING_TEXEL_POSITION) readonly buffer TexelPosition { vec4 texel_position[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_NORMAL) readonly buffer TexelNormal { vec4 texel_normal[]; };
 layout(std430, set = 0, binding = BINDING_DIRECT) buffer Direct { vec4 direct[]; };
+layout(std430, set = 0, binding = BINDING_TOUCHED) buffer Touched { uint touched[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_ALBEDO) readonly buffer TexelAlbedo { vec4 texel_albedo[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_EMISSION) readonly buffer TexelEmission { vec4 texel_emission[]; };
 

@@ -14,7 +14,7 @@ use super::bundle::{BundleRaster, RasterTarget, Window};
 use super::exchange::ExchangePass;
 use super::lists::{CountsHistory, ListBuffers};
 use super::push::Push;
-use super::resolve::ResolvePass;
+use super::resolve::{ResolvePass, ResolveScope};
 use super::resources::GpuBake;
 use super::settings::BakeSettings;
 use super::trace::Trace;
@@ -35,6 +35,8 @@ pub struct DirectionPasses {
     /// exchange end; resolve end.
     timestamps: Option<TimestampPool>,
     windows: usize,
+    /// Which texels the resolve visits, chosen once per bake.
+    pub resolve_scope: ResolveScope,
 }
 
 /// What one direction rasterizes: each window with the instances depositing in it.
@@ -96,6 +98,12 @@ impl DirectionPasses {
             batch,
             timestamps: TimestampPool::new(ctx, marks)?,
             windows,
+            resolve_scope: settings.resolve_scope.unwrap_or_else(|| {
+                ResolveScope::for_bake(
+                    gpu.scene.texel_count,
+                    u64::from(settings.bundle_res).pow(2) * windows as u64,
+                )
+            }),
         })
     }
 
@@ -194,7 +202,8 @@ impl DirectionPasses {
         let tiling = self.lists.tiling;
         let mut push = work.push;
         let commands = &mut gpu.commands;
-        gpu.texels.record_direction_reset(commands);
+        gpu.texels
+            .record_direction_reset(commands, self.resolve_scope);
         self.lists.record_reset(commands, k > 0);
         if let Some(ts) = &self.timestamps {
             commands.timestamp(ts, first_mark);
@@ -225,19 +234,23 @@ impl DirectionPasses {
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 1 + 2 * slot);
                 }
+                let touched = self.resolve_scope == ResolveScope::TouchedTexels;
                 self.exchange
-                    .record(commands, layout, &push, work.measure_transport);
+                    .record(commands, layout, &push, work.measure_transport, touched);
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 2 + 2 * slot);
                 }
                 commands.compute_to_next_raster();
             }
         }
-        self.resolve
-            .record(commands, &gpu.layout, &push, gpu.scene.texel_count);
         if let Some(trace) = work.trace {
+            // Before the resolve, which may clear the sums it folds.
             trace.record(commands, &gpu.texels);
+            commands.transfer_to_shaders();
         }
+        let scope = self.resolve_scope;
+        self.resolve
+            .record(commands, &gpu.layout, &push, scope, &gpu.texels);
         if let Some(ts) = &self.timestamps {
             let last = last_mark(work.windows.len(), tiling.tile_count());
             commands.timestamp(ts, first_mark + last);

@@ -13,38 +13,54 @@ use crate::gpu::workgroups_for;
 use crate::vk::shaders;
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
-/// The exchange, plain and measuring the transport the burn-in follows (a variant of the
-/// same stage: the measure's code slowed the plain exchange by 60 % on lavapipe even where
-/// it did not run).
+/// The exchange, plain and measuring the transport the burn-in follows, each with and
+/// without the touched-texel list (variants of the same stage: the measure's code slowed the
+/// plain exchange by 60 % on lavapipe even where it did not run).
 pub struct ExchangePass {
-    plain: ComputePipeline,
-    measuring: ComputePipeline,
+    /// Indexed by [measure as usize][touched_list as usize].
+    pipelines: [[ComputePipeline; 2]; 2],
 }
 
 impl ExchangePass {
     pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
+        let pipeline = |code, name| ComputePipeline::new(ctx, layout, code, name);
         Ok(Self {
-            plain: ComputePipeline::new(ctx, layout, shaders::EXCHANGE_COMP, "radiance exchange")?,
-            measuring: ComputePipeline::new(
-                ctx,
-                layout,
-                shaders::EXCHANGE_COMP_MEASURE_TRANSPORT,
-                "radiance exchange (measuring transport)",
-            )?,
+            pipelines: [
+                [
+                    pipeline(shaders::EXCHANGE_COMP, "radiance exchange")?,
+                    pipeline(
+                        shaders::EXCHANGE_COMP_TOUCHED_LIST,
+                        "radiance exchange (listing touched texels)",
+                    )?,
+                ],
+                [
+                    pipeline(
+                        shaders::EXCHANGE_COMP_MEASURE_TRANSPORT,
+                        "radiance exchange (measuring transport)",
+                    )?,
+                    pipeline(
+                        shaders::EXCHANGE_COMP_MEASURE_TRANSPORT_TOUCHED_LIST,
+                        "radiance exchange (measuring transport, listing touched texels)",
+                    )?,
+                ],
+            ],
         })
     }
 
     /// Records the exchange over the tile the raster just filled: waits for the raster's
     /// list writes, dispatches one invocation per pixel of `push.tile`; `measure`: with the
-    /// transport sums.
-    pub fn record(&self, commands: &Commands, layout: &BindingLayout, push: &Push, measure: bool) {
+    /// transport sums; `touched_list`: listing the texels it deposits into, for the resolve.
+    pub fn record(
+        &self,
+        commands: &Commands,
+        layout: &BindingLayout,
+        push: &Push,
+        measure: bool,
+        touched_list: bool,
+    ) {
         commands.raster_to_compute();
         let pixels = push.tile[0] * push.tile[1];
-        let pipeline = if measure {
-            &self.measuring
-        } else {
-            &self.plain
-        };
+        let pipeline = &self.pipelines[measure as usize][touched_list as usize];
         commands.dispatch(pipeline, layout, push.bytes(), workgroups_for(pixels));
     }
 }

@@ -30,7 +30,7 @@ pub mod plan;
 pub mod post;
 mod push;
 pub mod resolution;
-mod resolve;
+pub mod resolve;
 mod resources;
 pub mod sampling;
 pub mod settings;

@@ -1,32 +1,84 @@
-//! The resolve, one invocation per texel after every tile of a direction exchanged
-//! (`glsl/resolve.comp`): folds the direction's fixed-point sums into the lookups'
-//! estimate (the EMA of `update.rs`) and, after the burn-in, into the output accumulators
-//! with Kahan compensation. It does nothing when a tile overflowed, so a retried direction
-//! counts once.
+//! The resolve, one invocation per texel the direction deposited into, after every tile of
+//! the direction exchanged (`glsl/resolve.comp`; the exchange lists the texels and sizes the
+//! dispatch): folds the direction's fixed-point sums into the lookups' estimate (the EMA of
+//! `update.rs`) and, after the burn-in, into the output accumulators with Kahan
+//! compensation (see `ResolveScope` for which texels). It folds nothing when a tile overflowed, so a
+//! retried direction counts once.
 
 use std::sync::Arc;
 
 use anyhow::Result;
 
 use super::push::Push;
+use super::texels::TexelBuffers;
 use crate::gpu::workgroups_for;
 use crate::vk::shaders;
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
 pub struct ResolvePass {
-    pipeline: ComputePipeline,
+    every_texel: ComputePipeline,
+    touched_texels: ComputePipeline,
+}
+
+/// Which texels the resolve visits: every one, or those the exchange listed (and it then
+/// clears their sums itself, where the host otherwise clears every texel's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ResolveScope {
+    EveryTexel,
+    TouchedTexels,
+}
+
+impl ResolveScope {
+    /// Texels per bundle pixel of a direction above which only the touched ones are visited.
+    /// A direction reaches at most as many texels as it has fragments, a few per pixel. On
+    /// the Cornell box (65,536 texels) the list cost 10 % of the exchange at 256² (1 texel
+    /// a pixel), where most texels are reached anyway, and halved the resolve at 64² (16).
+    pub const TEXELS_PER_PIXEL: u64 = 4;
+
+    /// The scope for `texels` light-map texels and `pixels` bundle pixels a direction.
+    pub fn for_bake(texels: u32, pixels: u64) -> Self {
+        if u64::from(texels) > Self::TEXELS_PER_PIXEL * pixels {
+            Self::TouchedTexels
+        } else {
+            Self::EveryTexel
+        }
+    }
 }
 
 impl ResolvePass {
     pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
         Ok(Self {
-            pipeline: ComputePipeline::new(ctx, layout, shaders::RESOLVE_COMP, "resolve")?,
+            every_texel: ComputePipeline::new(ctx, layout, shaders::RESOLVE_COMP, "resolve")?,
+            touched_texels: ComputePipeline::new(
+                ctx,
+                layout,
+                shaders::RESOLVE_COMP_TOUCHED_LIST,
+                "resolve (touched texels)",
+            )?,
         })
     }
 
-    /// Records the resolve of all `texels` after the last exchange of the direction.
-    pub fn record(&self, commands: &Commands, layout: &BindingLayout, push: &Push, texels: u32) {
-        commands.compute_to_compute();
-        commands.dispatch(&self.pipeline, layout, push.bytes(), workgroups_for(texels));
+    /// Records the resolve after the last exchange of the direction: of all `texels`, or of
+    /// those the exchanges listed in `touched`.
+    pub fn record(
+        &self,
+        commands: &Commands,
+        layout: &BindingLayout,
+        push: &Push,
+        scope: ResolveScope,
+        texels: &TexelBuffers,
+    ) {
+        match scope {
+            ResolveScope::EveryTexel => {
+                commands.compute_to_compute();
+                let groups = workgroups_for(texels.covered.len() as u32);
+                commands.dispatch(&self.every_texel, layout, push.bytes(), groups);
+            }
+            ResolveScope::TouchedTexels => {
+                commands.compute_to_indirect();
+                let pipeline = &self.touched_texels;
+                commands.dispatch_indirect(pipeline, layout, push.bytes(), &texels.touched, 0);
+            }
+        }
     }
 }

@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Result};
 
+use super::resolve::ResolveScope;
 use super::sampling::Sampler;
 use crate::gpu::surface;
 use crate::vk::Context;
@@ -54,6 +55,10 @@ pub struct BakeSettings {
     /// summed in f64 on the host ([`super::BakeStats::traced`]): a check of the GPU's
     /// accumulation that costs one small copy per direction.
     pub trace_texels: Vec<u32>,
+    /// Which texels the resolve visits each direction; `None` (the default) chooses by
+    /// [`ResolveScope::for_bake`]. The results are the same bit for bit either way; tests and
+    /// benchmarks pin it to compare.
+    pub resolve_scope: Option<ResolveScope>,
 }
 
 impl Default for BakeSettings {
@@ -78,6 +83,7 @@ impl Default for BakeSettings {
             target_error: None,
             time_budget: None,
             trace_texels: Vec::new(),
+            resolve_scope: None,
         }
     }
 }

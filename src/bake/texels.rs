@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use anyhow::Result;
 
+use super::resolve::ResolveScope;
 use crate::scene::lightmap::{self, TexelGbuffer};
 use crate::scene::tessellation;
 use crate::scene::Scene;
@@ -73,6 +74,9 @@ pub struct TexelBuffers {
     pub accum_half: Buffer,
     /// Direct E/π from the direct pass.
     pub direct: Buffer,
+    /// The texels this direction deposited into, with the resolve's workgroup counts
+    /// (`BINDING_TOUCHED`).
+    pub touched: Buffer,
     position: Buffer,
     normal: Buffer,
     /// Per texel: covered by the light maps' charts (the G-buffer's coverage).
@@ -95,6 +99,13 @@ impl TexelBuffers {
             accum_compensation: storage("accumulated sums (compensation)")?,
             accum_half: storage("accumulated sums (odd half)")?,
             direct: storage("direct light")?,
+            touched: Buffer::new(
+                ctx,
+                "touched texels",
+                BufferDesc::indirect_storage(
+                    4 * (u64::from(shared::TOUCHED_HEADER_WORDS) + u64::from(texels)),
+                ),
+            )?,
             position: upload("texel positions", &gbuffer.positions)?,
             normal: upload("texel normals", &gbuffer.normals)?,
             covered: (0..gbuffer.normals.len())
@@ -111,15 +122,19 @@ impl TexelBuffers {
         layout.bind(shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation);
         layout.bind(shared::BINDING_ACCUM_HALF, &self.accum_half);
         layout.bind(shared::BINDING_DIRECT, &self.direct);
+        layout.bind(shared::BINDING_TOUCHED, &self.touched);
         layout.bind(shared::BINDING_TEXEL_POSITION, &self.position);
         layout.bind(shared::BINDING_TEXEL_NORMAL, &self.normal);
     }
 
-    /// Clears the estimate, the accumulators and the direct light, once per bake.
+    /// Clears the estimate, this direction's sums, the accumulators and the direct light,
+    /// once per bake (from there the resolve clears the sums it folds).
     pub fn clear(&self, commands: &mut Commands) -> Result<()> {
         commands.begin()?;
         for b in [
             &self.estimate,
+            &self.direction_lo,
+            &self.direction_hi,
             &self.accum_sum,
             &self.accum_compensation,
             &self.accum_half,
@@ -139,10 +154,21 @@ impl TexelBuffers {
         commands.submit_and_wait()
     }
 
-    /// Records the clear of this direction's sums.
-    pub fn record_direction_reset(&self, commands: &Commands) {
-        commands.fill(&self.direction_lo, 0);
-        commands.fill(&self.direction_hi, 0);
+    /// Records the reset of this direction's sums: of every texel's, or, when the resolve
+    /// visits only the touched texels (and clears their sums itself), of the touched list:
+    /// no texels, a dispatch of (0, 1, 1) workgroups.
+    pub fn record_direction_reset(&self, commands: &Commands, scope: ResolveScope) {
+        match scope {
+            ResolveScope::EveryTexel => {
+                commands.fill(&self.direction_lo, 0);
+                commands.fill(&self.direction_hi, 0);
+            }
+            ResolveScope::TouchedTexels => {
+                commands.fill_range(&self.touched, 0, 4, 0);
+                commands.fill_range(&self.touched, 4, 8, 1);
+                commands.fill_range(&self.touched, 12, 4, 0);
+            }
+        }
     }
 
     /// The accumulated output per texel, (Σ radiance, Σ count), compensation applied, in f64.

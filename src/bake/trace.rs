@@ -49,7 +49,8 @@ impl Trace {
         })
     }
 
-    /// After the resolve: records the copy of the traced texels' sums of this direction.
+    /// After the exchange, before the resolve clears them: records the copy of the traced
+    /// texels' sums of this direction.
     pub fn record(&self, commands: &Commands, texels: &TexelBuffers) {
         let Some(readback) = &self.readback else {
             return;

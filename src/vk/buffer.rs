@@ -56,6 +56,16 @@ impl BufferDesc {
         }
     }
 
+    /// Storage buffer that compute passes also read their workgroup counts from
+    /// (`Commands::dispatch_indirect`).
+    pub fn indirect_storage(size: u64) -> Self {
+        let storage = Self::storage(size);
+        Self {
+            usage: storage.usage | vk::BufferUsageFlags::INDIRECT_BUFFER,
+            ..storage
+        }
+    }
+
     /// Storage buffer the host reads back after each submission (counters, results).
     pub fn readback(size: u64) -> Self {
         Self {

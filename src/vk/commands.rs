@@ -157,6 +157,18 @@ impl Commands {
         });
     }
 
+    /// A compute pass wrote what a later compute pass reads, its workgroup counts included
+    /// (`dispatch_indirect`).
+    pub fn compute_to_indirect(&self) {
+        self.barrier(Hazard {
+            src_stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+            src_access: vk::AccessFlags::SHADER_WRITE,
+            dst_stage: vk::PipelineStageFlags::DRAW_INDIRECT
+                | vk::PipelineStageFlags::COMPUTE_SHADER,
+            dst_access: vk::AccessFlags::INDIRECT_COMMAND_READ | SHADER_RW,
+        });
+    }
+
     /// A compute pass wrote what a copy then reads.
     pub fn compute_to_transfer(&self) {
         self.barrier(Hazard {
@@ -265,6 +277,36 @@ impl Commands {
         push: &[u8],
         groups: [u32; 3],
     ) {
+        self.bind_compute(pipeline, layout, push);
+        // SAFETY: recording state outside a render pass, a compute pipeline bound.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_dispatch(self.cmd, groups[0], groups[1], groups[2])
+        }
+    }
+
+    /// As `dispatch`, with the workgroup counts read by the GPU from three words of `args`
+    /// at `offset` (a buffer made with `BufferDesc::indirect_storage`), which an earlier
+    /// pass wrote ([`Commands::compute_to_indirect`] between them).
+    pub fn dispatch_indirect(
+        &self,
+        pipeline: &ComputePipeline,
+        layout: &BindingLayout,
+        push: &[u8],
+        args: &Buffer,
+        offset: u64,
+    ) {
+        self.bind_compute(pipeline, layout, push);
+        // SAFETY: as `dispatch`; `args` has INDIRECT_BUFFER usage and 12 bytes at `offset`.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_dispatch_indirect(self.cmd, args.handle, offset)
+        }
+    }
+
+    fn bind_compute(&self, pipeline: &ComputePipeline, layout: &BindingLayout, push: &[u8]) {
         // SAFETY: recording state outside a render pass; set and pipeline share `layout`.
         unsafe {
             self.ctx.device.cmd_bind_pipeline(
@@ -282,12 +324,6 @@ impl Commands {
             );
         }
         self.push(layout, push);
-        // SAFETY: as above.
-        unsafe {
-            self.ctx
-                .device
-                .cmd_dispatch(self.cmd, groups[0], groups[1], groups[2])
-        }
     }
 
     /// Begins the attachment-less render pass of `pipeline` with a viewport covering its
