@@ -221,6 +221,26 @@ fn a_bake_without_bundle_res_chooses_one_and_says_why() {
 
 /// Where stderr is no terminal (as here: the test pipes it), the bake prints plain progress
 /// lines (every 5 s; every direction with `BUNDLEBAKE_PROGRESS_SECONDS=0`).
+/// A time budget without `--directions` used to stop at the default 1024 directions, short of
+/// the budget (the Cornell box at `--time-budget 20` after 17 s). Now the budget ends the
+/// bake: a 16² bake of a small plane (about 2 ms a direction here, so 1024 took 2 s) with
+/// `--time-budget 6` is stopped by the budget, not by a direction count.
+#[test]
+fn a_time_budget_without_directions_runs_until_the_budget() {
+    let tmp = common::temp_dir("cli-budget");
+    let scene = tmp.path().join("open_sky.gltf");
+    library::open_sky(16).write_gltf(&scene).unwrap();
+    let out = tmp.path().join("out");
+    let args = ["--bundle-res", "16", "--time-budget", "6"];
+    let (ok, text) = bake_args(&scene, &out, &args);
+    assert!(ok, "{text}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let bake = &manifest["bake"];
+    eprintln!("--time-budget 6: {} directions", bake["directions"]);
+    assert_eq!(bake["stopped_by"], "time budget", "{bake}");
+}
+
 #[test]
 fn a_bake_without_a_terminal_prints_progress_lines() {
     let tmp = common::temp_dir("cli-progress");

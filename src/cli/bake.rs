@@ -121,7 +121,8 @@ pub struct BakeArgs {
     /// --directions, when given) cap it, and a bake stopped short says "not converged".
     #[arg(long)]
     target_error: Option<f64>,
-    /// Stop the direction loop after this many seconds of bake time.
+    /// Stop the direction loop after this many seconds of bake time. Without --directions
+    /// the bake then runs as many directions as the budget allows.
     #[arg(long)]
     time_budget: Option<f64>,
     /// Use the first Vulkan device whose name contains this.
@@ -131,8 +132,11 @@ pub struct BakeArgs {
     lighting: LightingArgs,
 }
 
-/// Directions a `--target-error` bake runs at most when `--directions` is not given.
-const TARGET_ERROR_MAX_DIRECTIONS: u32 = 1 << 20;
+/// Directions a bake with `--target-error` or `--time-budget` runs at most when
+/// `--directions` is not given: the target or the budget ends it. A budget alone used to stop
+/// at the default 1024 directions, short of the budget: a user who gives a budget wants the
+/// best answer within it.
+const OPEN_ENDED_MAX_DIRECTIONS: u32 = 1 << 20;
 
 impl BakeArgs {
     /// The bake's settings for `scene`, and the chosen bundle resolution when
@@ -146,10 +150,13 @@ impl BakeArgs {
             }
         };
         let settings = BakeSettings {
-            directions: self.directions.unwrap_or(match self.target_error {
-                Some(_) => TARGET_ERROR_MAX_DIRECTIONS,
-                None => defaults().directions,
-            }),
+            directions: self.directions.unwrap_or(
+                if self.target_error.is_some() || self.time_budget.is_some() {
+                    OPEN_ENDED_MAX_DIRECTIONS
+                } else {
+                    defaults().directions
+                },
+            ),
             bundle_res,
             seed: self.seed,
             sampler: match self.sampler {

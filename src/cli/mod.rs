@@ -272,7 +272,7 @@ pub fn check_validation(ctx: &Context) -> Result<()> {
 /// Bakes with progress on stderr (a bar, or lines where stderr is no terminal) and fails if
 /// the validation layer spoke.
 pub fn run_bake(ctx: &Arc<Context>, scene: &Scene, settings: &BakeSettings) -> Result<BakeOutput> {
-    let mut progress = progress::Progress::new(settings.directions);
+    let mut progress = progress::Progress::new(settings.directions, settings.time_budget);
     let output = bundlebake::bake::bake(ctx, scene, settings, &mut |done, total| {
         progress.update(done, total)
     });
