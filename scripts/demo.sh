@@ -5,5 +5,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup-debian.sh
-cargo run --release -- bake scenes/cornell_box.gltf -o out/cornell_box --directions 1024 --bundle-res 512 "$@"
+cargo run --release -- bake scenes/cornell_box.gltf -o out/cornell_box --directions 1024 "$@"
 cargo run --release -- render scenes/cornell_box.gltf --lightmaps out/cornell_box -o out/cornell_box/render.png --size 960x720
