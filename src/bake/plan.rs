@@ -128,10 +128,13 @@ impl BakePlan {
                 "all albedos are zero: no reflected light, no burn-in".into()
             },
         };
-        let windows = match runs_bundles {
-            true if settings.focus_windows => windows::plan(scene, settings.bundle_res),
-            true => vec![WindowPlan::scene(scene)],
-            false => Vec::new(),
+        let (windows, declined) = match runs_bundles {
+            true if settings.focus_windows => {
+                let planned = windows::plan(scene, settings.bundle_res);
+                (planned.windows, planned.declined)
+            }
+            true => (vec![WindowPlan::scene(scene)], 0),
+            false => (Vec::new(), 0),
         };
         let passes = vec![
             direct,
@@ -142,7 +145,7 @@ impl BakePlan {
             bounces,
             tessellation_pass(scene, runs_bundles, settings.tessellation_cap),
             match settings.focus_windows {
-                true => focus_pass(scene, &windows, settings.bundle_res),
+                true => focus_pass(scene, &windows, declined, settings.bundle_res),
                 false => PlannedPass {
                     pass: Pass::FocusWindows,
                     runs: false,
@@ -366,13 +369,27 @@ fn importance_pass(scene: &Scene, bundles: bool, asked: bool) -> PlannedPass {
 }
 
 /// Whether any instance needs a finer bundle than the scene window gives, and which.
-fn focus_pass(scene: &Scene, windows: &[WindowPlan], resolution: u32) -> PlannedPass {
+fn focus_pass(
+    scene: &Scene,
+    windows: &[WindowPlan],
+    declined: usize,
+    resolution: u32,
+) -> PlannedPass {
     let pixel = |w: &WindowPlan| 2.0 * w.radius / resolution as f32;
+    // Windows the texels wanted but the error model turned down (`windows::plan`).
+    let unpaid = match declined {
+        0 => String::new(),
+        n => format!("; {n} more would not pay for one more raster and exchange per direction"),
+    };
     let Some((scene_window, focus)) = windows.split_first().filter(|(_, f)| !f.is_empty()) else {
         return PlannedPass {
             pass: Pass::FocusWindows,
             runs: false,
             why: match windows.first() {
+                Some(w) if declined > 0 => format!(
+                    "the scene window's {:.3}-unit pixels serve every light map{unpaid}",
+                    pixel(w)
+                ),
                 Some(w) => format!(
                     "the scene window's {:.3}-unit pixels are fine enough for every light map",
                     pixel(w)
@@ -400,7 +417,7 @@ fn focus_pass(scene: &Scene, windows: &[WindowPlan], resolution: u32) -> Planned
         pass: Pass::FocusWindows,
         runs: true,
         why: format!(
-            "{} window(s) for light maps finer than the scene window's {:.3}-unit pixels: {}",
+            "{} window(s) for light maps finer than the scene window's {:.3}-unit pixels: {}{unpaid}",
             focus.len(),
             pixel(scene_window),
             described.join("; ")
