@@ -36,7 +36,7 @@ pub struct DirectionPasses {
     timestamps: Option<TimestampPool>,
     windows: usize,
     /// Which texels the resolve visits, chosen once per bake.
-    pub resolve_scope: ResolveScope,
+    resolve_scope: ResolveScope,
 }
 
 /// What one direction rasterizes: each window with the instances depositing in it.
@@ -200,6 +200,7 @@ impl DirectionPasses {
         first_mark: u32,
     ) -> Vec<u32> {
         let tiling = self.lists.tiling;
+        let touched_list = self.resolve_scope == ResolveScope::TouchedTexels;
         let mut push = work.push;
         let commands = &mut gpu.commands;
         gpu.texels
@@ -234,9 +235,13 @@ impl DirectionPasses {
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 1 + 2 * slot);
                 }
-                let touched = self.resolve_scope == ResolveScope::TouchedTexels;
-                self.exchange
-                    .record(commands, layout, &push, work.measure_transport, touched);
+                self.exchange.record(
+                    commands,
+                    layout,
+                    &push,
+                    work.measure_transport,
+                    touched_list,
+                );
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 2 + 2 * slot);
                 }
@@ -248,9 +253,13 @@ impl DirectionPasses {
             trace.record(commands, &gpu.texels);
             commands.transfer_to_shaders();
         }
-        let scope = self.resolve_scope;
-        self.resolve
-            .record(commands, &gpu.layout, &push, scope, &gpu.texels);
+        self.resolve.record(
+            commands,
+            &gpu.layout,
+            &push,
+            self.resolve_scope,
+            &gpu.texels,
+        );
         if let Some(ts) = &self.timestamps {
             let last = last_mark(work.windows.len(), tiling.tile_count());
             commands.timestamp(ts, first_mark + last);

@@ -1,9 +1,9 @@
-//! The resolve, one invocation per texel the direction deposited into, after every tile of
-//! the direction exchanged (`glsl/resolve.comp`; the exchange lists the texels and sizes the
-//! dispatch): folds the direction's fixed-point sums into the lookups' estimate (the EMA of
+//! The resolve, after every tile of a direction exchanged (`glsl/resolve.comp`): one
+//! invocation per texel, or per texel the direction deposited into ([`ResolveScope`]). It
+//! folds the direction's fixed-point sums into the lookups' estimate (the EMA of
 //! `update.rs`) and, after the burn-in, into the output accumulators with Kahan
-//! compensation (see `ResolveScope` for which texels). It folds nothing when a tile overflowed, so a
-//! retried direction counts once.
+//! compensation. It folds nothing when a tile overflowed, so a retried direction counts
+//! once.
 
 use std::sync::Arc;
 

@@ -154,13 +154,12 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Windows {
         Some(median) => pixel_texels.max(scene_pixel / median),
         None => pixel_texels,
     };
-    let mut scene_window = WindowPlan::scene(scene);
     let footprints: Vec<Option<(f32, f64)>> = (0..n).map(|i| texel_footprint(scene, i)).collect();
     // Instances the scene window's pixels are too coarse for, with their bounding sphere
     // and the largest window radius whose pixels are fine enough for them.
     let mut candidates: Vec<(usize, Vec3, f32, f32)> = (0..n)
         .filter_map(|i| {
-            let texel = texel_size(scene, i)?;
+            let (texel, _) = footprints[i]?;
             let wanted = pixel_texels * texel * resolution as f32 * 0.5;
             let bounds = scene.instance_bounds(i);
             let radius = bounds.radius();
@@ -177,7 +176,7 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Windows {
     // (coarser) candidate that lies entirely inside it.
     candidates.sort_by(|a, b| a.3.total_cmp(&b.3).then(a.0.cmp(&b.0)));
     let mut taken = vec![false; candidates.len()];
-    let mut windows: Vec<WindowPlan> = Vec::new();
+    let mut windows = Vec::new();
     for k in 0..candidates.len() {
         if taken[k] {
             continue;
@@ -189,7 +188,6 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Windows {
             if !taken[j] && w >= window_radius && c.distance(center) + r <= window_radius {
                 taken[j] = true;
                 serves[index] = true;
-                scene_window.serves[index] = false;
             }
         }
         windows.push(WindowPlan {
@@ -198,8 +196,8 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Windows {
             serves,
         });
     }
-    // Open the windows that pay (see `inverse_fragments`), the most useful first; the
-    // instances of those that do not stay with the scene window.
+    // Open the windows that pay (see `inverse_fragments`), the most useful first; the scene
+    // window serves every instance with a light map that no open window does.
     let under = |pixel: f32, i: usize| {
         footprints[i].map_or(0.0, |(size, texels)| inverse_fragments(texels, size, pixel))
     };
@@ -225,20 +223,17 @@ fn plan_with(scene: &Scene, resolution: u32, pixel_texels: f32) -> Windows {
         }
     }
     let declined = ranked.len() - best;
-    let mut open = vec![scene_window];
-    for (k, (_, window)) in ranked.into_iter().enumerate() {
-        if k < best {
-            open.push(window);
-        } else {
-            for (i, &served) in window.serves.iter().enumerate() {
-                if served {
-                    open[0].serves[i] = true;
-                }
-            }
+    let focus: Vec<WindowPlan> = ranked.into_iter().take(best).map(|(_, w)| w).collect();
+    let mut scene_window = WindowPlan::scene(scene);
+    for w in &focus {
+        for (scene_serves, &served) in scene_window.serves.iter_mut().zip(&w.serves) {
+            *scene_serves &= !served;
         }
     }
+    let mut all = vec![scene_window];
+    all.extend(focus);
     Windows {
-        windows: open,
+        windows: all,
         declined,
     }
 }

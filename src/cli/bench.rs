@@ -226,6 +226,14 @@ fn compare_direct_pass(ctx: &Arc<Context>, scene: &Scene, bundle_res: u32) -> Re
     Ok(())
 }
 
+/// One series of `bench --scaling`: its name, whether its size axis is texels (else
+/// triangles), and its (grid n, light-map resolution) pairs.
+struct ScalingSeries {
+    what: &'static str,
+    by_texels: bool,
+    sizes: Vec<(u32, u32)>,
+}
+
 /// One row of `bench --scaling`: what one bake of the gridded dome cost.
 struct ScalingRow {
     size: f64,
@@ -265,17 +273,24 @@ fn bench_scaling(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result
         direct_light: false,
         ..Default::default()
     };
-    let series: [(&str, Vec<(u32, u32)>); 2] = [
-        (
-            "triangles (light map 256²)",
-            [16, 64, 256, 1024].map(|n| (n, 256)).to_vec(),
-        ),
-        (
-            "texels (32k triangles)",
-            [256, 1024, 2048, 4096].map(|res| (128, res)).to_vec(),
-        ),
+    let series = [
+        ScalingSeries {
+            what: "triangles (light map 256²)",
+            by_texels: false,
+            sizes: [16, 64, 256, 1024].map(|n| (n, 256)).to_vec(),
+        },
+        ScalingSeries {
+            what: "texels (32k triangles)",
+            by_texels: true,
+            sizes: [256, 1024, 2048, 4096].map(|res| (128, res)).to_vec(),
+        },
     ];
-    for (what, sizes) in series {
+    for ScalingSeries {
+        what,
+        by_texels,
+        sizes,
+    } in series
+    {
         println!();
         println!("| {what} | triangles | texels | GPU ms/direction | raster+list ms | exchange ms | resolve ms | wall ms/direction | peak device MiB |");
         println!("|---|---|---|---|---|---|---|---|---|");
@@ -283,11 +298,7 @@ fn bench_scaling(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result
         for (grid, res) in sizes {
             let scene = bundled_scene(&library::displaced_ground(None, grid, 0.3, res), "scaling")?;
             let (triangles, texels) = (scene.triangle_count(), scene.texel_count());
-            let size = if what.starts_with("texels") {
-                texels as f64
-            } else {
-                triangles as f64
-            };
+            let size = if by_texels { texels } else { triangles } as f64;
             ctx.reset_peak_allocated_bytes();
             let label = format!("{grid}² grid, {res}² map | {triangles} | {texels}");
             match run_bake(ctx, &scene, &settings) {
