@@ -152,7 +152,7 @@ pub fn run(
             break;
         }
         if let Some(target) = rule.error_check_due(accumulated_before, burn_in.accumulated()) {
-            noise = self_estimate(ctx, gpu, direct)?;
+            noise = self_estimate(ctx, gpu, scene, direct)?;
             if noise.is_some_and(|n| n.meets(target, burn_in.bias())) {
                 stats.stopped_by = StopReason::TargetError;
                 break;
@@ -165,7 +165,13 @@ pub fn run(
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
     if burn_in.accumulated() >= 2 && stats.stopped_by != StopReason::TargetError {
         let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-        noise = estimate_error(&accumulated, &odd, &gpu.texels.covered, direct);
+        noise = estimate_error(
+            &accumulated,
+            &odd,
+            &gpu.texels.covered,
+            &map_sizes(scene),
+            direct,
+        );
     }
     record_burn_in(stats, &burn_in, noise);
     stats.traced = trace.finish(&accumulated);
@@ -308,9 +314,26 @@ fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
 fn self_estimate(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
+    scene: &Scene,
     direct: Option<DirectPart>,
 ) -> Result<Option<NoiseEstimate>> {
     let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
     let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-    Ok(estimate_error(&all, &odd, &gpu.texels.covered, direct))
+    let maps = map_sizes(scene);
+    Ok(estimate_error(
+        &all,
+        &odd,
+        &gpu.texels.covered,
+        &maps,
+        direct,
+    ))
+}
+
+/// (width, height) of each light map, in the order of the per-texel arrays.
+fn map_sizes(scene: &Scene) -> Vec<(usize, usize)> {
+    scene
+        .lightmaps
+        .iter()
+        .map(|l| (l.width as usize, l.height as usize))
+        .collect()
 }

@@ -27,43 +27,14 @@ pub struct Finished {
     pub filled_texels: usize,
 }
 
-/// E/π per covered texel = bundles' Σ radiance / Σ count + direct; then holes and gutters.
+/// E/π per covered texel = bundles' part ([`bundle_values`]) + direct; then gutters.
 pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) -> Finished {
     let (w, h) = (width as usize, height as usize);
     let n = w * h;
-    // The bundles' part: None where a covered texel got no fragment (a hole).
-    let mut bundle: Vec<Option<[f32; 3]>> = (0..n)
-        .map(|i| match results.bundles {
-            Some(t) => (covered[i] && t[i][3] > 0.0).then(|| {
-                [
-                    (t[i][0] / t[i][3]) as f32,
-                    (t[i][1] / t[i][3]) as f32,
-                    (t[i][2] / t[i][3]) as f32,
-                ]
-            }),
-            None => covered[i].then_some([0.0; 3]),
-        })
-        .collect();
-
-    // Holes take the mean of their filled neighbours, ring by ring.
-    let mut filled_texels = 0;
-    let mut holes: Vec<usize> = (0..n)
-        .filter(|&i| covered[i] && bundle[i].is_none())
-        .collect();
-    while !holes.is_empty() {
-        let updates: Vec<(usize, [f32; 3])> = holes
-            .iter()
-            .filter_map(|&i| neighbour_mean(&bundle, w, h, i).map(|v| (i, v)))
-            .collect();
-        if updates.is_empty() {
-            break;
-        }
-        for &(i, v) in &updates {
-            bundle[i] = Some(v);
-            filled_texels += 1;
-        }
-        holes.retain(|&i| bundle[i].is_none());
-    }
+    let (bundle, filled_texels) = match results.bundles {
+        Some(sums) => bundle_values(w, h, sums, covered),
+        None => ((0..n).map(|i| covered[i].then_some([0.0; 3])).collect(), 0),
+    };
 
     // The direct part is known at every covered texel (the texel G-buffer covers them all).
     let mut value: Vec<Option<[f32; 3]>> = (0..n)
@@ -98,6 +69,77 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
         image: Image::new(width, height, rgba),
         filled_texels,
     }
+}
+
+/// How many fragments the chart neighbours' mean counts for in a texel's value. A texel
+/// whose chart covers a sliver of it (a thin strip of a generated chart, a corner) gets a
+/// handful of fragments in a whole bake, and its mean of them is mostly noise: on the
+/// 2CylinderEngine sample (texels 12 units, thousands of small charts) the texels under 1 %
+/// coverage held half the squared error. Leaning on the neighbours' pooled mean as a prior
+/// of this many fragments takes most of that noise; a texel with a few hundred fragments
+/// keeps within about 1 % of its own mean.
+pub const NEIGHBOUR_PRIOR_FRAGMENTS: f64 = 4.0;
+
+/// The bundles' part of E/π (rgb) per texel of one `width × height` map, from its sums
+/// (Σ gathered radiance rgb, Σ fragment count). A covered texel takes its own mean with the
+/// pooled mean of its covered neighbours (their sums added) as a prior worth
+/// [`NEIGHBOUR_PRIOR_FRAGMENTS`]; one that no fragment reached (a hole) takes the
+/// neighbours' mean alone, ring by ring where those were holes too. `None` on uncovered
+/// texels and on holes with no reached texel around them. Also returns how many holes
+/// were filled.
+pub fn bundle_values(
+    width: usize,
+    height: usize,
+    sums: &[[f64; 4]],
+    covered: &[bool],
+) -> (Vec<Option<[f32; 3]>>, usize) {
+    let n = width * height;
+    let mut value: Vec<Option<[f32; 3]>> = (0..n)
+        .map(|i| {
+            if !covered[i] {
+                return None;
+            }
+            let own = sums[i];
+            let mut pool = [0.0f64; 4];
+            for j in neighbours(width, height, i).filter(|&j| covered[j]) {
+                for k in 0..4 {
+                    pool[k] += sums[j][k];
+                }
+            }
+            // The prior's weight: NEIGHBOUR_PRIOR_FRAGMENTS counts of the pooled mean.
+            let prior = if pool[3] > 0.0 {
+                NEIGHBOUR_PRIOR_FRAGMENTS / pool[3]
+            } else {
+                0.0
+            };
+            let count = own[3] + prior * pool[3];
+            (count > 0.0)
+                .then(|| std::array::from_fn(|k| ((own[k] + prior * pool[k]) / count) as f32))
+        })
+        .collect();
+    let mut filled = (0..n)
+        .filter(|&i| covered[i] && sums[i][3] <= 0.0 && value[i].is_some())
+        .count();
+
+    // Holes with no reached neighbour take the mean of their filled neighbours, ring by ring.
+    let mut holes: Vec<usize> = (0..n)
+        .filter(|&i| covered[i] && value[i].is_none())
+        .collect();
+    while !holes.is_empty() {
+        let updates: Vec<(usize, [f32; 3])> = holes
+            .iter()
+            .filter_map(|&i| neighbour_mean(&value, width, height, i).map(|v| (i, v)))
+            .collect();
+        if updates.is_empty() {
+            break;
+        }
+        for &(i, v) in &updates {
+            value[i] = Some(v);
+            filled += 1;
+        }
+        holes.retain(|&i| value[i].is_none());
+    }
+    (value, filled)
 }
 
 /// Relative RMSE of `baked` against `reference` over the reference's covered texels, all
@@ -189,15 +231,41 @@ mod tests {
     }
 
     #[test]
-    fn radiance_is_sum_over_count_and_holes_take_neighbour_means() {
+    fn radiance_is_sum_over_count_and_holes_take_the_neighbours_pooled_mean() {
         // 3x1 map: covered, covered but unreached, covered.
         let texels = [[2.0, 4.0, 6.0, 2.0], [0.0; 4], [6.0, 6.0, 6.0, 3.0]];
         let covered = [true, true, true];
         let img = finish(3, 1, bundles_only(&texels), &covered);
         assert_eq!(img.image.texel(0, 0), [1.0, 2.0, 3.0, 1.0]);
-        assert_eq!(img.image.texel(1, 0), [1.5, 2.0, 2.5, 1.0]);
+        // (2 + 6) / (2 + 3), (4 + 6) / 5, (6 + 6) / 5: the neighbours' sums pooled.
+        assert_eq!(img.image.texel(1, 0), [1.6, 2.0, 2.4, 1.0]);
         assert_eq!(img.filled_texels, 1);
         assert_eq!(img.image.covered_texels(), 3);
+    }
+
+    /// A texel of one fragment leans on its neighbours' mean as on NEIGHBOUR_PRIOR_FRAGMENTS
+    /// more; one of a thousand barely moves; the prior never crosses uncovered texels.
+    #[test]
+    fn sparse_texels_lean_on_their_chart_neighbours() {
+        // 4x1: a sliver (1 fragment reading 5), a well-sampled texel reading 1, a gutter,
+        // and a lone sliver of another chart.
+        let texels = [
+            [5.0, 5.0, 5.0, 1.0],
+            [1000.0, 1000.0, 1000.0, 1000.0],
+            [0.0; 4],
+            [5.0, 5.0, 5.0, 1.0],
+        ];
+        let covered = [true, true, false, true];
+        let (values, filled) = bundle_values(4, 1, &texels, &covered);
+        let k = NEIGHBOUR_PRIOR_FRAGMENTS;
+        let sliver = ((5.0 + k) / (1.0 + k)) as f32;
+        assert_eq!(values[0], Some([sliver; 3]));
+        let sampled = ((1000.0 + 5.0 * k) / (1000.0 + k)) as f32;
+        assert_eq!(values[1], Some([sampled; 3]));
+        assert!(sampled - 1.0 < 0.02, "{sampled}");
+        assert_eq!(values[2], None);
+        assert_eq!(values[3], Some([5.0; 3]), "the prior crossed the gutter");
+        assert_eq!(filled, 0);
     }
 
     #[test]

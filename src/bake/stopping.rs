@@ -4,9 +4,10 @@
 //! The estimate: the accumulated directions alternate between two independently randomized
 //! replicates (`sampling::directions::in_odd_half`), which make two half-bakes; per texel,
 //! their difference estimates the error of their mean (for independent halves of equal
-//! weight, Var(mean) = Var(half)/2 = Var(difference)/4). The RMS over texels that both
-//! halves reached, over the mean output (bundles + direct), is the relative RMSE of the
-//! bundles' noise. The direct pass's light samples come in two independent halves too
+//! weight, Var(mean) = Var(half)/2 = Var(difference)/4). Each half is finished as the output
+//! is (chart neighbours as a prior, holes filled), so texels that one half missed count
+//! too. The RMS over texels, over the mean output (bundles + direct), is the relative RMSE
+//! of the bundles' noise. The direct pass's light samples come in two independent halves too
 //! ([`super::lights::emitter_halves`]), which give its noise on the same scale; it does not
 //! fall with directions. The bundle halves share their lookups, so they cannot see the bias
 //! of bounces that had not arrived: that part is the burn-in model's
@@ -14,6 +15,8 @@
 //! is what `--target-error` stops on.
 
 use std::time::Instant;
+
+use super::post;
 
 /// What ended the direction loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -140,34 +143,54 @@ impl NoiseEstimate {
 
 /// The self-estimated noise from the accumulated sums `all` and the odd half's `odd` (per
 /// texel: Σ radiance rgb, Σ count), over the texels marked `covered`, relative to the mean
-/// output including the `direct` part. `None` when no texel was reached by both halves.
+/// output including the `direct` part. The texels are those of the light maps `maps`
+/// (width, height) one after the other. Each half is finished as the output is
+/// ([`post::bundle_values`]: chart neighbours as a prior, holes filled), so a texel that
+/// only one half reached (a sliver of a chart: a few fragments in a whole bake) still
+/// counts, with the difference its output would show. `None` when no texel has a value in
+/// both halves.
 pub fn estimate_error(
     all: &[[f64; 4]],
     odd: &[[f64; 4]],
     covered: &[bool],
+    maps: &[(usize, usize)],
     direct: Option<DirectPart>,
 ) -> Option<NoiseEstimate> {
+    let even: Vec<[f64; 4]> = all
+        .iter()
+        .zip(odd)
+        .map(|(a, o)| std::array::from_fn(|k| (a[k] - o[k]).max(0.0)))
+        .collect();
     let (mut squares, mut direct_squares, mut total, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
-    for i in 0..all.len() {
-        let (all, odd) = (all[i], odd[i]);
-        let even: [f64; 4] = std::array::from_fn(|k| all[k] - odd[k]);
-        // Uncovered texels are not in the light maps (post-processing dilates over them),
-        // but a fragment on a chart border whose UV rounds across a texel boundary lands
-        // in one now and then: a few fragments per bake, whose halves differ wildly.
-        if !covered[i] || odd[3] <= 0.0 || even[3] <= 0.5 {
-            continue;
-        }
-        let d = direct.map_or([0.0; 4], |d| d.e_over_pi[i]);
-        if let Some(variance) = direct.and_then(|d| d.variance) {
-            direct_squares += 3.0 * f64::from(variance[i]);
-        }
-        // Var(mean of all) = Var(difference) · n₁n₂/(n₁+n₂)², with the halves' weights as n.
-        let share = odd[3] * even[3] / (all[3] * all[3]);
-        for k in 0..3 {
-            let difference = even[k] / even[3] - odd[k] / odd[3];
-            squares += share * difference * difference;
-            total += all[k] / all[3] + d[k] as f64;
-            n += 1;
+    let mut offset = 0;
+    for &(width, height) in maps {
+        let range = offset..offset + width * height;
+        offset = range.end;
+        let mask = &covered[range.clone()];
+        let (odd_values, _) = post::bundle_values(width, height, &odd[range.clone()], mask);
+        let (even_values, _) = post::bundle_values(width, height, &even[range.clone()], mask);
+        for (t, i) in range.enumerate() {
+            let (Some(o), Some(e)) = (odd_values[t], even_values[t]) else {
+                continue;
+            };
+            let d = direct.map_or([0.0; 4], |d| d.e_over_pi[i]);
+            if let Some(variance) = direct.and_then(|d| d.variance) {
+                direct_squares += 3.0 * f64::from(variance[i]);
+            }
+            // Var(mean of both) = Var(difference) · w₁w₂/(w₁+w₂)², each half weighted by its
+            // fragments and the prior's.
+            let (w_odd, w_even) = (
+                odd[i][3] + post::NEIGHBOUR_PRIOR_FRAGMENTS,
+                even[i][3] + post::NEIGHBOUR_PRIOR_FRAGMENTS,
+            );
+            let share = w_odd * w_even / ((w_odd + w_even) * (w_odd + w_even));
+            for k in 0..3 {
+                let difference = f64::from(e[k]) - f64::from(o[k]);
+                squares += share * difference * difference;
+                total += (w_odd * f64::from(o[k]) + w_even * f64::from(e[k])) / (w_odd + w_even)
+                    + d[k] as f64;
+                n += 1;
+            }
         }
     }
     let mean = total / n as f64;
@@ -214,8 +237,9 @@ mod tests {
             4
         ];
         let all = vec![[m * 20.0, m * 20.0, m * 20.0, 20.0]; 4];
-        let e = estimate_error(&all, &odd, &[true; 4], None).unwrap();
-        assert!((e.bundles - delta / m).abs() < 1e-12, "{e:?}");
+        // The halves' finished values are f32, as the light maps are.
+        let e = estimate_error(&all, &odd, &[true; 4], &[(4, 1)], None).unwrap();
+        assert!((e.bundles - delta / m).abs() < 1e-6, "{e:?}");
         assert_eq!(e.direct, None);
         // Direct light raises the mean the error is relative to, and its own variance
         // (0.01 per texel: a standard deviation of 0.1) is on the same scale.
@@ -225,8 +249,8 @@ mod tests {
             e_over_pi: &direct,
             variance: Some(&variance),
         };
-        let e = estimate_error(&all, &odd, &[true; 4], Some(part)).unwrap();
-        assert!((e.bundles - delta / (m + 2.0)).abs() < 1e-12, "{e:?}");
+        let e = estimate_error(&all, &odd, &[true; 4], &[(4, 1)], Some(part)).unwrap();
+        assert!((e.bundles - delta / (m + 2.0)).abs() < 1e-6, "{e:?}");
         assert!((e.direct.unwrap() - 0.1 / (m + 2.0)).abs() < 1e-7, "{e:?}");
         let alone = direct_only_error(part, &[true; 4]).unwrap();
         assert!((alone - 0.1 / 2.0).abs() < 1e-7, "{alone}");
@@ -242,12 +266,24 @@ mod tests {
         assert!((total_error(0.03, 0.0, 0.04) - 0.05).abs() < 1e-15);
     }
 
+    /// A texel that only one half reached counts, with the value its half-bake would show
+    /// (the neighbour's); uncovered texels never count.
     #[test]
-    fn uncovered_or_one_sided_texels_are_left_out() {
-        let all = vec![[20.0, 20.0, 20.0, 20.0], [5.0, 5.0, 5.0, 5.0]];
-        let odd = vec![[20.0, 20.0, 20.0, 20.0], [0.0; 4]];
-        assert_eq!(estimate_error(&all, &odd, &[true, true], None), None);
-        assert_eq!(estimate_error(&all, &all, &[false, false], None), None);
+    fn one_sided_texels_count_with_their_filled_half_and_uncovered_ones_do_not() {
+        // Texel 0: value 1 in both halves; texel 1: only the even half reached it.
+        let odd = vec![[10.0, 10.0, 10.0, 10.0], [0.0; 4]];
+        let agreeing = vec![[20.0, 20.0, 20.0, 20.0], [5.0, 5.0, 5.0, 5.0]];
+        let e = estimate_error(&agreeing, &odd, &[true, true], &[(2, 1)], None).unwrap();
+        assert_eq!(e.bundles, 0.0, "every half-value is 1: {e:?}");
+        // Texel 1 reads 3 in the even half and 1 (its neighbour's) in the odd one.
+        let differing = vec![[20.0, 20.0, 20.0, 20.0], [15.0, 15.0, 15.0, 5.0]];
+        let e = estimate_error(&differing, &odd, &[true, true], &[(2, 1)], None).unwrap();
+        assert!(
+            e.bundles > 0.1,
+            "the one-sided texel's difference is left out: {e:?}"
+        );
+        let none = estimate_error(&differing, &odd, &[false, false], &[(2, 1)], None);
+        assert_eq!(none, None);
     }
 
     #[test]
