@@ -19,17 +19,27 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
     // Emitters and reflecting walls, no environment: light sampling plus indirect bundles.
     assert_eq!(
         running(&library::cornell_box(), "plan_cornell", &defaults),
-        vec![Pass::DirectEmitters, Pass::Bundles, Pass::Bounces]
+        vec![
+            Pass::DirectEmitters,
+            Pass::Bundles,
+            Pass::Bounces,
+            Pass::LookupCells
+        ]
     );
     // Sky only: bundles with environment lookups; a constant sky needs no importance sampling.
     assert_eq!(
         running(&library::open_sky(16), "plan_open_sky", &defaults),
-        vec![Pass::Bundles, Pass::Environment, Pass::Bounces]
+        vec![
+            Pass::Bundles,
+            Pass::Environment,
+            Pass::Bounces,
+            Pass::LookupCells
+        ]
     );
     // Every wall emits: emitters that large are left to the bundles, not light-sampled.
     assert_eq!(
         running(&library::furnace(0.5, 1.0, 16), "plan_furnace", &defaults),
-        vec![Pass::Bundles, Pass::Bounces]
+        vec![Pass::Bundles, Pass::Bounces, Pass::LookupCells]
     );
     // Black surfaces under a sky: one bounce of sky light, no burn-in, no direct pass.
     assert_eq!(
@@ -52,8 +62,42 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
             "plan_cornell_no_direct",
             &no_direct
         ),
-        vec![Pass::Bundles, Pass::Bounces]
+        vec![Pass::Bundles, Pass::Bounces, Pass::LookupCells]
     );
+}
+
+/// Lookup cells run where reflected light reads lookups, as many per texel as asked while
+/// the cell budget holds; the plan says why not otherwise.
+#[test]
+fn lookup_cells_follow_the_reflections_the_option_and_the_budget() {
+    fn cells(
+        builder: &bundlebake::scene::builder::SceneBuilder,
+        name: &str,
+        settings: &BakeSettings,
+    ) -> (u32, String) {
+        let plan = BakePlan::new(&common::scene(builder, name), settings);
+        let why = plan.entry(Pass::LookupCells).unwrap().why.clone();
+        (plan.lookup_detail, why)
+    }
+    let defaults = BakeSettings::default();
+    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", &defaults);
+    assert_eq!(detail, 2, "{why}");
+    let (detail, why) = cells(&library::occluder(16), "cells_occluder", &defaults);
+    assert_eq!(detail, 1);
+    assert!(why.contains("no reflected light"), "{why}");
+    let one = BakeSettings {
+        lookup_detail: 1,
+        ..BakeSettings::default()
+    };
+    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_asked_one", &one);
+    assert_eq!(detail, 1);
+    assert!(why.contains("--lookup-detail 1"), "{why}");
+    // 1200² texels: 2 × 2 cells would pass LOOKUP_CELL_BUDGET, so the texels are the cells.
+    let big = library::open_sky(1200);
+    let (detail, why) = cells(&big, "cells_budget", &defaults);
+    assert_eq!(detail, 1, "{why}");
+    assert!(why.contains("not the asked 2×2"), "{why}");
+    const { assert!(1200 * 1200 * 4 > bundlebake::bake::plan::LOOKUP_CELL_BUDGET) };
 }
 
 #[test]

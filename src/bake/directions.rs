@@ -8,6 +8,7 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 
 use super::bundle::Window;
+use super::detail::Detail;
 use super::direction::{DirectionPasses, DirectionWork};
 use super::interrupt;
 use super::plan::{BakePlan, Pass};
@@ -61,8 +62,10 @@ impl<'a> DirectionSampler<'a> {
     }
 }
 
-/// Runs the direction loop; `direct` is the direct pass's part (for the error estimate) and
-/// `fixed_point_bits` the sums' fraction bits ([`update::fixed_point_bits`]).
+/// Runs the direction loop over the lookup cells of `scene`; `direct` is the direct pass's
+/// part on the output's texels and `detail` how cells add into them (both for the error
+/// estimate), `fixed_point_bits` the sums' fraction bits ([`update::fixed_point_bits`]).
+/// Returns the cells' accumulated sums.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     ctx: &Arc<Context>,
@@ -71,6 +74,7 @@ pub fn run(
     settings: &BakeSettings,
     plan: &BakePlan,
     fixed_point_bits: i32,
+    detail: &Detail,
     direct: Option<DirectPart>,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
@@ -152,7 +156,7 @@ pub fn run(
             break;
         }
         if let Some(target) = rule.error_check_due(accumulated_before, burn_in.accumulated()) {
-            noise = self_estimate(ctx, gpu, scene, direct)?;
+            noise = self_estimate(ctx, gpu, detail, direct)?;
             if noise.is_some_and(|n| n.meets(target, burn_in.bias())) {
                 stats.stopped_by = StopReason::TargetError;
                 break;
@@ -165,13 +169,7 @@ pub fn run(
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
     if burn_in.accumulated() >= 2 && stats.stopped_by != StopReason::TargetError {
         let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-        noise = estimate_error(
-            &accumulated,
-            &odd,
-            &gpu.texels.covered,
-            &map_sizes(scene),
-            direct,
-        );
+        noise = texel_estimate(detail, &accumulated, &odd, direct);
     }
     record_burn_in(stats, &burn_in, noise);
     stats.traced = trace.finish(&accumulated);
@@ -314,26 +312,21 @@ fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
 fn self_estimate(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
-    scene: &Scene,
+    detail: &Detail,
     direct: Option<DirectPart>,
 ) -> Result<Option<NoiseEstimate>> {
     let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
     let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-    let maps = map_sizes(scene);
-    Ok(estimate_error(
-        &all,
-        &odd,
-        &gpu.texels.covered,
-        &maps,
-        direct,
-    ))
+    Ok(texel_estimate(detail, &all, &odd, direct))
 }
 
-/// (width, height) of each light map, in the order of the per-texel arrays.
-fn map_sizes(scene: &Scene) -> Vec<(usize, usize)> {
-    scene
-        .lightmaps
-        .iter()
-        .map(|l| (l.width as usize, l.height as usize))
-        .collect()
+/// The estimate of the output's texels, from the cells' sums of all and of the odd half.
+fn texel_estimate(
+    detail: &Detail,
+    all: &[[f64; 4]],
+    odd: &[[f64; 4]],
+    direct: Option<DirectPart>,
+) -> Option<NoiseEstimate> {
+    let (all, odd) = (detail.sums(all), detail.sums(odd));
+    estimate_error(&all, &odd, &detail.covered, &detail.maps, direct)
 }

@@ -2,7 +2,8 @@
 //! direct light → bundle directions → post (fill and dilation) → light maps.
 //!
 //! - [`plan`]: which passes the scene calls for, and why.
-//! - [`texels`]: each texel's surface point (the texel G-buffer) and per-texel GPU state.
+//! - [`texels`]: each texel's surface point (the texel G-buffer) and per-texel GPU state,
+//!   on a grid of [`detail`] cells finer than the output's texels.
 //! - [`direct`] and [`lights`]: light sampling of small emitters and punctual lights.
 //! - [`directions`], one [`direction`] at a time: the [`bundle`] raster into [`lists`], the
 //!   radiance [`exchange`] along them and the [`resolve`] into the estimate, with the
@@ -18,6 +19,7 @@
 //! radiance (open sky, furnace).
 
 pub mod bundle;
+pub mod detail;
 pub mod direct;
 mod direction;
 mod directions;
@@ -56,6 +58,7 @@ use crate::io::Image;
 use crate::scene::lightmap::{self, TexelGbuffer};
 use crate::scene::Scene;
 use crate::vk::Context;
+use detail::Detail;
 use direct::DirectStats;
 use direction::DirectionCounts;
 use resources::GpuBake;
@@ -69,20 +72,31 @@ pub fn bake(
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<BakeOutput> {
     settings.validate(ctx)?;
-    let settings = &settings.for_device(ctx);
+    let mut settings = settings.for_device(ctx);
     let started = Instant::now();
     check_radiance(scene)?;
-    let plan = BakePlan::new(scene, settings);
+    let plan = BakePlan::new(scene, &settings);
     plan.check_unmapped_emitters(scene)?;
     let coverage = lightmap::coverage(scene)?;
-    let gbuffer = texels::gbuffer(scene, settings.tessellation_cap);
+    // The plan, the shadow maps and the output follow the light maps' texels; the per-texel
+    // state lives on the finer grid of lookup cells.
+    let detail = Detail::new(scene, &coverage, plan.lookup_detail);
+    let texel_points = texels::gbuffer(scene, settings.tessellation_cap);
+    if settings.shadow_res.is_none() && plan.runs_direct() {
+        settings.shadow_res = Some(direct::default_shadow_res(scene, &texel_points));
+    }
+    let settings = &settings;
     let mut stats = BakeStats {
         directions: settings.directions,
         tiles_per_side: 1,
         ..Default::default()
     };
+    let texels = Grid {
+        scene,
+        gbuffer: &texel_points,
+    };
     let results = match plan.needs_gpu() {
-        true => light_on_gpu(ctx, scene, &gbuffer, settings, &plan, &mut stats, progress)
+        true => light_on_gpu(ctx, texels, &detail, settings, &plan, &mut stats, progress)
             .inspect_err(|_| ctx.wait_idle())?,
         false => TexelResults::default(),
     };
@@ -134,26 +148,59 @@ fn check_radiance(scene: &Scene) -> Result<()> {
     Ok(())
 }
 
-/// The GPU part of the bake: direct light, then the bundle directions, as the plan says.
+/// A scene and the surface points of its light maps' texels (or lookup cells).
+#[derive(Clone, Copy)]
+struct Grid<'a> {
+    scene: &'a Scene,
+    gbuffer: &'a TexelGbuffer,
+}
+
+/// The GPU part of the bake: direct light on the light maps' `texels`, then the bundle
+/// directions on the lookup cells ([`Detail`]), as the plan says. Results are per texel.
 fn light_on_gpu(
     ctx: &Arc<Context>,
-    scene: &Scene,
-    gbuffer: &TexelGbuffer,
+    texels: Grid,
+    detail: &Detail,
     settings: &BakeSettings,
     plan: &BakePlan,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<TexelResults> {
-    let mut gpu = GpuBake::new(ctx, scene, gbuffer, &plan.sampled_materials)?;
+    let cells_scene = detail.refine(texels.scene);
+    let cells_gbuffer;
+    let cells = match detail.factor {
+        1 => texels,
+        _ => {
+            cells_gbuffer = texels::gbuffer(&cells_scene, settings.tessellation_cap);
+            Grid {
+                scene: &cells_scene,
+                gbuffer: &cells_gbuffer,
+            }
+        }
+    };
     let mut results = TexelResults::default();
     let mut direct_variance = None;
+    // With cells, the direct pass runs on a bake of the texels of its own, which goes
+    // before the cells' is made (one set of per-texel buffers at a time).
+    let mut gpu = None;
     if plan.runs_direct() {
         let started = Instant::now();
-        let (direct, direct_stats) =
-            direct::light_texels(ctx, &mut gpu, scene, gbuffer, settings, plan)?;
+        let mut on_texels =
+            GpuBake::new(ctx, texels.scene, texels.gbuffer, &plan.sampled_materials)?;
+        let (direct, direct_stats) = direct::light_texels(
+            ctx,
+            &mut on_texels,
+            texels.scene,
+            texels.gbuffer,
+            settings,
+            plan,
+        )?;
         (results.direct, stats.direct) = (Some(direct.e_over_pi), direct_stats);
         direct_variance = direct.variance;
         stats.direct_seconds = started.elapsed().as_secs_f64();
+        if detail.factor == 1 {
+            gpu = Some(on_texels);
+        }
     }
     let direct = results.direct.as_deref().map(|e_over_pi| DirectPart {
         e_over_pi,
@@ -162,22 +209,43 @@ fn light_on_gpu(
     if !plan.runs(Pass::Bundles) {
         // Direct light alone: its noise is the whole estimate.
         stats.estimated_direct_noise =
-            direct.and_then(|d| stopping::direct_only_error(d, &gpu.texels.covered));
+            direct.and_then(|d| stopping::direct_only_error(d, &detail.covered));
         stats.estimated_rel_rmse = stats.estimated_direct_noise;
-    } else {
-        let started = Instant::now();
-        let bits = update::fixed_point_bits_for(
-            scene,
-            &plan.sampled_materials,
-            direct.map(|d| d.e_over_pi),
-            settings.bundle_res,
-        );
-        let bundles = directions::run(
-            ctx, &mut gpu, scene, settings, plan, bits, direct, stats, progress,
-        )?;
-        results.bundles = Some(bundles);
-        stats.bundle_seconds = started.elapsed().as_secs_f64();
+        return Ok(results);
     }
+    let mut gpu = match gpu {
+        Some(gpu) => gpu,
+        None => {
+            let mut gpu = GpuBake::new(ctx, cells.scene, cells.gbuffer, &plan.sampled_materials)?;
+            if let Some(d) = &results.direct {
+                gpu.texels
+                    .set_direct_light(ctx, &mut gpu.commands, &detail.broadcast(d))?;
+            }
+            gpu
+        }
+    };
+    let started = Instant::now();
+    let cells_direct = results.direct.as_ref().map(|d| detail.broadcast(d));
+    let bits = update::fixed_point_bits_for(
+        cells.scene,
+        &plan.sampled_materials,
+        cells_direct.as_deref(),
+        settings.bundle_res,
+    );
+    let sums = directions::run(
+        ctx,
+        &mut gpu,
+        cells.scene,
+        settings,
+        plan,
+        bits,
+        detail,
+        direct,
+        stats,
+        progress,
+    )?;
+    results.bundles = Some(detail.sums(&sums).into_owned());
+    stats.bundle_seconds = started.elapsed().as_secs_f64();
     Ok(results)
 }
 

@@ -32,6 +32,8 @@ pub enum Pass {
     FocusWindows,
     /// Alpha-masked materials (`alphaMode: MASK`) discard their cut-away fragments.
     Cutouts,
+    /// Lookups on a grid of cells finer than the light maps' texels (`detail.rs`).
+    LookupCells,
 }
 
 impl Pass {
@@ -47,6 +49,7 @@ impl Pass {
             Self::Tessellation => "tessellation stages",
             Self::FocusWindows => "focus windows (bundle pixels follow the texel size)",
             Self::Cutouts => "alpha cut-outs (alphaMode MASK)",
+            Self::LookupCells => "lookup cells finer than texels",
         }
     }
 }
@@ -73,7 +76,14 @@ pub struct BakePlan {
     pub sampled_materials: Vec<bool>,
     /// The windows every direction rasterizes: the scene window, then focus windows.
     pub windows: Vec<WindowPlan>,
+    /// Lookup cells per texel side ([`super::detail`]); 1 where lookups are the texels.
+    pub lookup_detail: u32,
 }
+
+/// Most lookup cells a bake keeps (per-texel state is about 160 bytes a cell, so this is
+/// about 670 MB): a bake whose texels times the asked cells per texel exceed it takes fewer
+/// cells per texel.
+pub const LOOKUP_CELL_BUDGET: u64 = 1 << 22;
 
 /// Emitters, by the way their light is carried: light samples or bundles.
 struct Emitters {
@@ -128,6 +138,7 @@ impl BakePlan {
                 "all albedos are zero: no reflected light, no burn-in".into()
             },
         };
+        let reflects = bounces.runs;
         let (windows, declined) = match runs_bundles {
             true if settings.focus_windows => {
                 let planned = windows::plan(scene, settings.bundle_res);
@@ -154,10 +165,14 @@ impl BakePlan {
             },
             cutout_pass(scene),
         ];
+        let (lookup_detail, cells) = lookup_cells_pass(scene, settings, reflects);
+        let mut passes = passes;
+        passes.push(cells);
         Self {
             passes,
             sampled_materials,
             windows,
+            lookup_detail,
         }
     }
 
@@ -213,6 +228,45 @@ impl BakePlan {
         }
         Ok(())
     }
+}
+
+/// How many lookup cells per texel side: `--lookup-detail` where reflected light reads
+/// lookups at all, as many as [`LOOKUP_CELL_BUDGET`] allows.
+fn lookup_cells_pass(scene: &Scene, settings: &BakeSettings, bounces: bool) -> (u32, PlannedPass) {
+    let texels: u64 = scene.lightmaps.iter().map(|l| l.texel_count() as u64).sum();
+    let asked = settings.lookup_detail.max(1);
+    let fits = (1..=asked)
+        .rev()
+        .find(|&f| texels * u64::from(f * f) <= LOOKUP_CELL_BUDGET)
+        .unwrap_or(1);
+    let (factor, why) = if !bounces {
+        (1, "no reflected light reads lookups".to_string())
+    } else if asked == 1 {
+        (1, "lookups are the texels (--lookup-detail 1)".to_string())
+    } else if fits < asked {
+        (
+            fits,
+            format!(
+                "{fits}×{fits} per texel, not the asked {asked}×{asked}: {texels} texels would need more than {LOOKUP_CELL_BUDGET} cells"
+            ),
+        )
+    } else {
+        (
+            asked,
+            format!(
+                "{asked}×{asked} per texel ({} cells): light a texel sends on follows its parts, so it leaks less into gaps and corners narrower than a texel",
+                texels * u64::from(asked * asked)
+            ),
+        )
+    };
+    (
+        factor,
+        PlannedPass {
+            pass: Pass::LookupCells,
+            runs: factor > 1,
+            why,
+        },
+    )
 }
 
 /// Cut-outs run where a used material is `MASK`; `BLEND` materials are named, since they

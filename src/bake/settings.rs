@@ -23,6 +23,11 @@ pub struct BakeSettings {
     /// W: lookups average over about the last W directions. 1 propagates fastest but is
     /// noisy; larger is smoother but each bounce needs ≈ W directions to arrive.
     pub lookup_window: f32,
+    /// Lookup cells per texel side (1–4, default 2): the per-texel state lives on a grid
+    /// this much finer than the light maps, over the same charts ([`super::detail`]), so the
+    /// light a texel sends on follows its parts. [`super::plan::LOOKUP_CELL_BUDGET`] may
+    /// lower it for a huge atlas. Traced texels ([`BakeSettings::trace_texels`]) are cells.
+    pub lookup_detail: u32,
     /// Override the burn-in (directions run before output accumulation starts).
     pub burn_in: Option<u32>,
     /// Initial node capacity of the list buffer (fragments per tile); grows on overflow.
@@ -69,6 +74,7 @@ impl Default for BakeSettings {
             seed: 1,
             sampler: Sampler::Stratified,
             lookup_window: 8.0,
+            lookup_detail: 2,
             burn_in: None,
             initial_node_capacity: None,
             max_node_capacity: None,
@@ -103,6 +109,12 @@ impl BakeSettings {
     pub fn validate(&self, ctx: &Context) -> Result<()> {
         if self.directions == 0 {
             bail!("--directions must be at least 1");
+        }
+        if !(1..=4).contains(&self.lookup_detail) {
+            bail!(
+                "--lookup-detail must be 1 to 4 cells per texel side, got {}",
+                self.lookup_detail
+            );
         }
         if self.bundle_res < 16 {
             bail!("--bundle-res must be at least 16, got {}", self.bundle_res);

@@ -192,6 +192,33 @@ impl TexelBuffers {
         Ok(halves.iter().map(|h| h.map(f64::from)).collect())
     }
 
+    /// Sets every texel's direct E/π to `e_over_pi` (what a direct pass on another grid
+    /// found, see `detail.rs`), in place of running the direct pass here.
+    pub fn set_direct_light(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+        e_over_pi: &[[f32; 4]],
+    ) -> Result<()> {
+        let bytes: &[u8] = bytemuck::cast_slice(e_over_pi);
+        anyhow::ensure!(
+            bytes.len() as u64 == self.direct.size,
+            "direct light for {} texels, the buffer holds {}",
+            e_over_pi.len(),
+            self.direct.size / 16
+        );
+        let mut staging = Buffer::new(
+            ctx,
+            "direct light upload",
+            BufferDesc::staging(bytes.len() as u64),
+        )?;
+        staging.write(0, bytes)?;
+        commands.begin()?;
+        commands.copy(&staging, &self.direct, self.direct.size);
+        commands.transfer_to_shaders();
+        commands.submit_and_wait()
+    }
+
     /// Direct E/π per texel, as the direct pass left it.
     pub fn direct_light(
         &self,

@@ -56,6 +56,15 @@ impl BufferDesc {
         }
     }
 
+    /// Written once by the host and copied into a device-local buffer.
+    pub fn staging(size: u64) -> Self {
+        Self {
+            size,
+            usage: vk::BufferUsageFlags::TRANSFER_SRC,
+            location: MemoryLocation::CpuToGpu,
+        }
+    }
+
     /// Storage buffer that compute passes also read their workgroup counts from
     /// (`Commands::dispatch_indirect`).
     pub fn indirect_storage(size: u64) -> Self {
