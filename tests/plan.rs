@@ -19,14 +19,11 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
     // Emitters and reflecting walls, no environment: light sampling plus indirect bundles.
     assert_eq!(
         running(&library::cornell_box(), "plan_cornell", &defaults),
-        vec![
-            Pass::DirectEmitters,
-            Pass::Bundles,
-            Pass::Bounces,
-            Pass::LookupCells
-        ]
+        vec![Pass::DirectEmitters, Pass::Bundles, Pass::Bounces]
     );
     // Sky only: bundles with environment lookups; a constant sky needs no importance sampling.
+    // At 16² most texels lie on chart borders, so lookups take cells (the Cornell box's 7 %
+    // do not).
     assert_eq!(
         running(&library::open_sky(16), "plan_open_sky", &defaults),
         vec![
@@ -62,41 +59,51 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
             "plan_cornell_no_direct",
             &no_direct
         ),
-        vec![Pass::Bundles, Pass::Bounces, Pass::LookupCells]
+        vec![Pass::Bundles, Pass::Bounces]
     );
 }
 
-/// Lookup cells run where reflected light reads lookups, as many per texel as asked while
-/// the cell budget holds; the plan says why not otherwise.
+/// Lookup cells run where reflected light reads lookups: by default where a quarter or more
+/// of the texels lie on chart borders, else as asked, as many per texel as the cell budget
+/// holds; the plan says why not otherwise.
 #[test]
-fn lookup_cells_follow_the_reflections_the_option_and_the_budget() {
+fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budget() {
     fn cells(
         builder: &bundlebake::scene::builder::SceneBuilder,
         name: &str,
-        settings: &BakeSettings,
+        lookup_detail: Option<u32>,
     ) -> (u32, String) {
-        let plan = BakePlan::new(&common::scene(builder, name), settings);
+        let settings = BakeSettings {
+            lookup_detail,
+            ..BakeSettings::default()
+        };
+        let plan = BakePlan::new(&common::scene(builder, name), &settings);
         let why = plan.entry(Pass::LookupCells).unwrap().why.clone();
         (plan.lookup_detail, why)
     }
-    let defaults = BakeSettings::default();
-    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", &defaults);
+    // Six faces of 16² texels' worth each in a 16² map: most texels are on a border.
+    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", None);
     assert_eq!(detail, 2, "{why}");
-    let (detail, why) = cells(&library::occluder(16), "cells_occluder", &defaults);
-    assert_eq!(detail, 1);
-    assert!(why.contains("no reflected light"), "{why}");
-    let one = BakeSettings {
-        lookup_detail: 1,
-        ..BakeSettings::default()
-    };
-    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_asked_one", &one);
+    assert!(why.contains("on chart borders"), "{why}");
+    // The Cornell box's big charts: 7 % on borders, cells do not pay; asked for, they run.
+    let (detail, why) = cells(&library::cornell_box(), "cells_cornell", None);
+    assert_eq!(detail, 1, "{why}");
+    assert!(
+        why.contains("7 % of the texels lie on chart borders"),
+        "{why}"
+    );
+    let (detail, why) = cells(&library::cornell_box(), "cells_cornell_asked", Some(2));
+    assert_eq!(detail, 2, "{why}");
+    let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_one", Some(1));
     assert_eq!(detail, 1);
     assert!(why.contains("--lookup-detail 1"), "{why}");
+    let (detail, why) = cells(&library::occluder(16), "cells_occluder", Some(2));
+    assert_eq!(detail, 1);
+    assert!(why.contains("no reflected light"), "{why}");
     // 1200² texels: 2 × 2 cells would pass LOOKUP_CELL_BUDGET, so the texels are the cells.
-    let big = library::open_sky(1200);
-    let (detail, why) = cells(&big, "cells_budget", &defaults);
+    let (detail, why) = cells(&library::open_sky(1200), "cells_budget", Some(2));
     assert_eq!(detail, 1, "{why}");
-    assert!(why.contains("not the asked 2×2"), "{why}");
+    assert!(why.contains("not 2×2"), "{why}");
     const { assert!(1200 * 1200 * 4 > bundlebake::bake::plan::LOOKUP_CELL_BUDGET) };
 }
 

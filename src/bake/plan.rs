@@ -8,7 +8,7 @@ use anyhow::{bail, Result};
 use super::lights;
 use super::settings::BakeSettings;
 use super::windows::{self, WindowPlan};
-use crate::scene::tessellation;
+use crate::scene::{lightmap, tessellation};
 use crate::scene::{AlphaMode, LightKind, Scene};
 
 /// A pass or effect the bake may run.
@@ -230,34 +230,60 @@ impl BakePlan {
     }
 }
 
+/// Share of covered texels on a chart border (an uncovered texel among their eight
+/// neighbours) from which a bake takes lookup cells unless told otherwise. Cells pay where
+/// a texel's mean stands for parts the lines see apart, which is at chart borders (creases,
+/// the mouths of gaps): on the 2CylinderEngine sample (91 % of texels on borders) they took
+/// the error from 8.7 to 7.1 % for 7 % more time; on the Cornell box (7 %) they cost 20 %
+/// more time for 1 % less error, a loss at equal time.
+pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
+
 /// How many lookup cells per texel side: `--lookup-detail` where reflected light reads
-/// lookups at all, as many as [`LOOKUP_CELL_BUDGET`] allows.
+/// lookups at all, by default 2 where most texels lie on chart borders, as many as
+/// [`LOOKUP_CELL_BUDGET`] allows.
 fn lookup_cells_pass(scene: &Scene, settings: &BakeSettings, bounces: bool) -> (u32, PlannedPass) {
     let texels: u64 = scene.lightmaps.iter().map(|l| l.texel_count() as u64).sum();
-    let asked = settings.lookup_detail.max(1);
-    let fits = (1..=asked)
-        .rev()
-        .find(|&f| texels * u64::from(f * f) <= LOOKUP_CELL_BUDGET)
-        .unwrap_or(1);
-    let (factor, why) = if !bounces {
-        (1, "no reflected light reads lookups".to_string())
-    } else if asked == 1 {
-        (1, "lookups are the texels (--lookup-detail 1)".to_string())
-    } else if fits < asked {
-        (
-            fits,
-            format!(
-                "{fits}×{fits} per texel, not the asked {asked}×{asked}: {texels} texels would need more than {LOOKUP_CELL_BUDGET} cells"
-            ),
-        )
-    } else {
-        (
-            asked,
-            format!(
-                "{asked}×{asked} per texel ({} cells): light a texel sends on follows its parts, so it leaks less into gaps and corners narrower than a texel",
-                texels * u64::from(asked * asked)
-            ),
-        )
+    let wanted = match settings.lookup_detail {
+        _ if !bounces => Err("no reflected light reads lookups".to_string()),
+        Some(1) => Err("lookups are the texels (--lookup-detail 1)".to_string()),
+        Some(asked) => Ok((asked, "--lookup-detail".to_string())),
+        None => match border_share(scene) {
+            Some(share) if share >= CELLS_FROM_BORDER_SHARE => Ok((
+                2,
+                format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
+            )),
+            Some(share) => Err(format!(
+                "{:.0} % of the texels lie on chart borders, under the {:.0} % where cells pay (--lookup-detail 2 takes them)",
+                100.0 * share,
+                100.0 * CELLS_FROM_BORDER_SHARE
+            )),
+            None => Err("no covered texels".to_string()),
+        },
+    };
+    let (factor, why) = match wanted {
+        Err(why) => (1, why),
+        Ok((asked, reason)) => {
+            let fits = (1..=asked)
+                .rev()
+                .find(|&f| texels * u64::from(f * f) <= LOOKUP_CELL_BUDGET)
+                .unwrap_or(1);
+            if fits < asked {
+                (
+                    fits,
+                    format!(
+                        "{fits}×{fits} per texel, not {asked}×{asked} ({reason}): {texels} texels would need more than {LOOKUP_CELL_BUDGET} cells"
+                    ),
+                )
+            } else {
+                (
+                    asked,
+                    format!(
+                        "{asked}×{asked} per texel ({} cells; {reason}): light a texel sends on follows its parts, so it leaks less into gaps and corners narrower than a texel",
+                        texels * u64::from(asked * asked)
+                    ),
+                )
+            }
+        }
     };
     (
         factor,
@@ -267,6 +293,29 @@ fn lookup_cells_pass(scene: &Scene, settings: &BakeSettings, bounces: bool) -> (
             why,
         },
     )
+}
+
+/// The share of covered texels with an uncovered texel among their eight neighbours, over
+/// all light maps; `None` without covered texels (or charts the coverage refuses, which the
+/// bake reports).
+fn border_share(scene: &Scene) -> Option<f64> {
+    let masks = lightmap::coverage(scene).ok()?;
+    let (mut border, mut covered) = (0usize, 0usize);
+    for (lm, mask) in scene.lightmaps.iter().zip(&masks) {
+        let (w, h) = (lm.width as i64, lm.height as i64);
+        let at = |x: i64, y: i64| x >= 0 && y >= 0 && x < w && y < h && mask[(y * w + x) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                if !at(x, y) {
+                    continue;
+                }
+                covered += 1;
+                let inside = (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy)));
+                border += usize::from(!inside);
+            }
+        }
+    }
+    (covered > 0).then(|| border as f64 / covered as f64)
 }
 
 /// Cut-outs run where a used material is `MASK`; `BLEND` materials are named, since they

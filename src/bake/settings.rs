@@ -23,11 +23,13 @@ pub struct BakeSettings {
     /// W: lookups average over about the last W directions. 1 propagates fastest but is
     /// noisy; larger is smoother but each bounce needs ≈ W directions to arrive.
     pub lookup_window: f32,
-    /// Lookup cells per texel side (1–4, default 2): the per-texel state lives on a grid
-    /// this much finer than the light maps, over the same charts ([`super::detail`]), so the
-    /// light a texel sends on follows its parts. [`super::plan::LOOKUP_CELL_BUDGET`] may
-    /// lower it for a huge atlas. Traced texels ([`BakeSettings::trace_texels`]) are cells.
-    pub lookup_detail: u32,
+    /// Lookup cells per texel side (1–4): the per-texel state lives on a grid this much
+    /// finer than the light maps, over the same charts ([`super::detail`]), so the light a
+    /// texel sends on follows its parts. `None`: 2 where most texels lie on chart borders
+    /// ([`super::plan::CELLS_FROM_BORDER_SHARE`]), else 1.
+    /// [`super::plan::LOOKUP_CELL_BUDGET`] may lower it for a huge atlas. Traced texels
+    /// ([`BakeSettings::trace_texels`]) are cells.
+    pub lookup_detail: Option<u32>,
     /// Override the burn-in (directions run before output accumulation starts).
     pub burn_in: Option<u32>,
     /// Initial node capacity of the list buffer (fragments per tile); grows on overflow.
@@ -74,7 +76,7 @@ impl Default for BakeSettings {
             seed: 1,
             sampler: Sampler::Stratified,
             lookup_window: 8.0,
-            lookup_detail: 2,
+            lookup_detail: None,
             burn_in: None,
             initial_node_capacity: None,
             max_node_capacity: None,
@@ -110,11 +112,8 @@ impl BakeSettings {
         if self.directions == 0 {
             bail!("--directions must be at least 1");
         }
-        if !(1..=4).contains(&self.lookup_detail) {
-            bail!(
-                "--lookup-detail must be 1 to 4 cells per texel side, got {}",
-                self.lookup_detail
-            );
+        if let Some(n) = self.lookup_detail.filter(|n| !(1..=4).contains(n)) {
+            bail!("--lookup-detail must be 1 to 4 cells per texel side, got {n}");
         }
         if self.bundle_res < 16 {
             bail!("--bundle-res must be at least 16, got {}", self.bundle_res);
