@@ -204,7 +204,13 @@ impl Bin {
                 self.elements(doc, v, offset, raw.element, count)
                     .with_context(what)?
             }
-            None => vec![0; count * raw.element],
+            None => {
+                let bytes = count
+                    .checked_mul(raw.element)
+                    .ok_or_else(|| anyhow::anyhow!("its count {count} overflows a byte length"))
+                    .with_context(what)?;
+                vec![0; bytes]
+            }
         };
         if let Some(sparse) = a.get("sparse") {
             self.apply_sparse(doc, sparse, &mut raw)
@@ -224,17 +230,23 @@ impl Bin {
         count: usize,
     ) -> Result<Vec<u8>> {
         let v = item(doc, "bufferViews", view)?;
-        let start = usize_of(v, "byteOffset").unwrap_or(0) + offset;
+        let too_short = || anyhow::anyhow!("bufferViews[{view}] is too short for its accessor");
+        let view_offset = usize_of(v, "byteOffset").unwrap_or(0);
         let length = usize_of(v, "byteLength").unwrap_or(0);
         let stride = usize_of(v, "byteStride").unwrap_or(element);
-        let needed = if count == 0 {
-            0
-        } else {
-            (count - 1) * stride + element
+        // Checked: the numbers come from the file, and a wrapped sum would pass the bound.
+        let start = view_offset.checked_add(offset).ok_or_else(too_short)?;
+        let needed = match count {
+            0 => 0,
+            _ => (count - 1)
+                .checked_mul(stride)
+                .and_then(|n| n.checked_add(element))
+                .ok_or_else(too_short)?,
         };
-        let end = usize_of(v, "byteOffset").unwrap_or(0) + length;
-        if start + needed > end || end > self.bytes.len() {
-            bail!("bufferViews[{view}] is too short for its accessor");
+        let end = view_offset.checked_add(length).ok_or_else(too_short)?;
+        let fits = matches!(start.checked_add(needed), Some(last) if last <= end);
+        if !fits || end > self.bytes.len() {
+            return Err(too_short());
         }
         let mut out = Vec::with_capacity(count * element);
         for i in 0..count {
@@ -391,6 +403,31 @@ mod tests {
             raw.gather(&[3]).is_err(),
             "out of range is an error, not a panic"
         );
+    }
+
+    /// Offsets, strides and counts near the top of usize are errors, not wrapped sums that
+    /// pass the bounds check and then index past the buffer.
+    #[test]
+    fn sizes_that_overflow_are_errors() {
+        let huge = u64::MAX - 2;
+        let views = json!([{ "buffer": 0, "byteOffset": huge, "byteLength": 8 }]);
+        let accessor =
+            json!({ "bufferView": 0, "componentType": 5126, "count": 1, "type": "SCALAR" });
+        let (doc, bin) = doc_with(vec![0; 16], accessor, views);
+        let err = bin
+            .read(&doc, 0)
+            .err()
+            .expect("an offset past usize is read");
+        assert!(format!("{err:#}").contains("too short"), "{err:#}");
+        let views = json!([{ "buffer": 0, "byteLength": 16, "byteStride": huge }]);
+        let accessor =
+            json!({ "bufferView": 0, "componentType": 5126, "count": 3, "type": "SCALAR" });
+        let (doc, bin) = doc_with(vec![0; 16], accessor, views);
+        assert!(bin.read(&doc, 0).is_err());
+        let accessor = json!({ "componentType": 5126, "count": huge, "type": "VEC4" });
+        let (doc, bin) = doc_with(vec![0; 16], accessor, json!([]));
+        let err = bin.read(&doc, 0).err().expect("a count past usize is read");
+        assert!(format!("{err:#}").contains("overflows"), "{err:#}");
     }
 
     #[test]
