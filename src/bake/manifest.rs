@@ -104,6 +104,8 @@ struct Bake<'a> {
     bundle_resolution: u32,
     bundle_resolution_chosen: Option<&'a str>,
     lookup_window: f32,
+    /// Lookup cells per texel side the bake took (the plan's `lookup cells` entry says why).
+    lookup_cells_per_side: u32,
     fragments: u64,
     fragment_pairs: u64,
     seconds: f64,
@@ -180,6 +182,7 @@ fn bake_section<'a>(
         bundle_resolution: settings.bundle_res,
         bundle_resolution_chosen: run.bundle_resolution_chosen,
         lookup_window: settings.lookup_window,
+        lookup_cells_per_side: output.plan.lookup_detail,
         fragments: s.fragments,
         fragment_pairs: s.fragment_pairs,
         seconds: s.seconds,

@@ -225,11 +225,11 @@ fn light_on_gpu(
         }
     };
     let started = Instant::now();
-    let cells_direct = results.direct.as_ref().map(|d| detail.broadcast(d));
+    // Cells carry their texel's direct light, so the texels' values bound the sums alike.
     let bits = update::fixed_point_bits_for(
         cells.scene,
         &plan.sampled_materials,
-        cells_direct.as_deref(),
+        results.direct.as_deref(),
         settings.bundle_res,
     );
     let sums = directions::run(

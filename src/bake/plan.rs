@@ -147,7 +147,7 @@ impl BakePlan {
             true => (vec![WindowPlan::scene(scene)], 0),
             false => (Vec::new(), 0),
         };
-        let passes = vec![
+        let mut passes = vec![
             direct,
             punctual,
             bundles,
@@ -166,7 +166,6 @@ impl BakePlan {
             cutout_pass(scene),
         ];
         let (lookup_detail, cells) = lookup_cells_pass(scene, settings, reflects);
-        let mut passes = passes;
         passes.push(cells);
         Self {
             passes,
@@ -233,7 +232,7 @@ impl BakePlan {
 /// Share of covered texels on a chart border (an uncovered texel among their eight
 /// neighbours) from which a bake takes lookup cells unless told otherwise. Cells pay where
 /// a texel's mean stands for parts the lines see apart, which is at chart borders (creases,
-/// the mouths of gaps): on the 2CylinderEngine sample (91 % of texels on borders) they took
+/// the mouths of gaps): on the 2CylinderEngine sample (95 % of texels on borders) they took
 /// the error from 8.7 to 7.1 % for 7 % more time; on the Cornell box (7 %) they cost 20 %
 /// more time for 1 % less error, a loss at equal time.
 pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;

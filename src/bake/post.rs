@@ -77,7 +77,7 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
 /// 2CylinderEngine sample (texels 12 units, thousands of small charts) the texels under 1 %
 /// coverage held half the squared error. Leaning on the neighbours' pooled mean as a prior
 /// of this many fragments takes most of that noise; a texel with a few hundred fragments
-/// keeps within about 1 % of its own mean.
+/// moves about 1 % of the way towards its neighbours.
 pub const NEIGHBOUR_PRIOR_FRAGMENTS: f64 = 4.0;
 
 /// The bundles' part of E/π (rgb) per texel of one `width × height` map, from its sums
