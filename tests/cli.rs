@@ -784,3 +784,32 @@ fn blender_light_units_undo_the_exporters_683() {
         gltf / blender
     );
 }
+
+/// Where most texels lie on chart borders the summary says that the self-estimate misses
+/// the lookups' leak bias, and the manifest gives the share; where few do, it says nothing.
+#[test]
+fn a_bake_whose_texels_are_mostly_chart_borders_says_what_its_estimate_misses() {
+    let tmp = common::temp_dir("cli-borders");
+    let small = tmp.path().join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&small).unwrap();
+    let large = tmp.path().join("cornell.gltf");
+    library::cornell_box().write_gltf(&large).unwrap();
+    let args = ["--directions", "16", "--bundle-res", "32"];
+    for (scene, expect_note) in [(&small, true), (&large, false)] {
+        let out = tmp.path().join(if expect_note { "small" } else { "large" });
+        let (ok, text) = bake_args(scene, &out, &args);
+        assert!(ok, "{text}");
+        let note = text.contains("a bias this estimate does not see");
+        assert_eq!(note, expect_note, "{text}");
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
+                .unwrap();
+        let share = manifest["bake"]["chart_border_share"].as_f64().unwrap();
+        let cells = manifest["bake"]["lookup_cells_per_side"].as_u64().unwrap();
+        assert_eq!(
+            (share >= 0.25, cells),
+            (expect_note, if expect_note { 2 } else { 1 }),
+            "{share}"
+        );
+    }
+}

@@ -106,6 +106,9 @@ struct Bake<'a> {
     lookup_window: f32,
     /// Lookup cells per texel side the bake took (the plan's `lookup cells` entry says why).
     lookup_cells_per_side: u32,
+    /// Share of covered texels on chart borders, where reflected light reads lookups; where
+    /// it is large the self-estimate misses the lookups' leak bias (README).
+    chart_border_share: Option<f64>,
     fragments: u64,
     fragment_pairs: u64,
     seconds: f64,
@@ -183,6 +186,7 @@ fn bake_section<'a>(
         bundle_resolution_chosen: run.bundle_resolution_chosen,
         lookup_window: settings.lookup_window,
         lookup_cells_per_side: output.plan.lookup_detail,
+        chart_border_share: output.plan.chart_border_share,
         fragments: s.fragments,
         fragment_pairs: s.fragment_pairs,
         seconds: s.seconds,

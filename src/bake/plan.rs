@@ -78,6 +78,10 @@ pub struct BakePlan {
     pub windows: Vec<WindowPlan>,
     /// Lookup cells per texel side ([`super::detail`]); 1 where lookups are the texels.
     pub lookup_detail: u32,
+    /// Share of the covered texels that lie on a chart border, where reflected light reads
+    /// lookups (`None` where none does): where it is large, light that the lookups leak
+    /// into gaps narrower than a texel is a bias the self-estimate does not see.
+    pub chart_border_share: Option<f64>,
 }
 
 /// Most lookup cells a bake keeps (per-texel state is about 160 bytes a cell, so this is
@@ -165,13 +169,15 @@ impl BakePlan {
             },
             cutout_pass(scene),
         ];
-        let (lookup_detail, cells) = lookup_cells_pass(scene, settings, reflects);
+        let chart_border_share = reflects.then(|| border_share(scene)).flatten();
+        let (lookup_detail, cells) = lookup_cells_pass(scene, settings, chart_border_share);
         passes.push(cells);
         Self {
             passes,
             sampled_materials,
             windows,
             lookup_detail,
+            chart_border_share,
         }
     }
 
@@ -238,26 +244,27 @@ impl BakePlan {
 pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
 
 /// How many lookup cells per texel side: `--lookup-detail` where reflected light reads
-/// lookups at all, by default 2 where most texels lie on chart borders, as many as
-/// [`LOOKUP_CELL_BUDGET`] allows.
-fn lookup_cells_pass(scene: &Scene, settings: &BakeSettings, bounces: bool) -> (u32, PlannedPass) {
+/// lookups at all (`border_share` is then `Some`), by default 2 where most texels lie on
+/// chart borders, as many as [`LOOKUP_CELL_BUDGET`] allows.
+fn lookup_cells_pass(
+    scene: &Scene,
+    settings: &BakeSettings,
+    border_share: Option<f64>,
+) -> (u32, PlannedPass) {
     let texels: u64 = scene.lightmaps.iter().map(|l| l.texel_count() as u64).sum();
-    let wanted = match settings.lookup_detail {
-        _ if !bounces => Err("no reflected light reads lookups".to_string()),
-        Some(1) => Err("lookups are the texels (--lookup-detail 1)".to_string()),
-        Some(asked) => Ok((asked, "--lookup-detail".to_string())),
-        None => match border_share(scene) {
-            Some(share) if share >= CELLS_FROM_BORDER_SHARE => Ok((
-                2,
-                format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
-            )),
-            Some(share) => Err(format!(
-                "{:.0} % of the texels lie on chart borders, under the {:.0} % where cells pay (--lookup-detail 2 takes them)",
-                100.0 * share,
-                100.0 * CELLS_FROM_BORDER_SHARE
-            )),
-            None => Err("no covered texels".to_string()),
-        },
+    let wanted = match (border_share, settings.lookup_detail) {
+        (None, _) => Err("no reflected light reads lookups (or no texel is covered)".to_string()),
+        (_, Some(1)) => Err("lookups are the texels (--lookup-detail 1)".to_string()),
+        (_, Some(asked)) => Ok((asked, "--lookup-detail".to_string())),
+        (Some(share), None) if share >= CELLS_FROM_BORDER_SHARE => Ok((
+            2,
+            format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
+        )),
+        (Some(share), None) => Err(format!(
+            "{:.0} % of the texels lie on chart borders, under the {:.0} % where cells pay (--lookup-detail 2 takes them)",
+            100.0 * share,
+            100.0 * CELLS_FROM_BORDER_SHARE
+        )),
     };
     let (factor, why) = match wanted {
         Err(why) => (1, why),

@@ -12,6 +12,7 @@ use super::{
     load_scene, open_context, report_light_units, require_light, run_bake, LightingArgs,
     LightmapArgs,
 };
+use bundlebake::bake::plan::CELLS_FROM_BORDER_SHARE;
 use bundlebake::bake::resolution::{self, ResolutionChoice};
 use bundlebake::bake::{interrupt, manifest, BakePlan, BakeSettings, Pass, Sampler};
 use bundlebake::io;
@@ -353,6 +354,16 @@ fn print_summary(
         percent(s.estimated_direct_noise),
         s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
+    if let Some(share) = output
+        .plan
+        .chart_border_share
+        .filter(|&share| share >= CELLS_FROM_BORDER_SHARE && s.estimated_rel_rmse.is_some())
+    {
+        println!(
+            "  note: {:.0} % of the texels lie on chart borders; light that lookups leak into gaps and creases narrower than a texel is a bias this estimate does not see (on the 2CylinderEngine sample the error was 2-3x the estimate); smaller texels (--texel-size) lower it",
+            100.0 * share
+        );
+    }
     if s.direct.lights > 0 {
         println!(
             "  direct pass: {} light samples, {} shadow-map faces at {}², {:.2} s; bundles {:.2} s",
