@@ -85,6 +85,17 @@ fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budg
     let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", None);
     assert_eq!(detail, 2, "{why}");
     assert!(why.contains("on chart borders"), "{why}");
+    // At 32² texels and 16² bundles a cell would get under a fragment a direction, too few
+    // for its lookup.
+    let coarse = BakeSettings {
+        bundle_res: 16,
+        ..BakeSettings::default()
+    };
+    let scene = common::scene(&library::furnace(0.5, 1.0, 32), "cells_coarse");
+    let plan = BakePlan::new(&scene, &coarse);
+    let why = &plan.entry(Pass::LookupCells).unwrap().why;
+    assert_eq!(plan.lookup_detail, 1, "{why}");
+    assert!(why.contains("fragments a direction"), "{why}");
     // The Cornell box's big charts: 7 % on borders, cells do not pay; asked for, they run.
     let (detail, why) = cells(&library::cornell_box(), "cells_cornell", None);
     assert_eq!(detail, 1, "{why}");

@@ -243,6 +243,21 @@ impl BakePlan {
 /// more time for 1 % less error, a loss at equal time.
 pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
 
+/// Fewest fragments a direction that a default bake's lookup cell should get on average.
+/// Lookups average over about 8 directions; with fewer fragments than this a cell's lookup
+/// is noise that both replicates share: on the 2CylinderEngine sample at 128² bundles
+/// (0.4 fragments a cell) cells raised the error at 256 directions from 10.8 to 13.1 %,
+/// where at 256² (1.7) they lowered it from 8.7 to 7.1 %.
+pub const MIN_CELL_FRAGMENTS: f64 = 1.0;
+
+/// Fragments a direction that a cell of `factor × factor` per texel gets on average at the
+/// scene window's pixels: (cell / pixel)² · ½, the mean |cos θ| over the sphere being ½.
+fn cell_fragments(scene: &Scene, bundle_res: u32, factor: u32) -> Option<f64> {
+    let texel = f64::from(windows::area_median_texel(scene)?);
+    let pixel = 2.0 * f64::from(scene.bounds.radius()) / f64::from(bundle_res.max(1));
+    (pixel > 0.0).then(|| 0.5 * (texel / f64::from(factor) / pixel).powi(2))
+}
+
 /// How many lookup cells per texel side: `--lookup-detail` where reflected light reads
 /// lookups at all (`border_share` is then `Some`), by default 2 where most texels lie on
 /// chart borders, as many as [`LOOKUP_CELL_BUDGET`] allows.
@@ -256,10 +271,18 @@ fn lookup_cells_pass(
         (None, _) => Err("no reflected light reads lookups (or no texel is covered)".to_string()),
         (_, Some(1)) => Err("lookups are the texels (--lookup-detail 1)".to_string()),
         (_, Some(asked)) => Ok((asked, "--lookup-detail".to_string())),
-        (Some(share), None) if share >= CELLS_FROM_BORDER_SHARE => Ok((
-            2,
-            format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
-        )),
+        (Some(share), None) if share >= CELLS_FROM_BORDER_SHARE => {
+            match cell_fragments(scene, settings.bundle_res, 2) {
+                Some(f) if f < MIN_CELL_FRAGMENTS => Err(format!(
+                    "{:.0} % of the texels lie on chart borders, but 2 × 2 cells would get {f:.2} fragments a direction, under the {MIN_CELL_FRAGMENTS} their lookups need",
+                    100.0 * share
+                )),
+                _ => Ok((
+                    2,
+                    format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
+                )),
+            }
+        }
         (Some(share), None) => Err(format!(
             "{:.0} % of the texels lie on chart borders, under the {:.0} % where cells pay (--lookup-detail 2 takes them)",
             100.0 * share,
