@@ -75,9 +75,12 @@ pub fn bake(
     let mut settings = settings.for_device(ctx);
     let started = Instant::now();
     check_radiance(scene)?;
-    let plan = BakePlan::new(scene, &settings);
+    // The plan weighs lookup cells by the coverage, which the output needs too: computed
+    // once, its error reported after the plan's own.
+    let coverage = lightmap::coverage(scene);
+    let plan = BakePlan::with_coverage(scene, &settings, coverage.as_deref().ok());
     plan.check_unmapped_emitters(scene)?;
-    let coverage = lightmap::coverage(scene)?;
+    let coverage = coverage?;
     // The plan, the shadow maps and the output follow the light maps' texels; the per-texel
     // state lives on the finer grid of lookup cells.
     let detail = Detail::new(scene, &coverage, plan.lookup_detail);
@@ -244,7 +247,11 @@ fn light_on_gpu(
         stats,
         progress,
     )?;
-    results.bundles = Some(detail.sums(&sums).into_owned());
+    // With one cell per texel the sums are the texels' already (no copy).
+    results.bundles = Some(match detail.factor {
+        1 => sums,
+        _ => detail.sums(&sums).into_owned(),
+    });
     stats.bundle_seconds = started.elapsed().as_secs_f64();
     Ok(results)
 }

@@ -121,6 +121,16 @@ impl Emitters {
 
 impl BakePlan {
     pub fn new(scene: &Scene, settings: &BakeSettings) -> Self {
+        Self::with_coverage(scene, settings, lightmap::coverage(scene).ok().as_deref())
+    }
+
+    /// As [`BakePlan::new`], with the light maps' `coverage` masks already computed (`None`
+    /// where the coverage refuses the charts, which the bake then reports).
+    pub fn with_coverage(
+        scene: &Scene,
+        settings: &BakeSettings,
+        coverage: Option<&[Vec<bool>]>,
+    ) -> Self {
         let sampled_materials = lights::sampled_materials(scene, settings.direct_light);
         let emitters = Emitters::of(scene, &sampled_materials);
         let max_albedo = scene.max_albedo();
@@ -169,7 +179,9 @@ impl BakePlan {
             },
             cutout_pass(scene),
         ];
-        let chart_border_share = reflects.then(|| border_share(scene)).flatten();
+        let chart_border_share = coverage
+            .filter(|_| reflects)
+            .and_then(|masks| border_share(scene, masks));
         let (lookup_detail, cells) = lookup_cells_pass(scene, settings, chart_border_share);
         passes.push(cells);
         Self {
@@ -325,12 +337,10 @@ fn lookup_cells_pass(
 }
 
 /// The share of covered texels with an uncovered texel among their eight neighbours, over
-/// all light maps; `None` without covered texels (or charts the coverage refuses, which the
-/// bake reports).
-fn border_share(scene: &Scene) -> Option<f64> {
-    let masks = lightmap::coverage(scene).ok()?;
+/// all light maps (`masks`: their coverage); `None` without covered texels.
+fn border_share(scene: &Scene, masks: &[Vec<bool>]) -> Option<f64> {
     let (mut border, mut covered) = (0usize, 0usize);
-    for (lm, mask) in scene.lightmaps.iter().zip(&masks) {
+    for (lm, mask) in scene.lightmaps.iter().zip(masks) {
         let (w, h) = (lm.width as i64, lm.height as i64);
         let at = |x: i64, y: i64| x >= 0 && y >= 0 && x < w && y < h && mask[(y * w + x) as usize];
         for y in 0..h {

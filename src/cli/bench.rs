@@ -271,6 +271,8 @@ fn bench_scaling(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result
         bundle_res,
         burn_in: Some(0),
         direct_light: false,
+        // The rows count texels, so each texel is one lookup cell.
+        lookup_detail: Some(1),
         ..Default::default()
     };
     let series = [
