@@ -13,7 +13,10 @@
 // depth across one pixel) of a pixel or more, which lets light through a zero-thickness
 // wall onto texels within that distance of it. The remaining bias (a fraction of a pixel,
 // plus an optional slope term) only covers rounding and curved receivers.
+// Past one storage-buffer range the per-texel buffers are read by address:
+// variant: TEXEL_ADDRESSES
 #include "light.glsl"
+#include "dispatch.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
@@ -52,7 +55,7 @@ float range_window(Light light, float d) {
 }
 
 void main() {
-    uint texel = gl_GlobalInvocationID.x;
+    uint texel = invocation_index();
     if (texel >= lp.batch.z) {
         return;
     }
@@ -61,8 +64,10 @@ void main() {
         return;
     }
     vec3 n = n4.xyz;
-    vec3 p = texel_position[texel].xyz;
-    float texel_size = texel_position[texel].w;
+    // One load of the whole vec4 (see buffers.glsl on component reads by address).
+    vec4 position = texel_position[texel];
+    vec3 p = position.xyz;
+    float texel_size = position.w;
     // Towards the light, not along the normal: a point moved along the normal sees past an
     // occluder's edge along grazing rays, which shifted penumbrae on walls (the Cornell box's
     // tall-block shadow read up to 40 % dark in its outer part with half a texel).

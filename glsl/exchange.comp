@@ -27,7 +27,12 @@
 // variant: MEASURE_TRANSPORT
 // variant: TOUCHED_LIST
 // variant: MEASURE_TRANSPORT+TOUCHED_LIST
+// variant: TEXEL_ADDRESSES
+// variant: TOUCHED_LIST+TEXEL_ADDRESSES
+// variant: MEASURE_TRANSPORT+TEXEL_ADDRESSES
+// variant: MEASURE_TRANSPORT+TOUCHED_LIST+TEXEL_ADDRESSES
 #include "bake.glsl"
+#include "dispatch.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
@@ -178,8 +183,10 @@ void deposit(uint texel, vec3 radiance, bool hidden) {
         // the resolve's dispatch when it starts a new workgroup.
         uint index = atomicAdd(touched[3], 1u);
         touched[TOUCHED_HEADER_WORDS + index] = texel;
+        // Past the device's workgroup limit (pc.pass_info.w) each invocation of the
+        // resolve takes several texels instead.
         if (index % WORKGROUP_SIZE == 0u) {
-            atomicMax(touched[0], index / WORKGROUP_SIZE + 1u);
+            atomicMax(touched[0], min(index / WORKGROUP_SIZE + 1u, pc.pass_info.w));
         }
     }
 #else
@@ -361,7 +368,7 @@ uint exchange_line(uint pixel, Sky sky) {
 }
 
 void main() {
-    uint pixel = gl_GlobalInvocationID.x;
+    uint pixel = invocation_index();
     if (pixel >= pc.tile.x * pc.tile.y) {
         return;
     }

@@ -8,6 +8,8 @@
 //          albedo and emission are the light-map texel's footprint means (nearest texel).
 //          A surface without a light map (first texel NO_TEXEL) shows its emission alone,
 //          the factor of a textured one (it has no texel means).
+// Past one storage-buffer range the per-texel buffers are read by address:
+// variant: TEXEL_ADDRESSES
 #include "surface.glsl"
 #include "cutout.glsl"
 

@@ -18,7 +18,10 @@
 //    overflowed (without the variant the host clears every texel's sums per direction).
 // Nothing is folded when a tile overflowed: the host redoes the whole direction.
 // variant: TOUCHED_LIST
+// variant: TEXEL_ADDRESSES
+// variant: TOUCHED_LIST+TEXEL_ADDRESSES
 #include "bake.glsl"
+#include "dispatch.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
@@ -34,30 +37,8 @@ uvec4 high_words_of(uint texel) {
     return uvec4(direction_hi[b], direction_hi[b + 1u], direction_hi[b + 2u], direction_hi[b + 3u]);
 }
 
-void main() {
-#ifdef TOUCHED_LIST
-    uint slot = gl_GlobalInvocationID.x;
-    if (slot >= touched[3]) {
-        return;
-    }
-    uint texel = touched[TOUCHED_HEADER_WORDS + slot];
-    uvec4 low_words = low_words_of(texel);
-    uvec4 high_words = high_words_of(texel);
-    for (uint w = 0u; w < 4u; ++w) {
-        direction_lo[4u * texel + w] = 0u;
-        direction_hi[4u * texel + w] = 0u;
-    }
-    if (status[0] != 0u) {
-        return;
-    }
-#else
-    uint texel = gl_GlobalInvocationID.x;
-    if (texel >= pc.pass_info.x || status[0] != 0u || direction_lo[4u * texel + 3u] == 0u) {
-        return;
-    }
-    uvec4 low_words = low_words_of(texel);
-    uvec4 high_words = high_words_of(texel);
-#endif
+// Folds `texel`'s sums of this direction into its estimate and the accumulators.
+void fold(uint texel, uvec4 low_words, uvec4 high_words) {
     uint count = low_words.w;
     float bits = float(int(pc.pass_info.z));
     vec3 high = vec3(high_words.xyz);
@@ -89,4 +70,30 @@ void main() {
             accum_half[texel] += direction_sample;
         }
     }
+}
+
+void main() {
+#ifdef TOUCHED_LIST
+    // One listed texel per invocation, or several where the list outgrew the dispatch (the
+    // exchange caps its workgroup count at the device's limit).
+    uint stride = gl_NumWorkGroups.x * WORKGROUP_SIZE;
+    for (uint slot = gl_GlobalInvocationID.x; slot < touched[3]; slot += stride) {
+        uint texel = touched[TOUCHED_HEADER_WORDS + slot];
+        uvec4 low_words = low_words_of(texel);
+        uvec4 high_words = high_words_of(texel);
+        for (uint w = 0u; w < 4u; ++w) {
+            direction_lo[4u * texel + w] = 0u;
+            direction_hi[4u * texel + w] = 0u;
+        }
+        if (status[0] == 0u) {
+            fold(texel, low_words, high_words);
+        }
+    }
+#else
+    uint texel = invocation_index();
+    if (texel >= pc.pass_info.x || status[0] != 0u || direction_lo[4u * texel + 3u] == 0u) {
+        return;
+    }
+    fold(texel, low_words_of(texel), high_words_of(texel));
+#endif
 }

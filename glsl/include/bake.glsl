@@ -8,7 +8,7 @@
 layout(push_constant) uniform Push {
     vec4 forward;        // bundle direction (xyz), importance weight of this direction (w)
     uvec4 tile;          // tile width, height (pixels), counter slot, node capacity
-    uvec4 pass_info;     // texel count, flags (PASS_* in bindings.glsl), fixed-point bits, unused
+    uvec4 pass_info;     // texel count, flags (PASS_* in bindings.glsl), fixed-point bits, max workgroups along x
     vec4 environment;    // constant environment radiance (rgb), estimate EMA decay (w)
 } pc;
 

@@ -73,7 +73,26 @@
 // [3] how many texels, then their indices (each once: added when its count leaves 0).
 #define BINDING_TOUCHED 24
 #define TOUCHED_HEADER_WORDS 4
-#define BINDING_COUNT 25
+// Stages compiled with TEXEL_ADDRESSES read the per-texel buffers (and the preview's
+// light-map texels) by device address instead of at their bindings, so one buffer may pass
+// maxStorageBufferRange (lavapipe: 128 MiB, 8M texels at 16 bytes): here, per TEXEL_SLOT_*
+// below, the address of that buffer as uvec2 (low, high word). See src/gpu/texel_access.rs.
+#define BINDING_TEXEL_ADDRESSES 25
+#define BINDING_COUNT 26
+#define TEXEL_SLOT_ESTIMATE 0
+#define TEXEL_SLOT_DIRECTION_LO 1
+#define TEXEL_SLOT_DIRECTION_HI 2
+#define TEXEL_SLOT_ACCUM_SUM 3
+#define TEXEL_SLOT_ACCUM_COMPENSATION 4
+#define TEXEL_SLOT_ACCUM_HALF 5
+#define TEXEL_SLOT_TEXEL_POSITION 6
+#define TEXEL_SLOT_TEXEL_NORMAL 7
+#define TEXEL_SLOT_DIRECT 8
+#define TEXEL_SLOT_TOUCHED 9
+#define TEXEL_SLOT_TEXEL_ALBEDO 10
+#define TEXEL_SLOT_TEXEL_EMISSION 11
+#define TEXEL_SLOT_LIGHTMAP_TEXELS 12
+#define TEXEL_SLOT_COUNT 13
 
 #define LIST_END 0xffffffffu
 // The texel of fragments of surfaces without a light map (a draw's first texel, with a 1x1

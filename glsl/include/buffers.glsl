@@ -2,25 +2,57 @@
 // touches the ones it names; the host binds all of them.
 #ifndef BUFFERS_GLSL
 #define BUFFERS_GLSL
+#ifdef TEXEL_ADDRESSES
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_buffer_reference_uvec2 : require
+#endif
 #include "bindings.glsl"
 
 layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads { uint heads[]; };
 layout(std430, set = 0, binding = BINDING_NODES) buffer Nodes { uvec4 nodes[]; };
 layout(std430, set = 0, binding = BINDING_COUNTERS) buffer Counters { uint counters[]; };
 layout(std430, set = 0, binding = BINDING_MATERIALS) readonly buffer Materials { vec4 materials[]; };
+
+// The per-texel buffers: at their bindings, or (TEXEL_ADDRESSES) by address, through the
+// same names, so the passes read alike either way.
+#ifdef TEXEL_ADDRESSES
+// Read whole vec4s through these (`vec4 t = texel_position[i]; t.w`), never one component
+// (`texel_position[i].w`): llvmpipe (Mesa 22.3) drops the component of an access chain
+// into a physical-storage-buffer vector and reads `.x`. tests/device_limits.rs compares
+// every pass with the bound variant, which would show it.
+layout(buffer_reference, std430, buffer_reference_align = 16) buffer Vec4Texels { vec4 v[]; };
+layout(buffer_reference, std430, buffer_reference_align = 4) buffer UintTexels { uint v[]; };
+layout(std430, set = 0, binding = BINDING_TEXEL_ADDRESSES) restrict readonly buffer TexelAddresses { uvec2 texel_addresses[]; };
+#define estimate Vec4Texels(texel_addresses[TEXEL_SLOT_ESTIMATE]).v
+#define direction_lo UintTexels(texel_addresses[TEXEL_SLOT_DIRECTION_LO]).v
+#define direction_hi UintTexels(texel_addresses[TEXEL_SLOT_DIRECTION_HI]).v
+#define accum_sum Vec4Texels(texel_addresses[TEXEL_SLOT_ACCUM_SUM]).v
+#define accum_comp Vec4Texels(texel_addresses[TEXEL_SLOT_ACCUM_COMPENSATION]).v
+#define accum_half Vec4Texels(texel_addresses[TEXEL_SLOT_ACCUM_HALF]).v
+#define texel_position Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_POSITION]).v
+#define texel_normal Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_NORMAL]).v
+#define direct Vec4Texels(texel_addresses[TEXEL_SLOT_DIRECT]).v
+#define touched UintTexels(texel_addresses[TEXEL_SLOT_TOUCHED]).v
+#define texel_albedo Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_ALBEDO]).v
+#define texel_emission Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_EMISSION]).v
+#define lightmap_texels Vec4Texels(texel_addresses[TEXEL_SLOT_LIGHTMAP_TEXELS]).v
+#else
 layout(std430, set = 0, binding = BINDING_ESTIMATE) buffer Estimate { vec4 estimate[]; };
 layout(std430, set = 0, binding = BINDING_DIRECTION_LO) buffer DirectionLo { uint direction_lo[]; };
 layout(std430, set = 0, binding = BINDING_DIRECTION_HI) buffer DirectionHi { uint direction_hi[]; };
 layout(std430, set = 0, binding = BINDING_ACCUM_SUM) buffer AccumSum { vec4 accum_sum[]; };
 layout(std430, set = 0, binding = BINDING_ACCUM_COMPENSATION) buffer AccumComp { vec4 accum_comp[]; };
 layout(std430, set = 0, binding = BINDING_ACCUM_HALF) buffer AccumHalf { vec4 accum_half[]; };
-layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_POSITION) readonly buffer TexelPosition { vec4 texel_position[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_NORMAL) readonly buffer TexelNormal { vec4 texel_normal[]; };
 layout(std430, set = 0, binding = BINDING_DIRECT) buffer Direct { vec4 direct[]; };
 layout(std430, set = 0, binding = BINDING_TOUCHED) buffer Touched { uint touched[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_ALBEDO) readonly buffer TexelAlbedo { vec4 texel_albedo[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_EMISSION) readonly buffer TexelEmission { vec4 texel_emission[]; };
+layout(std430, set = 0, binding = BINDING_LIGHTMAP_TEXELS) readonly buffer LightmapTexels { vec4 lightmap_texels[]; };
+#endif
+
+layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[]; };
 
 // The material flags (MATERIAL_* bits) of material m.
 uint material_flags(uint m) {
@@ -58,7 +90,6 @@ layout(std430, set = 0, binding = BINDING_ENVIRONMENT) readonly buffer Environme
 layout(std430, set = 0, binding = BINDING_HEIGHT_MAPS) readonly buffer HeightMaps { float height_maps[]; };
 layout(std430, set = 0, binding = BINDING_RENDER_DEPTH) buffer RenderDepth { uint render_depth[]; };
 layout(std430, set = 0, binding = BINDING_RENDER_COLOR) buffer RenderColor { vec4 render_color[]; };
-layout(std430, set = 0, binding = BINDING_LIGHTMAP_TEXELS) readonly buffer LightmapTexels { vec4 lightmap_texels[]; };
 
 // Radiance of the environment map from world direction d (unit), bilinear between texel
 // centres, wrapping in u and clamping in v; the convention of `scene::environment`:

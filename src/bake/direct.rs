@@ -14,7 +14,7 @@ use super::plan::{BakePlan, Pass};
 use super::resources::GpuBake;
 use super::settings::{BakeSettings, ShadowBias};
 use crate::gpu::scene::{vertex_layout, LIGHTMAP_UV, POSITION, UV0};
-use crate::gpu::{workgroups_for, GpuScene};
+use crate::gpu::{workgroups_for, GpuScene, TexelAccess};
 use crate::scene::lightmap::TexelGbuffer;
 use crate::scene::Scene;
 use crate::vk::shaders::{self, shared};
@@ -56,7 +56,7 @@ pub fn light_texels(
     let resolution = settings
         .shadow_res
         .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
-    let pass = DirectPass::new(ctx, &gpu.layout, resolution)?;
+    let pass = DirectPass::new(ctx, &gpu.layout, gpu.scene.texel_binder.access, resolution)?;
     let mut stats = DirectStats {
         resolution,
         ..Default::default()
@@ -151,6 +151,8 @@ pub struct DirectPass {
     raster: RasterPipeline,
     compute: ComputePipeline,
     resolution: u32,
+    /// The device's workgroup limit along x and y (`gpu::workgroups_for`).
+    max_groups: u32,
 }
 
 /// Figures of the direct pass.
@@ -171,7 +173,12 @@ impl DirectStats {
 }
 
 impl DirectPass {
-    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout, resolution: u32) -> Result<Self> {
+    pub fn new(
+        ctx: &Arc<Context>,
+        layout: &BindingLayout,
+        access: TexelAccess,
+        resolution: u32,
+    ) -> Result<Self> {
         let raster = RasterPipeline::new(
             ctx,
             layout,
@@ -185,11 +192,17 @@ impl DirectPass {
                 extent: [resolution; 2],
             },
         )?;
-        let compute = ComputePipeline::new(ctx, layout, shaders::DIRECT_COMP, "direct light")?;
+        let compute = ComputePipeline::new(
+            ctx,
+            layout,
+            access.stage(shaders::DIRECT_COMP, shaders::DIRECT_COMP_TEXEL_ADDRESSES),
+            "direct light",
+        )?;
         Ok(Self {
             raster,
             compute,
             resolution,
+            max_groups: ctx.info.max_compute_work_groups,
         })
     }
 
@@ -292,7 +305,7 @@ impl DirectPass {
                 &self.compute,
                 layout,
                 bytemuck::bytes_of(&push),
-                workgroups_for(scene.texel_count),
+                workgroups_for(scene.texel_count, self.max_groups),
             );
             commands.submit_and_wait()?;
             stats.batches += 1;

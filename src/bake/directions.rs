@@ -96,7 +96,12 @@ pub fn run(
         plan,
         rule: &rule,
         sampler: DirectionSampler::new(scene, settings, plan),
-        base_push: base_push(scene, gpu.scene.texel_count, fixed_point_bits),
+        base_push: base_push(
+            scene,
+            gpu.scene.texel_count,
+            fixed_point_bits,
+            ctx.info.max_compute_work_groups,
+        ),
         scene_window: (center, radius),
     };
     // An asked burn-in still leaves one direction to accumulate.
@@ -291,9 +296,10 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
     }
 }
 
-/// The push constants every direction starts from: texel count, flags, fixed-point bits
-/// and the constant environment.
-fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
+/// The push constants every direction starts from: texel count, flags, fixed-point bits,
+/// the device's workgroup limit (the touched list's dispatch stays within it) and the
+/// constant environment.
+fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32, max_groups: u32) -> Push {
     let flags = match scene.environment_map {
         Some(_) => shared::PASS_ENVIRONMENT_MAP,
         None => 0,
@@ -301,7 +307,7 @@ fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32) -> Push {
     let e = scene.environment;
     Push {
         // The bits travel as their two's-complement pattern; the shaders read int(z).
-        pass_info: [texel_count, flags, fixed_point_bits as u32, 0],
+        pass_info: [texel_count, flags, fixed_point_bits as u32, max_groups],
         // w: the lookups' decay, set per direction.
         environment: [e.x, e.y, e.z, 0.0],
         ..Default::default()

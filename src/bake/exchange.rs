@@ -9,7 +9,7 @@ use std::sync::Arc;
 use anyhow::Result;
 
 use super::push::Push;
-use crate::gpu::workgroups_for;
+use crate::gpu::{workgroups_for, TexelAccess};
 use crate::vk::shaders;
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
@@ -19,31 +19,43 @@ use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 pub struct ExchangePass {
     /// Indexed by [measure as usize][touched_list as usize].
     pipelines: [[ComputePipeline; 2]; 2],
+    /// The device's workgroup limit along x and y (`gpu::workgroups_for`).
+    max_groups: u32,
 }
 
 impl ExchangePass {
-    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
-        let pipeline = |code, name| ComputePipeline::new(ctx, layout, code, name);
+    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout, access: TexelAccess) -> Result<Self> {
+        let pipeline = |bound, addressed, name| {
+            ComputePipeline::new(ctx, layout, access.stage(bound, addressed), name)
+        };
         Ok(Self {
             pipelines: [
                 [
-                    pipeline(shaders::EXCHANGE_COMP, "radiance exchange")?,
+                    pipeline(
+                        shaders::EXCHANGE_COMP,
+                        shaders::EXCHANGE_COMP_TEXEL_ADDRESSES,
+                        "radiance exchange",
+                    )?,
                     pipeline(
                         shaders::EXCHANGE_COMP_TOUCHED_LIST,
+                        shaders::EXCHANGE_COMP_TOUCHED_LIST_TEXEL_ADDRESSES,
                         "radiance exchange (listing touched texels)",
                     )?,
                 ],
                 [
                     pipeline(
                         shaders::EXCHANGE_COMP_MEASURE_TRANSPORT,
+                        shaders::EXCHANGE_COMP_MEASURE_TRANSPORT_TEXEL_ADDRESSES,
                         "radiance exchange (measuring transport)",
                     )?,
                     pipeline(
                         shaders::EXCHANGE_COMP_MEASURE_TRANSPORT_TOUCHED_LIST,
+                        shaders::EXCHANGE_COMP_MEASURE_TRANSPORT_TOUCHED_LIST_TEXEL_ADDRESSES,
                         "radiance exchange (measuring transport, listing touched texels)",
                     )?,
                 ],
             ],
+            max_groups: ctx.info.max_compute_work_groups,
         })
     }
 
@@ -61,6 +73,7 @@ impl ExchangePass {
         commands.raster_to_compute();
         let pixels = push.tile[0] * push.tile[1];
         let pipeline = &self.pipelines[measure as usize][touched_list as usize];
-        commands.dispatch(pipeline, layout, push.bytes(), workgroups_for(pixels));
+        let groups = workgroups_for(pixels, self.max_groups);
+        commands.dispatch(pipeline, layout, push.bytes(), groups);
     }
 }

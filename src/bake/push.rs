@@ -12,7 +12,8 @@ pub struct Push {
     pub forward: [f32; 4],
     /// Tile width, height, counter slot, node capacity.
     pub tile: [u32; 4],
-    /// Texel count, flags (`shared::PASS_*`), fixed-point bits, unused.
+    /// Texel count, flags (`shared::PASS_*`), fixed-point bits, the device's workgroup limit
+    /// along x (`DeviceInfo::max_compute_work_groups`).
     pub pass_info: [u32; 4],
     /// Environment radiance (rgb), estimate decay (w).
     pub environment: [f32; 4],

@@ -11,13 +11,15 @@ use anyhow::Result;
 
 use super::push::Push;
 use super::texels::TexelBuffers;
-use crate::gpu::workgroups_for;
+use crate::gpu::{workgroups_for, TexelAccess};
 use crate::vk::shaders;
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
 pub struct ResolvePass {
     every_texel: ComputePipeline,
     touched_texels: ComputePipeline,
+    /// The device's workgroup limit along x and y (`gpu::workgroups_for`).
+    max_groups: u32,
 }
 
 /// Which texels the resolve visits: every one, or those the exchange listed (and it then
@@ -46,15 +48,24 @@ impl ResolveScope {
 }
 
 impl ResolvePass {
-    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout) -> Result<Self> {
+    pub fn new(ctx: &Arc<Context>, layout: &BindingLayout, access: TexelAccess) -> Result<Self> {
         Ok(Self {
-            every_texel: ComputePipeline::new(ctx, layout, shaders::RESOLVE_COMP, "resolve")?,
+            every_texel: ComputePipeline::new(
+                ctx,
+                layout,
+                access.stage(shaders::RESOLVE_COMP, shaders::RESOLVE_COMP_TEXEL_ADDRESSES),
+                "resolve",
+            )?,
             touched_texels: ComputePipeline::new(
                 ctx,
                 layout,
-                shaders::RESOLVE_COMP_TOUCHED_LIST,
+                access.stage(
+                    shaders::RESOLVE_COMP_TOUCHED_LIST,
+                    shaders::RESOLVE_COMP_TOUCHED_LIST_TEXEL_ADDRESSES,
+                ),
                 "resolve (touched texels)",
             )?,
+            max_groups: ctx.info.max_compute_work_groups,
         })
     }
 
@@ -71,7 +82,7 @@ impl ResolvePass {
         match scope {
             ResolveScope::EveryTexel => {
                 commands.compute_to_compute();
-                let groups = workgroups_for(texels.covered.len() as u32);
+                let groups = workgroups_for(texels.covered.len() as u32, self.max_groups);
                 commands.dispatch(&self.every_texel, layout, push.bytes(), groups);
             }
             ResolveScope::TouchedTexels => {

@@ -29,11 +29,12 @@ impl GpuBake {
         gbuffer: &TexelGbuffer,
         sampled: &[bool],
     ) -> Result<Self> {
-        let gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
+        let mut gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
         let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
-        let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer)?;
-        gpu_scene.bind(&layout);
-        texels.bind(&layout);
+        let access = gpu_scene.texel_binder.access;
+        let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer, access)?;
+        gpu_scene.bind(&layout)?;
+        texels.bind(&layout, &mut gpu_scene.texel_binder)?;
         let mut commands = Commands::new(ctx, "bake")?;
         texels.clear(&mut commands)?;
         Ok(Self {

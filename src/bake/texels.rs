@@ -8,6 +8,7 @@ use std::sync::Arc;
 use anyhow::Result;
 
 use super::resolve::ResolveScope;
+use crate::gpu::{TexelAccess, TexelBinder};
 use crate::scene::lightmap::{self, TexelGbuffer};
 use crate::scene::tessellation;
 use crate::scene::Scene;
@@ -86,10 +87,19 @@ pub struct TexelBuffers {
 impl TexelBuffers {
     /// Creates the buffers, uploads the G-buffer and records nothing yet; call
     /// [`TexelBuffers::clear`] before the first pass.
-    pub fn new(ctx: &Arc<Context>, texels: u32, gbuffer: &TexelGbuffer) -> Result<Self> {
-        let storage = |name: &str| Buffer::new(ctx, name, BufferDesc::storage(texels as u64 * 16));
+    pub fn new(
+        ctx: &Arc<Context>,
+        texels: u32,
+        gbuffer: &TexelGbuffer,
+        access: TexelAccess,
+    ) -> Result<Self> {
+        let storage = |name: &str| {
+            let desc = access.buffer(BufferDesc::storage(texels as u64 * 16));
+            Buffer::new(ctx, name, desc)
+        };
         let upload = |name: &str, data: &[[f32; 4]]| {
-            Buffer::with_data(ctx, name, UploadUsage::Storage, data)
+            let desc = access.buffer(BufferDesc::upload(0, UploadUsage::Storage));
+            Buffer::with_bytes(ctx, name, desc, bytemuck::cast_slice(data))
         };
         Ok(Self {
             estimate: storage("irradiance estimate")?,
@@ -102,9 +112,9 @@ impl TexelBuffers {
             touched: Buffer::new(
                 ctx,
                 "touched texels",
-                BufferDesc::indirect_storage(
+                access.buffer(BufferDesc::indirect_storage(
                     4 * (u64::from(shared::TOUCHED_HEADER_WORDS) + u64::from(texels)),
-                ),
+                )),
             )?,
             position: upload("texel positions", &gbuffer.positions)?,
             normal: upload("texel normals", &gbuffer.normals)?,
@@ -114,17 +124,23 @@ impl TexelBuffers {
         })
     }
 
-    pub fn bind(&self, layout: &BindingLayout) {
-        layout.bind(shared::BINDING_ESTIMATE, &self.estimate);
-        layout.bind(shared::BINDING_DIRECTION_LO, &self.direction_lo);
-        layout.bind(shared::BINDING_DIRECTION_HI, &self.direction_hi);
-        layout.bind(shared::BINDING_ACCUM_SUM, &self.accum_sum);
-        layout.bind(shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation);
-        layout.bind(shared::BINDING_ACCUM_HALF, &self.accum_half);
-        layout.bind(shared::BINDING_DIRECT, &self.direct);
-        layout.bind(shared::BINDING_TOUCHED, &self.touched);
-        layout.bind(shared::BINDING_TEXEL_POSITION, &self.position);
-        layout.bind(shared::BINDING_TEXEL_NORMAL, &self.normal);
+    /// Binds the buffers the way `binder`'s access reads them.
+    pub fn bind(&self, layout: &BindingLayout, binder: &mut TexelBinder) -> Result<()> {
+        for (binding, buffer) in [
+            (shared::BINDING_ESTIMATE, &self.estimate),
+            (shared::BINDING_DIRECTION_LO, &self.direction_lo),
+            (shared::BINDING_DIRECTION_HI, &self.direction_hi),
+            (shared::BINDING_ACCUM_SUM, &self.accum_sum),
+            (shared::BINDING_ACCUM_COMPENSATION, &self.accum_compensation),
+            (shared::BINDING_ACCUM_HALF, &self.accum_half),
+            (shared::BINDING_DIRECT, &self.direct),
+            (shared::BINDING_TOUCHED, &self.touched),
+            (shared::BINDING_TEXEL_POSITION, &self.position),
+            (shared::BINDING_TEXEL_NORMAL, &self.normal),
+        ] {
+            binder.bind(layout, binding, buffer)?;
+        }
+        Ok(())
     }
 
     /// Clears the estimate, this direction's sums, the accumulators and the direct light,
@@ -238,7 +254,7 @@ fn read_back<T: bytemuck::Pod>(
     let readback = Buffer::new(
         ctx,
         &format!("{} readback", buffer.name),
-        BufferDesc::readback(buffer.size),
+        BufferDesc::download(buffer.size),
     )?;
     commands.begin()?;
     commands.copy(buffer, &readback, buffer.size);

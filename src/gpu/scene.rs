@@ -5,11 +5,14 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use glam::Vec2;
 
+use super::texel_access::{TexelAccess, TexelBinder};
 use crate::scene::tessellation::Tessellation;
 use crate::scene::texture::{self, TexelMaterials, UvTransform, Wrap};
 use crate::scene::{Material, Scene};
 use crate::vk::shaders::shared;
-use crate::vk::{BindingLayout, Buffer, Context, UploadUsage, VertexFormat, VertexLayout};
+use crate::vk::{
+    BindingLayout, Buffer, BufferDesc, Context, UploadUsage, VertexFormat, VertexLayout,
+};
 
 /// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
 pub const VERTEX_FLOATS: usize = 10;
@@ -70,6 +73,8 @@ pub struct GpuScene {
     pub cutouts: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
+    /// How the passes read this scene's per-texel buffers, and what binds them so.
+    pub texel_binder: TexelBinder,
 }
 
 impl GpuScene {
@@ -82,12 +87,12 @@ impl GpuScene {
             lightmap_offsets.push(texel_count as u32);
             texel_count += lm.texel_count() as u64;
         }
-        // Per-texel buffers hold 16 bytes a texel and must fit one storage-buffer range.
-        let max_texels = ctx.info.max_storage_buffer_range / 16;
-        if texel_count > max_texels {
+        // Per-texel buffers hold 16 bytes a texel: at their bindings while they fit one
+        // storage-buffer range, by address past it.
+        let access = TexelAccess::for_texels(&ctx.info, texel_count)?;
+        if texel_count >= u64::from(shared::NO_TEXEL) {
             bail!(
-                "the light maps hold {texel_count} texels in all, more than the {max_texels} this device can address in one buffer (maxStorageBufferRange {} bytes); lower --lightmap-res or lightmap_res",
-                ctx.info.max_storage_buffer_range
+                "the light maps hold {texel_count} texels in all, more than a texel index can name"
             );
         }
 
@@ -167,21 +172,22 @@ impl GpuScene {
             materials: Buffer::with_data(ctx, "materials", UploadUsage::Storage, &materials)?,
             environment: environment_buffer(ctx, scene)?,
             height_maps: height_map_buffer(ctx, scene)?,
-            texel_albedo: Buffer::with_data(
+            texel_albedo: Buffer::with_bytes(
                 ctx,
                 "texel albedo",
-                UploadUsage::Storage,
-                &texel_materials.albedo,
+                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
+                bytemuck::cast_slice(&texel_materials.albedo),
             )?,
-            texel_emission: Buffer::with_data(
+            texel_emission: Buffer::with_bytes(
                 ctx,
                 "texel emission",
-                UploadUsage::Storage,
-                &texel_materials.emission,
+                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
+                bytemuck::cast_slice(&texel_materials.emission),
             )?,
             cutouts: cutout_buffer(ctx, scene)?,
             draws,
             texel_count: texel_count as u32,
+            texel_binder: TexelBinder::new(ctx, access)?,
         })
     }
 
@@ -203,13 +209,15 @@ impl GpuScene {
     }
 
     /// Binds what every pass that reads the scene's materials may read.
-    pub fn bind(&self, layout: &BindingLayout) {
+    pub fn bind(&mut self, layout: &BindingLayout) -> Result<()> {
         layout.bind(shared::BINDING_MATERIALS, &self.materials);
         layout.bind(shared::BINDING_ENVIRONMENT, &self.environment);
         layout.bind(shared::BINDING_HEIGHT_MAPS, &self.height_maps);
-        layout.bind(shared::BINDING_TEXEL_ALBEDO, &self.texel_albedo);
-        layout.bind(shared::BINDING_TEXEL_EMISSION, &self.texel_emission);
         layout.bind(shared::BINDING_CUTOUTS, &self.cutouts);
+        self.texel_binder.bind_table(layout);
+        let binder = &mut self.texel_binder;
+        binder.bind(layout, shared::BINDING_TEXEL_ALBEDO, &self.texel_albedo)?;
+        binder.bind(layout, shared::BINDING_TEXEL_EMISSION, &self.texel_emission)
     }
 }
 

@@ -13,7 +13,7 @@ use anyhow::{bail, Context as _, Result};
 use glam::{Mat4, Vec3, Vec4};
 
 use crate::gpu::surface::{self, SurfacePipelines};
-use crate::gpu::{GpuScene, SurfacePush};
+use crate::gpu::{GpuScene, SurfacePush, TexelAccess};
 use crate::io::Image;
 use crate::scene::{Camera, Scene};
 use crate::vk::shaders::{self, shared};
@@ -219,6 +219,7 @@ fn first_hit(triangles: &[[Vec3; 3]], origin: Vec3, d: Vec3) -> Option<(f32, boo
 pub fn pipelines(
     ctx: &Arc<Context>,
     layout: &BindingLayout,
+    access: TexelAccess,
     size: [u32; 2],
     tessellated: bool,
 ) -> Result<SurfacePipelines> {
@@ -226,7 +227,7 @@ pub fn pipelines(
         ctx,
         layout,
         "preview",
-        shaders::RENDER_FRAG,
+        access.stage(shaders::RENDER_FRAG, shaders::RENDER_FRAG_TEXEL_ADDRESSES),
         size,
         tessellated,
     )
@@ -270,20 +271,26 @@ pub fn render(
         texels.extend(image.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2], t[3]]));
     }
 
-    let gpu_scene = GpuScene::upload(ctx, scene, &vec![false; scene.materials.len()])?;
+    let mut gpu_scene = GpuScene::upload(ctx, scene, &vec![false; scene.materials.len()])?;
+    let access = gpu_scene.texel_binder.access;
     let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
     let pixels = width as u64 * height as u64;
     let depth = Buffer::new(ctx, "preview depth", BufferDesc::storage(pixels * 4))?;
     let color = Buffer::new(ctx, "preview colour", BufferDesc::storage(pixels * 16))?;
-    let lightmap_texels =
-        Buffer::with_data(ctx, "light-map texels", UploadUsage::Storage, &texels)?;
-    gpu_scene.bind(&layout);
+    let lightmap_texels = Buffer::with_bytes(
+        ctx,
+        "light-map texels",
+        access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
+        bytemuck::cast_slice(&texels),
+    )?;
+    gpu_scene.bind(&layout)?;
     layout.bind(shared::BINDING_RENDER_DEPTH, &depth);
     layout.bind(shared::BINDING_RENDER_COLOR, &color);
-    layout.bind(shared::BINDING_LIGHTMAP_TEXELS, &lightmap_texels);
+    let binder = &mut gpu_scene.texel_binder;
+    binder.bind(&layout, shared::BINDING_LIGHTMAP_TEXELS, &lightmap_texels)?;
 
     let tessellated = gpu_scene.draws.iter().any(|d| d.tessellation.is_some());
-    let pipelines = pipelines(ctx, &layout, size, tessellated)?;
+    let pipelines = pipelines(ctx, &layout, access, size, tessellated)?;
     let cap = surface::level_cap(ctx);
     let mut push = SurfacePush {
         view_projection: view
@@ -312,7 +319,7 @@ pub fn render(
         commands.compute_to_next_raster();
     }
     commands.submit_and_wait()?;
-    let readback = Buffer::new(ctx, "preview readback", BufferDesc::readback(pixels * 16))?;
+    let readback = Buffer::new(ctx, "preview readback", BufferDesc::download(pixels * 16))?;
     commands.begin()?;
     commands.copy(&color, &readback, pixels * 16);
     commands.submit_and_wait()?;

@@ -16,6 +16,14 @@ pub struct DeviceInfo {
     pub driver: String,
     pub api_version: String,
     pub max_storage_buffer_range: u64,
+    /// The largest single allocation (`maxMemoryAllocationSize`): what bounds one buffer
+    /// read by address.
+    pub max_memory_allocation_size: u64,
+    /// Workgroups a dispatch may have along x (and along y), the lesser of the two limits.
+    pub max_compute_work_groups: u32,
+    /// Shaders may read buffers by address (`bufferDeviceAddress`, enabled when present):
+    /// per-texel buffers larger than one storage-buffer range are read so.
+    pub buffer_device_address: bool,
     pub max_framebuffer_size: u32,
     pub max_viewport_size: u32,
     pub max_tessellation_level: u32,
@@ -31,6 +39,9 @@ pub(crate) struct Adapter {
     pub(crate) queue_family: u32,
     pub(crate) props: vk::PhysicalDeviceProperties,
     pub(crate) supported: vk::PhysicalDeviceFeatures,
+    /// `bufferDeviceAddress` of `VkPhysicalDeviceVulkan12Features`.
+    pub(crate) buffer_device_address: bool,
+    max_memory_allocation_size: u64,
 }
 
 fn device_kind_rank(kind: vk::PhysicalDeviceType) -> (u32, &'static str) {
@@ -80,11 +91,24 @@ impl Adapter {
             f.queue_flags
                 .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
         })?;
+        let mut vulkan12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut features2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut vulkan12);
+        let mut maintenance3 = vk::PhysicalDeviceMaintenance3Properties::default();
+        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut maintenance3);
+        // SAFETY: the device supports Vulkan 1.2 (checked above), which has both queries.
+        unsafe {
+            instance.get_physical_device_features2(pd, &mut features2);
+            instance.get_physical_device_properties2(pd, &mut props2);
+        }
+        let buffer_device_address = vulkan12.buffer_device_address == vk::TRUE;
+        let max_memory_allocation_size = maintenance3.max_memory_allocation_size;
         Some(Self {
             raw: pd,
             queue_family: family as u32,
             props,
             supported,
+            buffer_device_address,
+            max_memory_allocation_size,
         })
     }
 
@@ -173,6 +197,10 @@ impl Adapter {
             driver: self.driver(instance),
             api_version: version_string(self.props.api_version),
             max_storage_buffer_range: limits.max_storage_buffer_range as u64,
+            max_memory_allocation_size: self.max_memory_allocation_size,
+            max_compute_work_groups: limits.max_compute_work_group_count[0]
+                .min(limits.max_compute_work_group_count[1]),
+            buffer_device_address: self.buffer_device_address,
             max_framebuffer_size: limits
                 .max_framebuffer_width
                 .min(limits.max_framebuffer_height),

@@ -75,6 +75,26 @@ impl BufferDesc {
         }
     }
 
+    /// The same buffer, read by shaders through its device address instead of a binding
+    /// ([`Buffer::device_address`]): it may pass `maxStorageBufferRange` and is bounded by
+    /// `maxMemoryAllocationSize` only. Needs `bufferDeviceAddress`.
+    pub fn addressed(self) -> Self {
+        Self {
+            usage: self.usage | vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS,
+            ..self
+        }
+    }
+
+    /// Host-visible target of a copy from a device-local buffer, which the host then reads;
+    /// no shader binds it, so it may be of any size one allocation holds.
+    pub fn download(size: u64) -> Self {
+        Self {
+            size,
+            usage: vk::BufferUsageFlags::TRANSFER_DST,
+            location: MemoryLocation::GpuToCpu,
+        }
+    }
+
     /// Storage buffer the host reads back after each submission (counters, results).
     pub fn readback(size: u64) -> Self {
         Self {
@@ -96,7 +116,22 @@ pub struct Buffer {
 impl Buffer {
     pub fn new(ctx: &Arc<Context>, name: &str, desc: BufferDesc) -> Result<Self> {
         let max_range = ctx.info.max_storage_buffer_range;
-        if desc.usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER) && desc.size > max_range {
+        let addressed = desc
+            .usage
+            .contains(vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS);
+        if addressed {
+            if !ctx.info.buffer_device_address {
+                bail!("buffer '{name}' is read by address, but this device has no bufferDeviceAddress");
+            }
+            let max = ctx.info.max_memory_allocation_size;
+            if desc.size > max {
+                bail!(
+                    "buffer '{name}' needs {} bytes, more than this device's maxMemoryAllocationSize of {max} bytes",
+                    desc.size
+                );
+            }
+        } else if desc.usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER) && desc.size > max_range
+        {
             bail!(
                 "buffer '{name}' needs {} bytes, more than this device's maxStorageBufferRange of {max_range} bytes",
                 desc.size
@@ -155,7 +190,26 @@ impl Buffer {
         data: &[T],
     ) -> Result<Self> {
         let bytes: &[u8] = bytemuck::cast_slice(data);
-        let mut buffer = Self::new(ctx, name, BufferDesc::upload(bytes.len() as u64, usage))?;
+        Self::with_bytes(
+            ctx,
+            name,
+            BufferDesc::upload(bytes.len() as u64, usage),
+            bytes,
+        )
+    }
+
+    /// Creates a host-visible buffer of `desc` (its size is `bytes`' length) holding `bytes`.
+    pub fn with_bytes(
+        ctx: &Arc<Context>,
+        name: &str,
+        desc: BufferDesc,
+        bytes: &[u8],
+    ) -> Result<Self> {
+        let desc = BufferDesc {
+            size: bytes.len() as u64,
+            ..desc
+        };
+        let mut buffer = Self::new(ctx, name, desc)?;
         buffer.write(0, bytes)?;
         Ok(buffer)
     }
@@ -188,6 +242,21 @@ impl Buffer {
 
     pub fn handle(&self) -> vk::Buffer {
         self.handle
+    }
+
+    /// The address shaders read the buffer at (buffers made with [`BufferDesc::addressed`]).
+    pub fn device_address(&self) -> vk::DeviceAddress {
+        debug_assert!(self.ctx.info.buffer_device_address);
+        let info = vk::BufferDeviceAddressInfo::default().buffer(self.handle);
+        // SAFETY: the buffer is alive and was created with SHADER_DEVICE_ADDRESS usage on a
+        // device with bufferDeviceAddress enabled (checked in `Buffer::new`).
+        unsafe { self.ctx.device.get_buffer_device_address(&info) }
+    }
+
+    /// Whether shaders may read the buffer through a binding: it fits one
+    /// storage-buffer range.
+    pub fn fits_one_binding(&self) -> bool {
+        self.size <= self.ctx.info.max_storage_buffer_range
     }
 }
 

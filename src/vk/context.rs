@@ -28,6 +28,31 @@ pub struct ContextDesc {
     pub validation: bool,
     /// Pick the first device whose name contains this (case-insensitive).
     pub device_filter: Option<String>,
+    /// Limits to take in place of the device's own where they are lower.
+    pub limit_caps: LimitCaps,
+}
+
+/// Device limits lower than the device's own, as if it were a smaller device: with them a
+/// small scene takes the paths a large scene takes on a small device (per-texel buffers
+/// read by address past one storage-buffer range, dispatches split along y, tiled lists),
+/// so tests can compare both paths on one device.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LimitCaps {
+    /// Caps `maxStorageBufferRange`, bytes.
+    pub storage_buffer_range: Option<u64>,
+    /// Caps `maxComputeWorkGroupCount` along x and y.
+    pub compute_work_groups: Option<u32>,
+}
+
+impl LimitCaps {
+    fn apply(&self, info: &mut DeviceInfo) {
+        if let Some(range) = self.storage_buffer_range {
+            info.max_storage_buffer_range = info.max_storage_buffer_range.min(range);
+        }
+        if let Some(groups) = self.compute_work_groups {
+            info.max_compute_work_groups = info.max_compute_work_groups.min(groups.max(1));
+        }
+    }
 }
 
 impl ContextDesc {
@@ -37,6 +62,7 @@ impl ContextDesc {
         Self {
             validation,
             device_filter,
+            limit_caps: LimitCaps::default(),
         }
     }
 }
@@ -70,17 +96,19 @@ impl Context {
             device: device.raw().clone(),
             physical_device: adapter.raw,
             debug_settings: Default::default(),
-            buffer_device_address: false,
+            buffer_device_address: adapter.buffer_device_address,
             allocation_sizes: Default::default(),
         })
         .map_err(|e| anyhow!("creating the memory allocator: {e}"))?;
+        let mut info = adapter.info(instance.raw());
+        desc.limit_caps.apply(&mut info);
         let debug_device = instance
             .validation_enabled()
             .then(|| ash::ext::debug_utils::Device::new(instance.raw(), device.raw()));
         Ok(Arc::new(Self {
             allocator: Mutex::new(allocator),
             debug_device,
-            info: adapter.info(instance.raw()),
+            info,
             device,
             queue,
             queue_family: adapter.queue_family,

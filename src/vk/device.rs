@@ -16,7 +16,8 @@ pub(crate) struct Device {
 
 impl Device {
     /// Creates the device with one queue from the adapter's family, enabling
-    /// `fragmentStoresAndAtomics` (required) and `tessellationShader` (when supported).
+    /// `fragmentStoresAndAtomics` (required), `tessellationShader` and `bufferDeviceAddress`
+    /// (when supported).
     pub(crate) fn new(instance: &ash::Instance, adapter: &Adapter) -> Result<(Self, vk::Queue)> {
         let features = vk::PhysicalDeviceFeatures::default()
             .fragment_stores_and_atomics(true)
@@ -25,9 +26,12 @@ impl Device {
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(adapter.queue_family)
             .queue_priorities(&priorities)];
+        let mut vulkan12 = vk::PhysicalDeviceVulkan12Features::default()
+            .buffer_device_address(adapter.buffer_device_address);
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
-            .enabled_features(&features);
+            .enabled_features(&features)
+            .push_next(&mut vulkan12);
         // SAFETY: create info outlives the call; the physical device came from this instance.
         let raw = unsafe { instance.create_device(adapter.raw, &device_info, None) }
             .map_err(|e| anyhow!("vkCreateDevice failed: {e}"))?;

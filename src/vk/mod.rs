@@ -25,7 +25,7 @@ mod pipeline;
 
 pub use buffer::{Buffer, BufferDesc, UploadUsage};
 pub use commands::{Commands, TimestampPool};
-pub use context::{Context, ContextDesc, DeviceInfo};
+pub use context::{Context, ContextDesc, DeviceInfo, LimitCaps};
 pub use pipeline::{
     BindingLayout, ComputePipeline, RasterPipeline, RasterPipelineDesc, VertexFormat, VertexLayout,
     PUSH_CONSTANT_BYTES,

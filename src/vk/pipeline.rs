@@ -78,7 +78,13 @@ impl BindingLayout {
     }
 
     /// Points `binding` at the whole of `buffer`. Call only while no submission uses the set.
+    /// A buffer past one storage-buffer range is read by address instead (`TexelAccess`).
     pub fn bind(&self, binding: u32, buffer: &Buffer) {
+        debug_assert!(
+            buffer.fits_one_binding(),
+            "buffer '{}' bound past maxStorageBufferRange",
+            buffer.name
+        );
         let info = [vk::DescriptorBufferInfo::default()
             .buffer(buffer.handle)
             .offset(0)

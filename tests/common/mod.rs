@@ -20,6 +20,7 @@ pub fn context() -> Arc<Context> {
     let ctx = Context::new(&ContextDesc {
         validation: true,
         device_filter: std::env::var("BUNDLEBAKE_TEST_DEVICE").ok(),
+        ..Default::default()
     })
     .expect("creating a Vulkan context (is mesa-vulkan-drivers installed?)");
     assert!(ctx.validation_enabled(), "validation layer did not load");
