@@ -74,6 +74,11 @@ void main() {
     float lift = texel_size * lp.bias.z;
 
     vec3 sum = vec3(0.0);
+    // Directional maps: each sample's radiance integral (L dw: its E at normal incidence)
+    // by the direction it arrives from, summed over the batch before one add per texel.
+    bool directional = (lp.info.y & LIGHT_PASS_DIRECTIONAL) != 0u;
+    vec3 sh_integral = vec3(0.0);
+    vec3 sh_vector[3] = vec3[3](vec3(0.0), vec3(0.0), vec3(0.0));
     for (uint i = 0u; i < lp.batch.y; ++i) {
         Light light = lights[lp.batch.x + i];
         uint kind = uint(light.axis.w);
@@ -96,6 +101,11 @@ void main() {
             float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
             if (receiver > stored + bias) continue;
             sum += light.power.rgb * cos_x;
+            if (directional) {
+                vec3 from = -light.axis.xyz;
+                sh_integral += light.power.rgb;
+                for (uint k = 0u; k < 3u; ++k) sh_vector[k] += light.power.rgb * from[k];
+            }
             continue;
         }
 
@@ -137,6 +147,16 @@ void main() {
         float bias = pixel_world * (lp.bias.x + lp.bias.y * slope(cos_x));
         if (receiver > stored + bias) continue;
         sum += light.power.rgb * cos_x * factor;
+        if (directional) {
+            sh_integral += light.power.rgb * factor;
+            for (uint k = 0u; k < 3u; ++k) sh_vector[k] += light.power.rgb * (factor * l[k]);
+        }
     }
     direct[texel] += vec4(sum / PI, 0.0);
+    if (directional) {
+        sh_l00[texel] += vec4(sh_integral * SH_Y00, 0.0);
+        sh_l1x[texel] += vec4(sh_vector[0] * SH_Y1, 0.0);
+        sh_l1y[texel] += vec4(sh_vector[1] * SH_Y1, 0.0);
+        sh_l1z[texel] += vec4(sh_vector[2] * SH_Y1, 0.0);
+    }
 }

@@ -12,6 +12,8 @@
 // variant: TEXEL_ADDRESSES
 #include "surface.glsl"
 #include "cutout.glsl"
+// Compiled here so the engine-side include is checked with every build (not used yet).
+#include "lightmap_sh.glsl"
 
 layout(location = 0) in vec2 lightmap_uv;
 layout(location = 1) in vec2 uv0;

@@ -37,6 +37,24 @@ uvec4 high_words_of(uint texel) {
     return uvec4(direction_hi[b], direction_hi[b + 1u], direction_hi[b + 2u], direction_hi[b + 3u]);
 }
 
+// Directional maps: all of a texel's fragments this direction lie on one line direction and
+// gathered from the side its surface faces, so their radiance sum `gathered` arrived from
+// `from` = -forward or +forward. Lines cross a texel in proportion to |cos| to its normal,
+// so the sum counts cos-weighted radiance; divided by |cos| (and times pi, the mean of 1/cos
+// over those lines relative to the count the output divides by) it is the unweighted
+// integral of L over the hemisphere, whose L1 projection the maps hold
+// (src/bake/directional.rs). Lines within 0.06 degrees of the surface are left out: fewer
+// than one in a million, and their 1/cos would dominate a texel's sums.
+void add_direction_to_sh(uint texel, vec3 gathered) {
+    vec3 normal = texel_normal[texel].xyz;
+    float c = dot(normal, pc.forward.xyz);
+    if (abs(c) < 1e-3) {
+        return;
+    }
+    vec3 from = c < 0.0 ? -pc.forward.xyz : pc.forward.xyz;
+    add_directional(texel, from, gathered * (3.14159265358979 / abs(c)));
+}
+
 // Folds `texel`'s sums of this direction into its estimate and the accumulators.
 void fold(uint texel, uvec4 low_words, uvec4 high_words) {
     uint count = low_words.w;
@@ -68,6 +86,9 @@ void fold(uint texel, uvec4 low_words, uvec4 high_words) {
         accum_sum[texel] = t;
         if ((pc.pass_info.y & PASS_ODD_HALF) != 0u) {
             accum_half[texel] += direction_sample;
+        }
+        if ((pc.pass_info.y & PASS_DIRECTIONAL) != 0u) {
+            add_direction_to_sh(texel, direction_sample.rgb);
         }
     }
 }

@@ -78,7 +78,16 @@
 // maxStorageBufferRange (lavapipe: 128 MiB, 8M texels at 16 bytes): here, per TEXEL_SLOT_*
 // below, the address of that buffer as uvec2 (low, high word). See src/gpu/texel_access.rs.
 #define BINDING_TEXEL_ADDRESSES 25
-#define BINDING_COUNT 26
+// Directional maps (--directional sh-l1), per texel: vec4(rgb, 0) sums towards the L1
+// spherical-harmonic projection of incident radiance, one buffer per basis function
+// (Y00, then Y1 along x, y and z; src/bake/directional.rs). The resolve adds each accumulated
+// direction's radiance there (PASS_DIRECTIONAL); before it, the direct pass its light samples
+// (LIGHT_PASS_DIRECTIONAL). One-entry dummies when the bake makes no directional maps.
+#define BINDING_SH_L00 26
+#define BINDING_SH_L1X 27
+#define BINDING_SH_L1Y 28
+#define BINDING_SH_L1Z 29
+#define BINDING_COUNT 30
 #define TEXEL_SLOT_ESTIMATE 0
 #define TEXEL_SLOT_DIRECTION_LO 1
 #define TEXEL_SLOT_DIRECTION_HI 2
@@ -92,7 +101,11 @@
 #define TEXEL_SLOT_TEXEL_ALBEDO 10
 #define TEXEL_SLOT_TEXEL_EMISSION 11
 #define TEXEL_SLOT_LIGHTMAP_TEXELS 12
-#define TEXEL_SLOT_COUNT 13
+#define TEXEL_SLOT_SH_L00 13
+#define TEXEL_SLOT_SH_L1X 14
+#define TEXEL_SLOT_SH_L1Y 15
+#define TEXEL_SLOT_SH_L1Z 16
+#define TEXEL_SLOT_COUNT 17
 
 #define LIST_END 0xffffffffu
 // The texel of fragments of surfaces without a light map (a draw's first texel, with a 1x1
@@ -130,6 +143,14 @@
 #define PASS_ENVIRONMENT_MAP 4u
 // This accumulated direction belongs to the odd half (self-estimated error).
 #define PASS_ODD_HALF 8u
+// Also add this accumulated direction to the directional sums (BINDING_SH_*).
+#define PASS_DIRECTIONAL 16u
+// LightPush.info.y of the direct pass: also add the light samples to the directional sums.
+#define LIGHT_PASS_DIRECTIONAL 1u
+// Real spherical-harmonic constants: Y00 = 1 / (2 sqrt(pi)), Y1m = sqrt(3 / (4 pi)) times
+// the direction's y, z, x component (m = -1, 0, 1).
+#define SH_Y00 0.28209479177387814
+#define SH_Y1 0.4886025119029199
 // First status word of the transport sums, in TRANSPORT_SLOTS slots of TRANSPORT_SLOT_WORDS:
 // per channel R, G, B a low and a high word of the reflected light, then the same of the
 // receivers' lookups.

@@ -36,6 +36,10 @@ layout(std430, set = 0, binding = BINDING_TEXEL_ADDRESSES) restrict readonly buf
 #define texel_albedo Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_ALBEDO]).v
 #define texel_emission Vec4Texels(texel_addresses[TEXEL_SLOT_TEXEL_EMISSION]).v
 #define lightmap_texels Vec4Texels(texel_addresses[TEXEL_SLOT_LIGHTMAP_TEXELS]).v
+#define sh_l00 Vec4Texels(texel_addresses[TEXEL_SLOT_SH_L00]).v
+#define sh_l1x Vec4Texels(texel_addresses[TEXEL_SLOT_SH_L1X]).v
+#define sh_l1y Vec4Texels(texel_addresses[TEXEL_SLOT_SH_L1Y]).v
+#define sh_l1z Vec4Texels(texel_addresses[TEXEL_SLOT_SH_L1Z]).v
 #else
 layout(std430, set = 0, binding = BINDING_ESTIMATE) buffer Estimate { vec4 estimate[]; };
 layout(std430, set = 0, binding = BINDING_DIRECTION_LO) buffer DirectionLo { uint direction_lo[]; };
@@ -50,6 +54,10 @@ layout(std430, set = 0, binding = BINDING_TOUCHED) buffer Touched { uint touched
 layout(std430, set = 0, binding = BINDING_TEXEL_ALBEDO) readonly buffer TexelAlbedo { vec4 texel_albedo[]; };
 layout(std430, set = 0, binding = BINDING_TEXEL_EMISSION) readonly buffer TexelEmission { vec4 texel_emission[]; };
 layout(std430, set = 0, binding = BINDING_LIGHTMAP_TEXELS) readonly buffer LightmapTexels { vec4 lightmap_texels[]; };
+layout(std430, set = 0, binding = BINDING_SH_L00) buffer ShL00 { vec4 sh_l00[]; };
+layout(std430, set = 0, binding = BINDING_SH_L1X) buffer ShL1x { vec4 sh_l1x[]; };
+layout(std430, set = 0, binding = BINDING_SH_L1Y) buffer ShL1y { vec4 sh_l1y[]; };
+layout(std430, set = 0, binding = BINDING_SH_L1Z) buffer ShL1z { vec4 sh_l1z[]; };
 #endif
 
 layout(std430, set = 0, binding = BINDING_STATUS) buffer Status { uint status[]; };
@@ -73,6 +81,15 @@ vec3 surface_emission(uint m, uint texel) {
         return texel_emission[texel].rgb;
     }
     return materials[2u * m + 1u].rgb;
+}
+
+// Adds radiance integrated over a solid angle around `from` (a unit direction towards the
+// light), `integral` = L dw, to texel's directional sums: its L1 projection.
+void add_directional(uint texel, vec3 from, vec3 integral) {
+    sh_l00[texel] += vec4(integral * SH_Y00, 0.0);
+    sh_l1x[texel] += vec4(integral * (SH_Y1 * from.x), 0.0);
+    sh_l1y[texel] += vec4(integral * (SH_Y1 * from.y), 0.0);
+    sh_l1z[texel] += vec4(integral * (SH_Y1 * from.z), 0.0);
 }
 
 // One light sample of the direct pass (mirrored by `bake::lights::GpuLight`).

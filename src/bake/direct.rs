@@ -56,7 +56,9 @@ pub fn light_texels(
     let resolution = settings
         .shadow_res
         .unwrap_or_else(|| default_shadow_res(scene, gbuffer));
-    let pass = DirectPass::new(ctx, &gpu.layout, gpu.scene.texel_binder.access, resolution)?;
+    let access = gpu.scene.texel_binder.access;
+    let directional = plan.runs(Pass::Directional);
+    let pass = DirectPass::new(ctx, &gpu.layout, access, resolution, directional)?;
     let mut stats = DirectStats {
         resolution,
         ..Default::default()
@@ -153,6 +155,8 @@ pub struct DirectPass {
     resolution: u32,
     /// The device's workgroup limit along x and y (`gpu::workgroups_for`).
     max_groups: u32,
+    /// Also add each sample to the directional sums (`LIGHT_PASS_DIRECTIONAL`).
+    directional: bool,
 }
 
 /// Figures of the direct pass.
@@ -178,6 +182,7 @@ impl DirectPass {
         layout: &BindingLayout,
         access: TexelAccess,
         resolution: u32,
+        directional: bool,
     ) -> Result<Self> {
         let raster = RasterPipeline::new(
             ctx,
@@ -203,6 +208,7 @@ impl DirectPass {
             compute,
             resolution,
             max_groups: ctx.info.max_compute_work_groups,
+            directional,
         })
     }
 
@@ -298,7 +304,16 @@ impl DirectPass {
             commands.raster_to_compute();
             let push = LightPush {
                 batch: [first, chunk.len() as u32, scene.texel_count, 0],
-                info: [0; 4],
+                info: [
+                    0,
+                    if self.directional {
+                        shared::LIGHT_PASS_DIRECTIONAL
+                    } else {
+                        0
+                    },
+                    0,
+                    0,
+                ],
                 bias,
             };
             commands.dispatch(

@@ -101,6 +101,7 @@ pub fn run(
             gpu.scene.texel_count,
             fixed_point_bits,
             ctx.info.max_compute_work_groups,
+            plan.runs(Pass::Directional),
         ),
         scene_window: (center, radius),
     };
@@ -296,14 +297,23 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
     }
 }
 
-/// The push constants every direction starts from: texel count, flags, fixed-point bits,
-/// the device's workgroup limit (the touched list's dispatch stays within it) and the
-/// constant environment.
-fn base_push(scene: &Scene, texel_count: u32, fixed_point_bits: i32, max_groups: u32) -> Push {
-    let flags = match scene.environment_map {
+/// The push constants every direction starts from: texel count, flags (the environment map,
+/// directional sums), fixed-point bits, the device's workgroup limit (the touched list's
+/// dispatch stays within it) and the constant environment.
+fn base_push(
+    scene: &Scene,
+    texel_count: u32,
+    fixed_point_bits: i32,
+    max_groups: u32,
+    directional: bool,
+) -> Push {
+    let mut flags = match scene.environment_map {
         Some(_) => shared::PASS_ENVIRONMENT_MAP,
         None => 0,
     };
+    if directional {
+        flags |= shared::PASS_DIRECTIONAL;
+    }
     let e = scene.environment;
     Push {
         // The bits travel as their two's-complement pattern; the shaders read int(z).

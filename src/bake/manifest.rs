@@ -16,6 +16,12 @@ use crate::scene::Scene;
 
 const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
 const CONTENTS: &str = "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel";
+const DIRECTIONAL_CONTENTS: &str = "L1 spherical harmonics of incident radiance, world axes: layers L0 (Y00), L1x, L1y, L1z (Y1 times the direction's x, y, z towards the light), RGB each; A as in the irradiance map; E/pi at normal n = max(0, 0.282095 L0 + 0.325735 (L1x nx + L1y ny + L1z nz))";
+
+/// The file of a light map's directional coefficients (`--directional sh-l1`).
+pub fn directional_file(lightmap: &str) -> String {
+    format!("{lightmap}.sh.exr")
+}
 
 /// What the command line adds to the bake's own record: where it ran and how its inputs
 /// and previews were set.
@@ -77,6 +83,15 @@ struct Lightmap<'a> {
     resolution: [u32; 2],
     covered_texels: usize,
     filled_texels: usize,
+    contents: &'static str,
+    /// With `--directional sh-l1`: the file of its L1 spherical harmonics.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    directional: Option<Directional>,
+}
+
+#[derive(Serialize)]
+struct Directional {
+    file: String,
     contents: &'static str,
 }
 
@@ -257,6 +272,10 @@ pub fn manifest(
             covered_texels: image.covered_texels(),
             filled_texels,
             contents: CONTENTS,
+            directional: output.directional.is_some().then(|| Directional {
+                file: directional_file(&desc.name),
+                contents: DIRECTIONAL_CONTENTS,
+            }),
         })
         .collect();
     let baked_gltf = run.baked_gltf.map(|b| BakedGltfEntry {
@@ -274,6 +293,9 @@ pub fn manifest(
         .iter()
         .flat_map(|lm| [format!("{}.exr", lm.name), format!("{}.png", lm.name)])
         .collect();
+    if output.directional.is_some() {
+        files.extend(scene.lightmaps.iter().map(|lm| directional_file(&lm.name)));
+    }
     files.extend(
         run.baked_gltf
             .iter()

@@ -22,6 +22,7 @@ pub mod bundle;
 pub mod detail;
 pub mod direct;
 mod direction;
+pub mod directional;
 mod directions;
 mod exchange;
 pub mod interrupt;
@@ -45,7 +46,7 @@ pub mod windows;
 pub use plan::{BakePlan, Pass, PlannedPass};
 pub use resolution::ResolutionChoice;
 pub use sampling::Sampler;
-pub use settings::BakeSettings;
+pub use settings::{BakeSettings, Directional};
 pub use stopping::StopReason;
 pub use trace::TracedTexel;
 
@@ -109,11 +110,15 @@ pub fn bake(
         .into_iter()
         .map(|f| (f.image, f.filled_texels))
         .unzip();
+    let directional = plan
+        .runs(Pass::Directional)
+        .then(|| results.finish_directional(scene, &coverage));
     stats.filled_texels = filled;
     stats.seconds = started.elapsed().as_secs_f64();
     stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
     Ok(BakeOutput {
         lightmaps,
+        directional,
         plan,
         stats,
     })
@@ -181,6 +186,7 @@ fn light_on_gpu(
             }
         }
     };
+    let directional = plan.runs(Pass::Directional);
     let mut results = TexelResults::default();
     let mut direct_variance = None;
     // With cells, the direct pass runs on a bake of the texels of its own, which goes
@@ -188,8 +194,13 @@ fn light_on_gpu(
     let mut gpu = None;
     if plan.runs_direct() {
         let started = Instant::now();
-        let mut on_texels =
-            GpuBake::new(ctx, texels.scene, texels.gbuffer, &plan.sampled_materials)?;
+        let mut on_texels = GpuBake::new(
+            ctx,
+            texels.scene,
+            texels.gbuffer,
+            &plan.sampled_materials,
+            directional,
+        )?;
         let (direct, direct_stats) = direct::light_texels(
             ctx,
             &mut on_texels,
@@ -200,6 +211,13 @@ fn light_on_gpu(
         )?;
         (results.direct, stats.direct) = (Some(direct.e_over_pi), direct_stats);
         direct_variance = direct.variance;
+        if directional {
+            // The light samples' part, complete; the bundles' starts from zero.
+            let texels = &mut on_texels.texels;
+            results.directional_direct =
+                Some(texels.directional_sums(ctx, &mut on_texels.commands)?);
+            texels.clear_directional(&mut on_texels.commands)?;
+        }
         stats.direct_seconds = started.elapsed().as_secs_f64();
         if detail.factor == 1 {
             gpu = Some(on_texels);
@@ -219,7 +237,13 @@ fn light_on_gpu(
     let mut gpu = match gpu {
         Some(gpu) => gpu,
         None => {
-            let mut gpu = GpuBake::new(ctx, cells.scene, cells.gbuffer, &plan.sampled_materials)?;
+            let mut gpu = GpuBake::new(
+                ctx,
+                cells.scene,
+                cells.gbuffer,
+                &plan.sampled_materials,
+                directional,
+            )?;
             if let Some(d) = &results.direct {
                 gpu.texels
                     .set_direct_light(ctx, &mut gpu.commands, &detail.broadcast(d))?;
@@ -247,6 +271,13 @@ fn light_on_gpu(
         stats,
         progress,
     )?;
+    if directional {
+        let per_basis = gpu.texels.directional_sums(ctx, &mut gpu.commands)?;
+        results.directional_bundles = Some(per_basis.map(|cells| {
+            let cells: Vec<[f64; 4]> = cells.iter().map(|c| c.map(f64::from)).collect();
+            detail.sums(&cells).into_owned()
+        }));
+    }
     // With one cell per texel the sums are the texels' already (no copy).
     results.bundles = Some(match detail.factor {
         1 => sums,
@@ -263,6 +294,10 @@ struct TexelResults {
     bundles: Option<Vec<[f64; 4]>>,
     /// Direct E/π when the direct pass ran.
     direct: Option<Vec<[f32; 4]>>,
+    /// Directional maps: per basis function (Y00, Y1 along x, y, z) the bundles' sums
+    /// (rgb; their counts are `bundles`') and the direct pass's finished part.
+    directional_bundles: Option<[Vec<[f64; 4]>; 4]>,
+    directional_direct: Option<[Vec<[f32; 4]>; 4]>,
 }
 
 impl TexelResults {
@@ -281,6 +316,39 @@ impl TexelResults {
                     direct: self.direct.as_ref().map(|d| &d[range]),
                 };
                 post::finish(lm.width, lm.height, results, mask)
+            })
+            .collect()
+    }
+
+    /// The finished directional maps, one per `scene.lightmaps` entry.
+    fn finish_directional(
+        &self,
+        scene: &Scene,
+        coverage: &[Vec<bool>],
+    ) -> Vec<directional::DirectionalMap> {
+        let mut offset = 0usize;
+        scene
+            .lightmaps
+            .iter()
+            .zip(coverage)
+            .map(|(lm, mask)| {
+                let range = offset..offset + lm.texel_count();
+                offset = range.end;
+                let sums = directional::DirectionalSums {
+                    bundles: self
+                        .directional_bundles
+                        .as_ref()
+                        .zip(self.bundles.as_ref())
+                        .map(|(basis, irradiance)| directional::BundleSums {
+                            basis: std::array::from_fn(|k| &basis[k][range.clone()]),
+                            irradiance: &irradiance[range.clone()],
+                        }),
+                    direct: self
+                        .directional_direct
+                        .as_ref()
+                        .map(|d| std::array::from_fn(|k| &d[k][range.clone()])),
+                };
+                directional::finish(lm.width, lm.height, sums, mask)
             })
             .collect()
     }
@@ -386,6 +454,8 @@ impl BakeStats {
 pub struct BakeOutput {
     /// One per light map of the scene, in its order: RGB = E/π, A = 1 on covered texels.
     pub lightmaps: Vec<Image>,
+    /// With `--directional sh-l1`, one per light map: its L1 spherical harmonics.
+    pub directional: Option<Vec<directional::DirectionalMap>>,
     pub plan: BakePlan,
     pub stats: BakeStats,
 }

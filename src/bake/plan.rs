@@ -6,7 +6,7 @@
 use anyhow::{bail, Result};
 
 use super::lights;
-use super::settings::BakeSettings;
+use super::settings::{BakeSettings, Directional};
 use super::windows::{self, WindowPlan};
 use crate::scene::{lightmap, tessellation};
 use crate::scene::{AlphaMode, LightKind, Scene};
@@ -34,6 +34,8 @@ pub enum Pass {
     Cutouts,
     /// Lookups on a grid of cells finer than the light maps' texels (`detail.rs`).
     LookupCells,
+    /// L1 spherical harmonics of incident radiance per texel (`directional.rs`).
+    Directional,
 }
 
 impl Pass {
@@ -50,6 +52,7 @@ impl Pass {
             Self::FocusWindows => "focus windows (bundle pixels follow the texel size)",
             Self::Cutouts => "alpha cut-outs (alphaMode MASK)",
             Self::LookupCells => "lookup cells finer than texels",
+            Self::Directional => "directional light maps (L1 spherical harmonics)",
         }
     }
 }
@@ -184,6 +187,7 @@ impl BakePlan {
             .and_then(|masks| border_share(scene, masks));
         let (lookup_detail, cells) = lookup_cells_pass(scene, settings, chart_border_share);
         passes.push(cells);
+        passes.push(directional_pass(scene, settings));
         Self {
             passes,
             sampled_materials,
@@ -334,6 +338,24 @@ fn lookup_cells_pass(
             why,
         },
     )
+}
+
+/// Directional maps run when asked for and there are texels to light.
+fn directional_pass(scene: &Scene, settings: &BakeSettings) -> PlannedPass {
+    let asked = settings.directional == Directional::ShL1;
+    let (runs, why) = match (asked, scene.lightmaps.is_empty()) {
+        (false, _) => (false, "not asked for (--directional sh-l1)".to_string()),
+        (true, true) => (false, "asked for, but no surface has a light map".to_string()),
+        (true, false) => (
+            true,
+            "asked for (--directional sh-l1): each map's <name>.sh.exr holds incident radiance's L1 spherical harmonics, from the same directions and light samples".to_string(),
+        ),
+    };
+    PlannedPass {
+        pass: Pass::Directional,
+        runs,
+        why,
+    }
 }
 
 /// The share of covered texels with an uncovered texel among their eight neighbours, over

@@ -22,17 +22,19 @@ pub struct GpuBake {
 
 impl GpuBake {
     /// Uploads `scene` (`sampled[m]`: the direct pass samples material m's emission), creates
-    /// and binds the per-texel buffers and clears them.
+    /// and binds the per-texel buffers (with directional sums when `directional`) and clears
+    /// them.
     pub fn new(
         ctx: &Arc<Context>,
         scene: &Scene,
         gbuffer: &TexelGbuffer,
         sampled: &[bool],
+        directional: bool,
     ) -> Result<Self> {
         let mut gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
         let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
         let access = gpu_scene.texel_binder.access;
-        let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer, access)?;
+        let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer, access, directional)?;
         gpu_scene.bind(&layout)?;
         texels.bind(&layout, &mut gpu_scene.texel_binder)?;
         let mut commands = Commands::new(ctx, "bake")?;

@@ -66,6 +66,19 @@ pub struct BakeSettings {
     /// [`ResolveScope::for_bake`]. The results are the same bit for bit either way; tests and
     /// benchmarks pin it to compare.
     pub resolve_scope: Option<ResolveScope>,
+    /// Directional light maps beside the irradiance maps (`--directional`).
+    pub directional: Directional,
+}
+
+/// What a bake writes beside each irradiance map (E/π).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Directional {
+    /// Irradiance maps only.
+    #[default]
+    Off,
+    /// Per texel the L1 spherical-harmonic projection of incident radiance, RGB × 4
+    /// coefficients (`super::directional`).
+    ShL1,
 }
 
 impl Default for BakeSettings {
@@ -92,6 +105,7 @@ impl Default for BakeSettings {
             time_budget: None,
             trace_texels: Vec::new(),
             resolve_scope: None,
+            directional: Directional::Off,
         }
     }
 }

@@ -80,6 +80,9 @@ pub struct TexelBuffers {
     pub touched: Buffer,
     position: Buffer,
     normal: Buffer,
+    /// Directional sums per basis function (Y00, Y1 along x, y, z; `BINDING_SH_*`), or
+    /// one-entry dummies when the bake makes no directional maps.
+    directional: [Buffer; 4],
     /// Per texel: covered by the light maps' charts (the G-buffer's coverage).
     pub covered: Vec<bool>,
 }
@@ -92,11 +95,14 @@ impl TexelBuffers {
         texels: u32,
         gbuffer: &TexelGbuffer,
         access: TexelAccess,
+        directional: bool,
     ) -> Result<Self> {
-        let storage = |name: &str| {
-            let desc = access.buffer(BufferDesc::storage(texels as u64 * 16));
+        let sized = |name: &str, texels: u64| {
+            let desc = access.buffer(BufferDesc::storage(texels * 16));
             Buffer::new(ctx, name, desc)
         };
+        let storage = |name: &str| sized(name, u64::from(texels));
+        let sh_texels = if directional { u64::from(texels) } else { 1 };
         let upload = |name: &str, data: &[[f32; 4]]| {
             let desc = access.buffer(BufferDesc::upload(0, UploadUsage::Storage));
             Buffer::with_bytes(ctx, name, desc, bytemuck::cast_slice(data))
@@ -116,6 +122,12 @@ impl TexelBuffers {
                     4 * (u64::from(shared::TOUCHED_HEADER_WORDS) + u64::from(texels)),
                 )),
             )?,
+            directional: [
+                sized("directional sums (Y00)", sh_texels)?,
+                sized("directional sums (Y1, x)", sh_texels)?,
+                sized("directional sums (Y1, y)", sh_texels)?,
+                sized("directional sums (Y1, z)", sh_texels)?,
+            ],
             position: upload("texel positions", &gbuffer.positions)?,
             normal: upload("texel normals", &gbuffer.normals)?,
             covered: (0..gbuffer.normals.len())
@@ -137,6 +149,10 @@ impl TexelBuffers {
             (shared::BINDING_TOUCHED, &self.touched),
             (shared::BINDING_TEXEL_POSITION, &self.position),
             (shared::BINDING_TEXEL_NORMAL, &self.normal),
+            (shared::BINDING_SH_L00, &self.directional[0]),
+            (shared::BINDING_SH_L1X, &self.directional[1]),
+            (shared::BINDING_SH_L1Y, &self.directional[2]),
+            (shared::BINDING_SH_L1Z, &self.directional[3]),
         ] {
             binder.bind(layout, binding, buffer)?;
         }
@@ -155,16 +171,47 @@ impl TexelBuffers {
             &self.accum_compensation,
             &self.accum_half,
             &self.direct,
-        ] {
+        ]
+        .into_iter()
+        .chain(&self.directional)
+        {
             commands.fill(b, 0);
         }
         commands.submit_and_wait()
     }
 
+    /// Clears the directional sums (after the direct pass's were read, before the bundles
+    /// add theirs; or when what they held turns out to be burn-in).
+    pub fn clear_directional(&self, commands: &mut Commands) -> Result<()> {
+        commands.begin()?;
+        for b in &self.directional {
+            commands.fill(b, 0);
+        }
+        commands.submit_and_wait()
+    }
+
+    /// The directional sums per basis function (Y00, Y1 along x, y, z), per texel rgb.
+    pub fn directional_sums(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+    ) -> Result<[Vec<[f32; 4]>; 4]> {
+        let [a, b, c, d] = &self.directional;
+        Ok([
+            read_back(ctx, commands, a)?,
+            read_back(ctx, commands, b)?,
+            read_back(ctx, commands, c)?,
+            read_back(ctx, commands, d)?,
+        ])
+    }
+
     /// Clears the output accumulators (when what they held turns out to be burn-in).
     pub fn clear_accumulation(&self, commands: &mut Commands) -> Result<()> {
         commands.begin()?;
-        for b in [&self.accum_sum, &self.accum_compensation, &self.accum_half] {
+        for b in [&self.accum_sum, &self.accum_compensation, &self.accum_half]
+            .into_iter()
+            .chain(&self.directional)
+        {
             commands.fill(b, 0);
         }
         commands.submit_and_wait()

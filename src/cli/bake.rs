@@ -14,7 +14,9 @@ use super::{
 };
 use bundlebake::bake::plan::CELLS_FROM_BORDER_SHARE;
 use bundlebake::bake::resolution::{self, ResolutionChoice};
-use bundlebake::bake::{interrupt, manifest, BakePlan, BakeSettings, Pass, Sampler};
+use bundlebake::bake::{
+    directional, interrupt, manifest, BakePlan, BakeSettings, Directional, Pass, Sampler,
+};
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
 use bundlebake::scene::Scene;
@@ -36,6 +38,13 @@ impl From<Sampler> for SamplerArg {
             Sampler::Random => Self::Random,
         }
     }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DirectionalArg {
+    Off,
+    /// L1 spherical harmonics of incident radiance, <lightmap>.sh.exr.
+    ShL1,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -91,6 +100,9 @@ pub struct BakeArgs {
     /// Lookup cells per light-map texel side (1-4): the bake keeps its lookups on a grid this much finer than the light maps and adds the cells back into texels, so light leaks less into gaps and corners narrower than a texel (costs memory and resolve time, not fragments) [default: 2 where a quarter or more of the texels lie on chart borders and a cell still gets a fragment a direction, else 1; the plan says which]
     #[arg(long)]
     lookup_detail: Option<u32>,
+    /// Directional light maps beside the irradiance maps: sh-l1 writes <lightmap>.sh.exr, per texel the L1 spherical harmonics of incident radiance (layers L0, L1x, L1y, L1z, RGB each, world axes; README, "Directional light maps"), from the same directions and light samples
+    #[arg(long, value_enum, default_value_t = DirectionalArg::Off)]
+    directional: DirectionalArg,
     /// Directions before output accumulation starts (default: from the largest albedo).
     #[arg(long)]
     burn_in: Option<u32>,
@@ -180,6 +192,10 @@ impl BakeArgs {
             env_offset: self.env_offset,
             target_error: self.target_error,
             time_budget: self.time_budget,
+            directional: match self.directional {
+                DirectionalArg::Off => Directional::Off,
+                DirectionalArg::ShL1 => Directional::ShL1,
+            },
             ..defaults()
         };
         (settings, chosen)
@@ -260,6 +276,16 @@ fn write_outputs(
         staging.write(&format!("{}.exr", desc.name), |p| io::write_exr(p, image))?;
         staging.write(&format!("{}.png", desc.name), |p| {
             io::write_preview_png(p, image, run.preview_exposure)
+        })?;
+    }
+    for (desc, map) in scene
+        .lightmaps
+        .iter()
+        .zip(output.directional.iter().flatten())
+    {
+        stop_if_interrupted(out_dir)?;
+        staging.write(&manifest::directional_file(&desc.name), |p| {
+            io::write_exr_layers(p, &directional::BASIS, &map.coefficients)
         })?;
     }
     // The .bin before the .gltf that refers to it, the manifest last.

@@ -64,6 +64,10 @@ const SLOTS: [(u32, u32); shared::TEXEL_SLOT_COUNT as usize] = [
         shared::BINDING_LIGHTMAP_TEXELS,
         shared::TEXEL_SLOT_LIGHTMAP_TEXELS,
     ),
+    (shared::BINDING_SH_L00, shared::TEXEL_SLOT_SH_L00),
+    (shared::BINDING_SH_L1X, shared::TEXEL_SLOT_SH_L1X),
+    (shared::BINDING_SH_L1Y, shared::TEXEL_SLOT_SH_L1Y),
+    (shared::BINDING_SH_L1Z, shared::TEXEL_SLOT_SH_L1Z),
 ];
 
 /// How the passes of one scene on the GPU read its per-texel buffers.

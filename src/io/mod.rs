@@ -61,6 +61,87 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<()> {
     })
 }
 
+/// Writes several RGBA images of one size as one EXR: each image's RGB as layer channels
+/// `<name>.R`, `<name>.G`, `<name>.B` (names from `layers`), and the first image's alpha as
+/// `A` (the coverage all of them share). Blocks in increasing order, like [`write_exr`].
+pub fn write_exr_layers(path: &Path, layers: &[&str], images: &[self::Image]) -> Result<()> {
+    use exr::prelude::*;
+    let Some(first) = images.first() else {
+        anyhow::bail!("no images to write to '{}'", path.display());
+    };
+    let (w, h) = (first.width as usize, first.height as usize);
+    anyhow::ensure!(
+        layers.len() == images.len()
+            && images
+                .iter()
+                .all(|i| (i.width, i.height) == (first.width, first.height)),
+        "'{}': {} layer names for {} images of one size",
+        path.display(),
+        layers.len(),
+        images.len()
+    );
+    let channel = |image: &self::Image, k: usize| -> Vec<f32> {
+        image.rgba.chunks_exact(4).map(|t| t[k]).collect()
+    };
+    let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+    list.push(AnyChannel::new("A", FlatSamples::F32(channel(first, 3))));
+    for (name, image) in layers.iter().zip(images) {
+        for (k, c) in ["R", "G", "B"].iter().enumerate() {
+            let full = format!("{name}.{c}");
+            list.push(AnyChannel::new(
+                full.as_str(),
+                FlatSamples::F32(channel(image, k)),
+            ));
+        }
+    }
+    let encoding = Encoding {
+        line_order: LineOrder::Increasing,
+        ..Encoding::FAST_LOSSLESS
+    };
+    write_atomically(path, |tmp| {
+        let layer = Layer::new(
+            (w, h),
+            LayerAttributes::default(),
+            encoding,
+            AnyChannels::sort(list),
+        );
+        Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .with_context(|| format!("writing EXR '{}'", tmp.display()))
+    })
+}
+
+/// The channels of an EXR's first layer, by name.
+pub struct ExrChannels {
+    pub width: u32,
+    pub height: u32,
+    /// Name and samples, rows top first.
+    pub channels: Vec<(String, Vec<f32>)>,
+}
+
+/// Reads the channels of an EXR by name (for tests and tools).
+pub fn read_exr_channels(path: &Path) -> Result<ExrChannels> {
+    use exr::prelude::*;
+    let image = read_all_flat_layers_from_file(path)
+        .with_context(|| format!("reading EXR '{}'", path.display()))?;
+    let layer = image
+        .layer_data
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("'{}' has no layer", path.display()))?;
+    let channels = layer
+        .channel_data
+        .list
+        .iter()
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect()))
+        .collect();
+    Ok(ExrChannels {
+        width: layer.size.width() as u32,
+        height: layer.size.height() as u32,
+        channels,
+    })
+}
+
 /// Reads an RGBA EXR back (for tests and tools): (width, height, rgba).
 pub fn read_exr(path: &Path) -> Result<Image> {
     use exr::prelude::*;

@@ -1,0 +1,284 @@
+//! Directional light maps (`--directional sh-l1`): the L1 spherical-harmonic projection of
+//! incident radiance per texel (`bake::directional`), against analytic projections and
+//! quadrature of the environment map, and its reconstruction against the irradiance map.
+
+mod common;
+
+use bundlebake::bake::directional::{irradiance_over_pi, BASIS};
+use bundlebake::bake::{BakeOutput, BakeSettings, Directional, Pass};
+use bundlebake::scene::builder::{
+    chart_quads, look_at_rotation, LightDesc, MaterialDesc, NodeDesc, SceneBuilder,
+};
+use bundlebake::scene::environment::EnvironmentMap;
+use bundlebake::scene::library::{self, GUTTER_TEXELS};
+use glam::Vec3;
+
+const Y00: f64 = 0.282_094_791_773_878_1;
+const Y1: f64 = 0.488_602_511_902_919_9;
+
+fn directional(directions: u32, bundle_res: u32) -> BakeSettings {
+    BakeSettings {
+        directional: Directional::ShL1,
+        ..common::small(directions, bundle_res)
+    }
+}
+
+/// The red channel's mean over the covered texels of the first map: per basis function
+/// ([`BASIS`] order), then of the irradiance map.
+fn plane_means(out: &BakeOutput) -> ([f64; 4], f64) {
+    let maps = &out.directional.as_ref().expect("no directional maps")[0];
+    let mean = |image: &bundlebake::io::Image| {
+        let covered: Vec<f64> = image
+            .rgba
+            .chunks_exact(4)
+            .filter(|t| t[3] > 0.0)
+            .map(|t| f64::from(t[0]))
+            .collect();
+        covered.iter().sum::<f64>() / covered.len() as f64
+    };
+    (
+        std::array::from_fn(|k| mean(&maps.coefficients[k])),
+        mean(&out.lightmaps[0]),
+    )
+}
+
+/// `∫ L(ω) Y(ω) dω` over the upper hemisphere of `map` for Y00 and Y1 along x, y, z, by
+/// midpoint quadrature in (cos θ, φ) of the map's own (bilinear) lookup: an answer
+/// independent of the bake's direction sampling.
+fn hemisphere_projection(map: &EnvironmentMap) -> [f64; 4] {
+    let n = 1000;
+    let mut sums = [0.0f64; 4];
+    for i in 0..n {
+        for j in 0..n {
+            let y = (i as f64 + 0.5) / n as f64; // uniform in cos θ: dω = 2π/n² each
+            let r = (1.0 - y * y).sqrt();
+            let phi = std::f64::consts::TAU * (j as f64 + 0.5) / n as f64;
+            let d = Vec3::new((r * phi.cos()) as f32, y as f32, (r * phi.sin()) as f32);
+            let l = f64::from(map.radiance(d).x);
+            let basis = [
+                Y00,
+                Y1 * f64::from(d.x),
+                Y1 * f64::from(d.y),
+                Y1 * f64::from(d.z),
+            ];
+            for k in 0..4 {
+                sums[k] += l * basis[k];
+            }
+        }
+    }
+    sums.map(|s| s * std::f64::consts::TAU / (n * n) as f64)
+}
+
+/// A plane under a sky whose upper half is 1.5 towards +x and 0.5 towards -x: every
+/// coefficient within 1 % of the quadrature (the ones that vanish within 1 % of L0), and the
+/// coefficients give back the irradiance map's E/π at the plane's normal within 1 %.
+/// Analytically c0 = π·Y00·(1.5 + 0.5), c1x = Y1·(1.5 − 0.5)·π/2, c1y = Y1·(1.5 + 0.5)·π/2.
+#[test]
+fn a_plane_under_a_sky_split_into_a_bright_and_a_dark_half() {
+    let scene =
+        common::scene_with_map(library::open_sky(32), "split_sky", (256, 128), |d| {
+            match (d.y > 0.0, d.x > 0.0) {
+                (false, _) => 0.0,
+                (true, true) => 1.5,
+                (true, false) => 0.5,
+            }
+        });
+    let expected = hemisphere_projection(scene.environment_map.as_ref().unwrap());
+    let pi = std::f64::consts::PI;
+    let analytic = [pi * Y00 * 2.0, Y1 * pi / 2.0, Y1 * pi, 0.0];
+    for k in 0..4 {
+        assert!(
+            (expected[k] - analytic[k]).abs() < 0.005 * analytic[0],
+            "quadrature {expected:?} against analytic {analytic:?}"
+        );
+    }
+    // One lookup cell per texel, and 2 × 2 (the cells' sums are added back per texel).
+    for detail in [1, 2] {
+        let settings = BakeSettings {
+            lookup_detail: Some(detail),
+            ..directional(2048, 128)
+        };
+        let out = common::bake_checked(&scene, &settings);
+        assert!(out.plan.runs(Pass::Directional));
+        assert_eq!(out.plan.lookup_detail, detail);
+        check_split_sky(&out, &expected);
+    }
+}
+
+fn check_split_sky(out: &BakeOutput, expected: &[f64; 4]) {
+    let (got, irradiance) = plane_means(out);
+    eprintln!("split sky: coefficients {got:?}, quadrature {expected:?}; E/pi {irradiance:.5}");
+    for k in 0..4 {
+        let scale = if expected[k].abs() > 0.1 {
+            expected[k].abs()
+        } else {
+            expected[0]
+        };
+        assert!(
+            (got[k] - expected[k]).abs() < 0.01 * scale,
+            "{}: {} against {}",
+            BASIS[k],
+            got[k],
+            expected[k]
+        );
+    }
+    let coefficients = got.map(|c| [c as f32; 3]);
+    let at_normal = f64::from(irradiance_over_pi(coefficients, [0.0, 1.0, 0.0])[0]);
+    assert!(
+        (at_normal - irradiance).abs() < 0.01 * irradiance,
+        "reconstructed E/pi {at_normal} against the map's {irradiance}"
+    );
+}
+
+/// A plane lit by one directional light of 2 lux from 60° elevation, under a black sky:
+/// c0 = E·Y00 and c1 = E·Y1·s (s towards the light) within 1 %, from the direct pass's light
+/// samples; and E/π = E·sin 60°/π in the irradiance map.
+#[test]
+fn a_plane_under_one_directional_light() {
+    let lux = 2.0f32;
+    let mut s = SceneBuilder::new();
+    let grey = s.material(MaterialDesc::diffuse("grey", [0.5; 3]));
+    let plane = library::horizontal_square(1.0, 0.0, Vec3::Y);
+    let g = chart_quads(&[vec![plane]], 32, GUTTER_TEXELS).unwrap();
+    let mesh = s.mesh(g[0].to_mesh("plane", grey));
+    s.node(NodeDesc::new("plane", Some(mesh)).with_lightmap("sun", 32));
+    let elevation = 60f32.to_radians();
+    let azimuth = 30f32.to_radians();
+    let towards_light = Vec3::new(
+        elevation.cos() * azimuth.cos(),
+        elevation.sin(),
+        elevation.cos() * azimuth.sin(),
+    );
+    let at = Vec3::new(0.0, 3.0, 0.0);
+    s.light(
+        LightDesc::directional("sun", [1.0; 3], lux),
+        NodeDesc {
+            translation: at.to_array(),
+            rotation: look_at_rotation(at, at - towards_light, Vec3::Z),
+            ..NodeDesc::new("sun", None)
+        },
+    );
+    let scene = common::scene(&s, "directional_sun");
+    let out = common::bake_checked(&scene, &directional(8, 64));
+    assert!(out.plan.runs(Pass::Punctual));
+    let (got, irradiance) = plane_means(&out);
+    let e = f64::from(lux);
+    let expected = [
+        e * Y00,
+        e * Y1 * f64::from(towards_light.x),
+        e * Y1 * f64::from(towards_light.y),
+        e * Y1 * f64::from(towards_light.z),
+    ];
+    eprintln!(
+        "directional light: coefficients {got:?}, expected {expected:?}; E/pi {irradiance:.5}"
+    );
+    for k in 0..4 {
+        assert!(
+            (got[k] - expected[k]).abs() < 0.01 * expected[k].abs(),
+            "{}: {} against {}",
+            BASIS[k],
+            got[k],
+            expected[k]
+        );
+    }
+    let expected_irradiance = e * f64::from(elevation.sin()) / std::f64::consts::PI;
+    assert!((irradiance - expected_irradiance).abs() < 0.01 * expected_irradiance);
+}
+
+/// The files: `<map>.sh.exr` beside the irradiance map, its layers named in the manifest,
+/// and none without `--directional`.
+#[test]
+fn the_cli_writes_the_coefficients_beside_the_irradiance_map() {
+    let dir = common::temp_dir("directional_cli");
+    let scene = dir.path().join("open_sky.gltf");
+    library::open_sky(16).write_gltf(&scene).unwrap();
+    let bake = |out: &str, extra: &[&str]| {
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_bundlebake"))
+            .args(["bake", scene.to_str().unwrap(), "-o", out])
+            .args(["--directions", "64", "--bundle-res", "64"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+    };
+    let with = dir.path().join("with");
+    let without = dir.path().join("without");
+    bake(with.to_str().unwrap(), &["--directional", "sh-l1"]);
+    bake(without.to_str().unwrap(), &[]);
+    let file = bundlebake::io::read_exr_channels(&with.join("open_sky.sh.exr")).unwrap();
+    assert_eq!((file.width, file.height), (16, 16));
+    let mut names: Vec<&str> = file.channels.iter().map(|c| c.0.as_str()).collect();
+    names.sort_unstable();
+    let mut wanted = vec!["A".to_string()];
+    for b in BASIS {
+        for c in ["R", "G", "B"] {
+            wanted.push(format!("{b}.{c}"));
+        }
+    }
+    wanted.sort_unstable();
+    assert_eq!(names, wanted);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(with.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        manifest["lightmaps"][0]["directional"]["file"],
+        "open_sky.sh.exr"
+    );
+    assert!(!without.join("open_sky.sh.exr").exists());
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(without.join("manifest.json")).unwrap())
+            .unwrap();
+    assert!(manifest["lightmaps"][0].get("directional").is_none());
+}
+
+/// Inside a closed furnace (albedo 0.5, emission 1) radiance is 2 from every direction, so
+/// every texel's c0 = 2·2π·Y00 and c1 = 2·π·Y1 along its inward normal: the bounces, the
+/// burn-in and the emission all go through the directional sums. Means over the texels
+/// within 1 %, the tangential part within 1 % of c0, and the reconstruction at each texel's
+/// normal (exact for light from the whole hemisphere) equal to the irradiance map within 1 %
+/// on average.
+#[test]
+fn inside_a_furnace_every_texel_sees_uniform_radiance() {
+    let scene = common::scene(&library::furnace(0.5, 1.0, 16), "directional_furnace");
+    let out = common::bake_checked(&scene, &directional(1024, 128));
+    let gbuffer = bundlebake::scene::lightmap::texel_gbuffer(&scene);
+    let maps = &out.directional.as_ref().unwrap()[0];
+    let pi = std::f64::consts::PI;
+    let (mut c0, mut along, mut across, mut reconstruction, mut n) = (0.0, 0.0, 0.0, 0.0, 0);
+    for (i, normal) in gbuffer.normals.iter().enumerate() {
+        if !gbuffer.is_covered(i) {
+            continue;
+        }
+        let at = |k: usize| maps.coefficients[k].rgba[4 * i] as f64;
+        let c1 = Vec3::new(at(1) as f32, at(2) as f32, at(3) as f32);
+        let normal = Vec3::new(normal[0], normal[1], normal[2]);
+        c0 += at(0);
+        along += f64::from(c1.dot(normal));
+        across += f64::from((c1 - normal * c1.dot(normal)).length());
+        let coefficients = [0, 1, 2, 3].map(|k| [at(k) as f32; 3]);
+        let e = irradiance_over_pi(coefficients, normal.to_array())[0];
+        reconstruction += f64::from(e) / f64::from(out.lightmaps[0].rgba[4 * i]);
+        n += 1;
+    }
+    let n = f64::from(n);
+    let (c0, along, across, reconstruction) = (c0 / n, along / n, across / n, reconstruction / n);
+    eprintln!("furnace: c0 {c0:.4}, c1 along the normal {along:.4}, across {across:.4}, reconstruction / map {reconstruction:.4}");
+    let (c0_expected, along_expected) = (2.0 * 2.0 * pi * Y00, 2.0 * pi * Y1);
+    assert!(
+        (c0 - c0_expected).abs() < 0.01 * c0_expected,
+        "c0 {c0} against {c0_expected}"
+    );
+    assert!(
+        (along - along_expected).abs() < 0.01 * along_expected,
+        "c1 along the normal {along} against {along_expected}"
+    );
+    assert!(across < 0.01 * c0_expected, "c1 across the normal {across}");
+    assert!(
+        (reconstruction - 1.0).abs() < 0.01,
+        "reconstruction / map {reconstruction}"
+    );
+}
