@@ -484,7 +484,7 @@ mod tests {
             environment_map: None,
             lights: Vec::new(),
             height_maps: Vec::new(),
-            textures: Vec::new(),
+            textures: Vec::new().into(),
             cameras: Vec::new(),
             bounds,
             expected: None,
@@ -548,13 +548,14 @@ mod tests {
         scene.instances[0].uv0 = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
             .map(glam::Vec2::from)
             .to_vec();
-        scene.textures.push(TextureImage {
+        scene.textures = vec![TextureImage {
             name: "emission".into(),
             width,
             height,
             texels,
             alpha: Vec::new(),
-        });
+        }]
+        .into();
         scene.materials[0].emissive_texture = Some(TextureRef {
             image: 0,
             tex_coord: 0,

@@ -59,7 +59,7 @@ pub(super) struct Tracer<'a> {
     pub(super) max_bounces: u32,
     pub(super) lighting: &'a Lighting<'a>,
     /// The scene's colour images (what [`Material`]'s textures index).
-    pub(super) textures: Vec<TextureImage>,
+    pub(super) textures: std::sync::Arc<[TextureImage]>,
 }
 
 impl<'a> Tracer<'a> {

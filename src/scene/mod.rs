@@ -19,6 +19,7 @@ pub mod texture;
 pub mod unwrap;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
@@ -293,8 +294,10 @@ pub struct Scene {
     pub lights: Vec<PunctualLight>,
     /// Height maps that tessellated materials displace by.
     pub height_maps: Vec<HeightMap>,
-    /// Colour images that materials' textures read ([`TextureRef::image`]), linear.
-    pub textures: Vec<TextureImage>,
+    /// Colour images that materials' textures read ([`TextureRef::image`]), linear. Shared:
+    /// copies of the scene with other light-map sizes (lookup cells, `bake::detail`) or for
+    /// the CPU reference do not copy the images.
+    pub textures: Arc<[TextureImage]>,
     /// Perspective cameras of the glTF (for the preview renderer).
     pub cameras: Vec<Camera>,
     pub bounds: Aabb,

@@ -468,7 +468,7 @@ mod tests {
             environment_map: None,
             lights: Vec::new(),
             height_maps: Vec::new(),
-            textures: vec![image(4, 4, &values)],
+            textures: vec![image(4, 4, &values)].into(),
             cameras: Vec::new(),
             bounds: Aabb::empty(),
             expected: None,

@@ -444,7 +444,7 @@ pub fn scene_hash(scene: &Scene) -> u64 {
             h.bytes(format!("{:?}", (m.base_color_texture, m.emissive_texture)).as_bytes());
         }
     }
-    for t in &scene.textures {
+    for t in scene.textures.iter() {
         h.u64(((t.width as u64) << 32) | t.height as u64);
         h.f32s(t.texels.iter().flat_map(|c| c.to_array()));
     }

@@ -140,7 +140,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         environment_map,
         lights,
         height_maps,
-        textures,
+        textures: textures.into(),
         cameras,
         bounds,
         expected,
