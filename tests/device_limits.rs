@@ -10,7 +10,7 @@ mod common;
 use std::sync::Arc;
 
 use bundlebake::bake::resolve::ResolveScope;
-use bundlebake::bake::{bake, BakeOutput, BakeSettings};
+use bundlebake::bake::{bake, BakeOutput, BakeSettings, Directional};
 use bundlebake::gpu::TexelAccess;
 use bundlebake::render::{self, View};
 use bundlebake::scene::{library, Scene};
@@ -43,7 +43,19 @@ fn bake_on(ctx: &Arc<Context>, scene: &Scene, settings: &BakeSettings) -> BakeOu
 /// much, rather than printing them.
 fn same_maps(a: &BakeOutput, b: &BakeOutput) {
     assert_eq!(a.lightmaps.len(), b.lightmaps.len());
-    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
+    let directional = |out: &BakeOutput| -> Vec<bundlebake::io::Image> {
+        (out.directional.iter().flatten())
+            .flat_map(|m| m.coefficients.iter().cloned())
+            .collect()
+    };
+    let (da, db) = (directional(a), directional(b));
+    assert_eq!(da.len(), db.len());
+    for (x, y) in a
+        .lightmaps
+        .iter()
+        .zip(&b.lightmaps)
+        .chain(da.iter().zip(&db))
+    {
         let differing: Vec<(usize, f32)> = (x.rgba.iter().zip(&y.rgba).enumerate())
             .filter(|(_, (p, q))| p.to_bits() != q.to_bits())
             .map(|(i, (p, q))| (i, (p - q).abs() / p.abs().max(1e-30)))
@@ -63,8 +75,8 @@ fn same_maps(a: &BakeOutput, b: &BakeOutput) {
 /// range stops one byte short of that and whose dispatches hold 7 workgroups a row: its
 /// per-texel buffers are read by address, every dispatch (exchange, resolve, direct light)
 /// is split into rows, and the touched-texel resolve takes several texels an invocation.
-/// Both resolve scopes, the direct pass, overflowing lists and the preview agree bit for bit
-/// with the uncapped device.
+/// Both resolve scopes, the direct pass, overflowing lists, directional maps (their sums are
+/// per-texel buffers too) and the preview agree bit for bit with the uncapped device.
 #[test]
 fn a_bake_past_one_storage_range_and_one_row_of_workgroups_is_bit_identical() {
     let scene = common::scene(&library::cornell_box(), "device_limits");
@@ -93,6 +105,7 @@ fn a_bake_past_one_storage_range_and_one_row_of_workgroups_is_bit_identical() {
     for scope in [ResolveScope::EveryTexel, ResolveScope::TouchedTexels] {
         let settings = BakeSettings {
             resolve_scope: Some(scope),
+            directional: Directional::ShL1,
             ..base.clone()
         };
         let a = bake_on(&full, &scene, &settings);
