@@ -119,6 +119,7 @@ fn a_bake_past_one_storage_range_and_one_row_of_workgroups_is_bit_identical() {
             b.stats.direct.lights > 0,
             "the Cornell box runs no direct pass"
         );
+        assert!(b.directional.is_some(), "no directional maps");
         assert_eq!(a.stats.burn_in, b.stats.burn_in);
         same_maps(&a, &b);
 
