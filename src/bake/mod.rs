@@ -303,21 +303,13 @@ struct TexelResults {
 impl TexelResults {
     /// The finished light maps, one per `scene.lightmaps` entry (`coverage`: their masks).
     fn finish(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Vec<post::Finished> {
-        let mut offset = 0usize;
-        scene
-            .lightmaps
-            .iter()
-            .zip(coverage)
-            .map(|(lm, mask)| {
-                let range = offset..offset + lm.texel_count();
-                offset = range.end;
-                let results = post::TexelResults {
-                    bundles: self.bundles.as_ref().map(|b| &b[range.clone()]),
-                    direct: self.direct.as_ref().map(|d| &d[range]),
-                };
-                post::finish(lm.width, lm.height, results, mask)
-            })
-            .collect()
+        per_map(scene, coverage, |lm, mask, range| {
+            let results = post::TexelResults {
+                bundles: self.bundles.as_ref().map(|b| &b[range.clone()]),
+                direct: self.direct.as_ref().map(|d| &d[range]),
+            };
+            post::finish(lm.width, lm.height, results, mask)
+        })
     }
 
     /// The finished directional maps, one per `scene.lightmaps` entry.
@@ -326,32 +318,43 @@ impl TexelResults {
         scene: &Scene,
         coverage: &[Vec<bool>],
     ) -> Vec<directional::DirectionalMap> {
-        let mut offset = 0usize;
-        scene
-            .lightmaps
-            .iter()
-            .zip(coverage)
-            .map(|(lm, mask)| {
-                let range = offset..offset + lm.texel_count();
-                offset = range.end;
-                let sums = directional::DirectionalSums {
-                    bundles: self
-                        .directional_bundles
-                        .as_ref()
-                        .zip(self.bundles.as_ref())
-                        .map(|(basis, irradiance)| directional::BundleSums {
-                            basis: std::array::from_fn(|k| &basis[k][range.clone()]),
-                            irradiance: &irradiance[range.clone()],
-                        }),
-                    direct: self
-                        .directional_direct
-                        .as_ref()
-                        .map(|d| std::array::from_fn(|k| &d[k][range.clone()])),
-                };
-                directional::finish(lm.width, lm.height, sums, mask)
-            })
-            .collect()
+        per_map(scene, coverage, |lm, mask, range| {
+            let sums = directional::DirectionalSums {
+                bundles: self
+                    .directional_bundles
+                    .as_ref()
+                    .zip(self.bundles.as_ref())
+                    .map(|(basis, irradiance)| directional::BundleSums {
+                        basis: std::array::from_fn(|k| &basis[k][range.clone()]),
+                        irradiance: &irradiance[range.clone()],
+                    }),
+                direct: self
+                    .directional_direct
+                    .as_ref()
+                    .map(|d| std::array::from_fn(|k| &d[k][range.clone()])),
+            };
+            directional::finish(lm.width, lm.height, sums, mask)
+        })
     }
+}
+
+/// `finish` of each light map with its coverage mask and its range of the scene's texels.
+fn per_map<T>(
+    scene: &Scene,
+    coverage: &[Vec<bool>],
+    finish: impl Fn(&crate::scene::LightmapDesc, &[bool], std::ops::Range<usize>) -> T,
+) -> Vec<T> {
+    let mut offset = 0usize;
+    scene
+        .lightmaps
+        .iter()
+        .zip(coverage)
+        .map(|(lm, mask)| {
+            let range = offset..offset + lm.texel_count();
+            offset = range.end;
+            finish(lm, mask, range)
+        })
+        .collect()
 }
 
 /// Figures of one bake.
