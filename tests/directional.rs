@@ -185,8 +185,8 @@ fn a_plane_under_one_directional_light() {
     assert!((irradiance - expected_irradiance).abs() < 0.01 * expected_irradiance);
 }
 
-/// The files: `<map>.sh.exr` beside the irradiance map, its layers named in the manifest,
-/// and none without `--directional`.
+/// The files: `<map>.sh.exr` beside the irradiance map, its layers, the manifest and the
+/// baked glTF naming it, and none of that without `--directional`.
 #[test]
 fn the_cli_writes_the_coefficients_beside_the_irradiance_map() {
     let dir = common::temp_dir("directional_cli");
@@ -228,7 +228,20 @@ fn the_cli_writes_the_coefficients_beside_the_irradiance_map() {
         manifest["lightmaps"][0]["directional"]["file"],
         "open_sky.sh.exr"
     );
+    // The baked glTF names the file where it names the irradiance map.
+    let baked: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(with.join("open_sky.gltf")).unwrap())
+            .unwrap();
+    let node = &baked["nodes"][0]["extras"]["bundlebake"]["baked_lightmap"];
+    assert_eq!(node["file"], "open_sky.exr");
+    assert_eq!(node["directional"], "open_sky.sh.exr");
     assert!(!without.join("open_sky.sh.exr").exists());
+    let baked: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(without.join("open_sky.gltf")).unwrap())
+            .unwrap();
+    assert!(baked["nodes"][0]["extras"]["bundlebake"]["baked_lightmap"]
+        .get("directional")
+        .is_none());
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(without.join("manifest.json")).unwrap())
             .unwrap();

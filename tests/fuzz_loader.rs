@@ -401,7 +401,7 @@ fn run_case(n: u64, seeds: &[Seed], work: &Path, report: &mut Report) {
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         baked_lightmaps(&path)?;
-        load(&path, &options).and_then(|scene| baked_gltf(&scene, "baked").map(|_| ()))
+        load(&path, &options).and_then(|scene| baked_gltf(&scene, "baked", false).map(|_| ()))
     }));
     let took = start.elapsed();
     report.slowest = report.slowest.max((took, n));

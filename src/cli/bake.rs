@@ -209,7 +209,8 @@ impl BakeCommand {
         report_light_units(scene_path, &scene, &args.lighting)?;
         // Built before the GPU work, so input it cannot carry over fails early and writes nothing.
         let started = std::time::Instant::now();
-        let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path))?;
+        let directional = args.directional == DirectionalArg::ShL1;
+        let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path), directional)?;
         let baked_seconds = started.elapsed().as_secs_f64();
         let ctx = open_context(args.device.clone())?;
         let (settings, chosen) = args.settings(&scene);

@@ -15,7 +15,8 @@
 //!
 //! Schema, node `extras.bundlebake.baked_lightmap` ([`BAKED_LIGHTMAP`]):
 //! `{"name", "file" (EXR), "preview" (PNG), "texCoord": 1, "scale_offset": [sx, sy, ox, oy],
-//! "width", "height"}`; the light-map UV of a vertex is `TEXCOORD_1 * (sx, sy) + (ox, oy)`
+//! "width", "height"}`, and `"directional"` (the `<map>.sh.exr` of `--directional sh-l1`)
+//! when the bake writes one; the light-map UV of a vertex is `TEXCOORD_1 * (sx, sy) + (ox, oy)`
 //! (Unity's `lightmapScaleOffset`). bundlebake writes every node's UVs in its map's own
 //! space, so it is `[1, 1, 0, 0]`; engines that pack maps further change only it. The input
 //! keys stay (`lightmap`, the atlas name) or are set (`lightmap_res`, the map's size), so
@@ -81,7 +82,7 @@ pub fn stem_of(scene_path: &Path) -> String {
 /// The baked glTF of `scene` (loaded from `scene.source`), its files named `<stem>.gltf`
 /// and `<stem>.bin`. Everything is built in memory, so an input it cannot carry over is an
 /// error before any file is written.
-pub fn baked_gltf(scene: &Scene, stem: &str) -> Result<BakedGltf> {
+pub fn baked_gltf(scene: &Scene, stem: &str, directional: bool) -> Result<BakedGltf> {
     let path = &scene.source;
     let display = path.display();
     let bytes = std::fs::read(path).with_context(|| format!("reading '{display}'"))?;
@@ -107,7 +108,7 @@ pub fn baked_gltf(scene: &Scene, stem: &str) -> Result<BakedGltf> {
     if let Some(file) = copy_environment_map(&mut doc, base, stem, scene).with_context(what)? {
         files.push(file);
     }
-    node_extras(&mut doc, scene).with_context(what)?;
+    node_extras(&mut doc, scene, directional).with_context(what)?;
     let source = path.file_name().map(|n| n.to_string_lossy().into_owned());
     let root = json!({ "generator": GENERATOR, "manifest": MANIFEST, "source": source });
     merge_extras(&mut doc, BAKED_ROOT, root).with_context(what)?;
@@ -159,13 +160,13 @@ fn merge_extras(doc: &mut Value, key: &str, value: Value) -> Result<()> {
 
 /// Every node that bakes into a light map gets [`BAKED_LIGHTMAP`] and `lightmap_res`; nodes
 /// without one keep their extras as they were (so a re-bake leaves them out again).
-fn node_extras(doc: &mut Value, scene: &Scene) -> Result<()> {
+fn node_extras(doc: &mut Value, scene: &Scene, directional: bool) -> Result<()> {
     for instance in &scene.instances {
         let (Some(source), Some(map)) = (&instance.source, instance.lightmap) else {
             continue;
         };
         let lm = &scene.lightmaps[map];
-        let baked = json!({
+        let mut baked = json!({
             "name": lm.name,
             "file": format!("{}.exr", lm.name),
             "preview": format!("{}.png", lm.name),
@@ -174,6 +175,9 @@ fn node_extras(doc: &mut Value, scene: &Scene) -> Result<()> {
             "width": lm.width,
             "height": lm.height,
         });
+        if directional {
+            baked["directional"] = json!(format!("{}.sh.exr", lm.name));
+        }
         let node = doc
             .get_mut("nodes")
             .and_then(|n| n.get_mut(source.node))
