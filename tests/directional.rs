@@ -102,6 +102,53 @@ fn a_plane_under_a_sky_split_into_a_bright_and_a_dark_half() {
         assert!(out.plan.runs(Pass::Directional));
         assert_eq!(out.plan.lookup_detail, detail);
         check_split_sky(&out, &expected);
+        check_tilted_normals(&out, &expected, scene.environment_map.as_ref().unwrap());
+    }
+}
+
+/// E/π at unit normal `n` under `map` (light only from above the plane), by midpoint
+/// quadrature over the upper hemisphere: the CPU reference for a perturbed normal.
+fn irradiance_quadrature(map: &EnvironmentMap, n: Vec3) -> f64 {
+    let steps = 1000;
+    let mut sum = 0.0f64;
+    for i in 0..steps {
+        for j in 0..steps {
+            let y = (i as f64 + 0.5) / steps as f64;
+            let r = (1.0 - y * y).sqrt();
+            let phi = std::f64::consts::TAU * (j as f64 + 0.5) / steps as f64;
+            let d = Vec3::new((r * phi.cos()) as f32, y as f32, (r * phi.sin()) as f32);
+            let cos = f64::from(n.dot(d)).max(0.0);
+            sum += f64::from(map.radiance(d).x) * cos;
+        }
+    }
+    sum * std::f64::consts::TAU / (steps * steps) as f64 / std::f64::consts::PI
+}
+
+/// What normal mapping reads: E/π for normals tilted 30° towards ±x and ±z, reconstructed
+/// from the baked coefficients, within 1 % of the same reconstruction from the quadrature's
+/// coefficients (the bake's part), and within the L1 band's own error plus 1 % of the
+/// quadrature of the irradiance itself (printed: that error is the representation's).
+fn check_tilted_normals(out: &BakeOutput, expected: &[f64; 4], map: &EnvironmentMap) {
+    let (got, _) = plane_means(out);
+    let tilt = 30f32.to_radians();
+    for towards in [Vec3::X, -Vec3::X, Vec3::Z, -Vec3::Z] {
+        let n = (Vec3::Y * tilt.cos() + towards * tilt.sin()).normalize();
+        let baked = f64::from(irradiance_over_pi(got.map(|c| [c as f32; 3]), n.to_array())[0]);
+        let ideal = f64::from(irradiance_over_pi(expected.map(|c| [c as f32; 3]), n.to_array())[0]);
+        let truth = irradiance_quadrature(map, n);
+        let band_error = (ideal - truth).abs() / truth;
+        eprintln!(
+            "normal tilted towards {towards}: baked L1 {baked:.4}, quadrature's L1 {ideal:.4}, true E/pi {truth:.4} (L1's own error {:.2} %)",
+            100.0 * band_error
+        );
+        assert!(
+            (baked - ideal).abs() < 0.01 * ideal,
+            "baked {baked} against {ideal}"
+        );
+        assert!(
+            (baked - truth).abs() < (band_error + 0.01) * truth,
+            "baked {baked} against the true {truth}"
+        );
     }
 }
 
