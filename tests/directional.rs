@@ -342,3 +342,130 @@ fn inside_a_furnace_every_texel_sees_uniform_radiance() {
         "reconstruction / map {reconstruction}"
     );
 }
+
+/// The preview with a glTF `normalTexture`: a plane under the split sky whose normal map is
+/// flat over u < 1/2 and tilted 30° towards +u (world +x, the bright half) over u > 1/2.
+/// Rendered from above with the directional maps, the flat half reads albedo × the light
+/// map within 1 %; the tilted half reads albedo × the light map × the L1 reconstruction's
+/// ratio between the tilted and the geometric normal, from the quadrature's coefficients,
+/// within 1.5 % (the shading: tangent frame, decoding, lookup); that is 8 % under the true
+/// irradiance for the tilted normal, which the L1 band itself gives (printed). Without the
+/// directional maps the normal map changes nothing.
+#[test]
+fn the_preview_lights_a_normal_mapped_plane_with_the_directional_maps() {
+    use bundlebake::render::{self, View};
+    let mut s = SceneBuilder::new();
+    let side = 64u32;
+    let tilt = 30f32.to_radians();
+    let encode = |v: f32| (((v + 1.0) * 0.5) * 255.0).round() as u8;
+    let tilted = [encode(tilt.sin()), encode(0.0), encode(tilt.cos())];
+    let flat = [encode(0.0), encode(0.0), encode(1.0)];
+    let pixels: Vec<u8> = (0..side * side)
+        .flat_map(|i| if i % side < side / 2 { flat } else { tilted })
+        .collect();
+    let normal_map = s.rgb_texture(side, side, &pixels);
+    let material = s.material(MaterialDesc {
+        normal_texture: Some((normal_map, 1.0)),
+        ..MaterialDesc::diffuse("grey", [0.5; 3])
+    });
+    let plane = library::horizontal_square(1.0, 0.0, Vec3::Y);
+    let g = chart_quads(&[vec![plane]], 32, GUTTER_TEXELS).unwrap();
+    let mut mesh = g[0].to_mesh("plane", material);
+    // TEXCOORD_0 along the world axes: u with +x, v with +z.
+    mesh.uv0 = Some(
+        mesh.positions
+            .iter()
+            .map(|p| [p[0] + 0.5, p[2] + 0.5])
+            .collect(),
+    );
+    let mesh = s.mesh(mesh);
+    s.node(NodeDesc::new("plane", Some(mesh)).with_lightmap("plane", 32));
+    let scene = common::scene_with_map(s, "normal_mapped", (256, 128), |d| {
+        match (d.y > 0.0, d.x > 0.0) {
+            (false, _) => 0.0,
+            (true, true) => 1.5,
+            (true, false) => 0.5,
+        }
+    });
+    assert!(scene.materials[0].normal_texture.is_some());
+    let out = common::bake_checked(&scene, &directional(2048, 128));
+    let maps = out.directional.as_deref().unwrap();
+    let ctx = common::context();
+    let view = View {
+        eye: Vec3::new(0.0, 1.5, 0.0),
+        forward: -Vec3::Y,
+        up: -Vec3::Z,
+        yfov: 40f32.to_radians(),
+        znear: 0.05,
+    };
+    let size = [120u32, 120];
+    let with =
+        render::render_with_directional(&ctx, &scene, &out.lightmaps, Some(maps), &view, size)
+            .unwrap();
+    let without = render::render(&ctx, &scene, &out.lightmaps, &view, size).unwrap();
+    assert!(
+        ctx.validation_messages().is_empty(),
+        "{:?}",
+        ctx.validation_messages()
+    );
+
+    // Means over the plane's pixels a sixth of the width to either side of the middle.
+    let half_means = |picture: &bundlebake::io::Image| -> [f64; 2] {
+        let mut sums = [(0.0f64, 0usize); 2];
+        for y in size[1] / 4..3 * size[1] / 4 {
+            for x in 0..size[0] {
+                let side = if x < size[0] / 3 {
+                    0
+                } else if x >= 2 * size[0] / 3 {
+                    1
+                } else {
+                    continue;
+                };
+                let t = picture.texel(x, y);
+                if t[3] > 0.0 {
+                    sums[side].0 += f64::from(t[0]);
+                    sums[side].1 += 1;
+                }
+            }
+        }
+        sums.map(|(s, n)| {
+            assert!(n > 500, "only {n} plane pixels on one side");
+            s / n as f64
+        })
+    };
+    let (_, irradiance) = plane_means(&out);
+    let expected = hemisphere_projection(scene.environment_map.as_ref().unwrap());
+    let n = Vec3::new(tilt.sin(), tilt.cos(), 0.0);
+    let coefficients = expected.map(|c| [c as f32; 3]);
+    let ratio = f64::from(irradiance_over_pi(coefficients, n.to_array())[0])
+        / f64::from(irradiance_over_pi(coefficients, [0.0, 1.0, 0.0])[0]);
+    let truth = irradiance_quadrature(scene.environment_map.as_ref().unwrap(), n);
+    let [left, right] = half_means(&with);
+    let [plain_left, plain_right] = half_means(&without);
+    let (flat_expected, tilted_expected) = (0.5 * irradiance, 0.5 * irradiance * ratio);
+    eprintln!(
+        "normal-mapped preview: flat {left:.4} (expected {flat_expected:.4}), tilted {right:.4} (expected {tilted_expected:.4}, true {:.4}); without directional maps {plain_left:.4} / {plain_right:.4}",
+        0.5 * truth
+    );
+    // Which side of the picture is world +x depends on the view's handedness: the tilted
+    // half is whichever differs from the flat value.
+    let (flat_side, tilted_side) = if (left - flat_expected).abs() < (right - flat_expected).abs() {
+        (left, right)
+    } else {
+        (right, left)
+    };
+    assert!(
+        (flat_side - flat_expected).abs() < 0.01 * flat_expected,
+        "flat half {flat_side}"
+    );
+    assert!(
+        (tilted_side - tilted_expected).abs() < 0.015 * tilted_expected,
+        "tilted half {tilted_side} against {tilted_expected}"
+    );
+    for plain in [plain_left, plain_right] {
+        assert!(
+            (plain - flat_expected).abs() < 0.01 * flat_expected,
+            "without: {plain}"
+        );
+    }
+}

@@ -87,7 +87,11 @@
 #define BINDING_SH_L1X 27
 #define BINDING_SH_L1Y 28
 #define BINDING_SH_L1Z 29
-#define BINDING_COUNT 30
+// Normal textures (glTF normalTexture) for the preview: the cut-outs' layout
+// (CUTOUT_HEADER_WORDS a material, word 1 the texture's scale), then the images, rgb floats
+// as stored (2 rgb - 1 is the tangent-space normal). Read only for MATERIAL_NORMAL_MAP.
+#define BINDING_NORMAL_MAPS 30
+#define BINDING_COUNT 31
 #define TEXEL_SLOT_ESTIMATE 0
 #define TEXEL_SLOT_DIRECTION_LO 1
 #define TEXEL_SLOT_DIRECTION_HI 2
@@ -166,6 +170,7 @@
 #define MATERIAL_TEXTURED_ALBEDO 2u
 #define MATERIAL_TEXTURED_EMISSION 4u
 #define MATERIAL_CUTOUT 8u
+#define MATERIAL_NORMAL_MAP 16u
 // A cut-out's header (BINDING_CUTOUTS): flags, cutoff, factor alpha, first alpha word,
 // width, height, transform offset (2), scale (2), sin and cos of its rotation.
 #define CUTOUT_HEADER_WORDS 12

@@ -456,6 +456,7 @@ mod tests {
                 tessellation: None,
                 base_color_texture: None,
                 emissive_texture: None,
+                normal_texture: None,
                 alpha_mode: crate::scene::AlphaMode::Opaque,
             }],
             instances: vec![Instance {

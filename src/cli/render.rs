@@ -86,8 +86,19 @@ impl RenderCommand {
         }
         let view = self.view(&scene)?;
         let lightmaps = render::read_lightmaps(&scene, &dir)?;
+        let directional = render::read_directional(&scene, &dir)?;
+        if directional.is_some() {
+            eprintln!("directional maps: normal-mapped materials read them (<map>.sh.exr)");
+        }
         let ctx = open_context(self.device.clone())?;
-        let image = render::render(&ctx, &scene, &lightmaps, &view, size)?;
+        let image = render::render_with_directional(
+            &ctx,
+            &scene,
+            &lightmaps,
+            directional.as_deref(),
+            &view,
+            size,
+        )?;
         check_validation(&ctx)?;
         let (exposure, source) = match (self.exposure, recorded.and_then(|r| r.preview_exposure)) {
             (Some(e), _) => (e, "--exposure"),

@@ -7,7 +7,7 @@ use glam::Vec2;
 
 use super::texel_access::{TexelAccess, TexelBinder};
 use crate::scene::tessellation::Tessellation;
-use crate::scene::texture::{self, TexelMaterials, UvTransform, Wrap};
+use crate::scene::texture::{self, TexelMaterials, TextureImage, TextureRef, UvTransform, Wrap};
 use crate::scene::{Material, Scene};
 use crate::vk::shaders::shared;
 use crate::vk::{
@@ -71,6 +71,8 @@ pub struct GpuScene {
     pub texel_emission: Buffer,
     /// Cut-out headers and alpha images (`BINDING_CUTOUTS`).
     pub cutouts: Buffer,
+    /// Normal textures for the preview (`BINDING_NORMAL_MAPS`).
+    pub normal_maps: Buffer,
     pub draws: Vec<Draw>,
     pub texel_count: u32,
     /// How the passes read this scene's per-texel buffers, and what binds them so.
@@ -185,6 +187,7 @@ impl GpuScene {
                 bytemuck::cast_slice(&texel_materials.emission),
             )?,
             cutouts: cutout_buffer(ctx, scene)?,
+            normal_maps: normal_map_buffer(ctx, scene)?,
             draws,
             texel_count: texel_count as u32,
             texel_binder: TexelBinder::new(ctx, access)?,
@@ -214,6 +217,7 @@ impl GpuScene {
         layout.bind(shared::BINDING_ENVIRONMENT, &self.environment);
         layout.bind(shared::BINDING_HEIGHT_MAPS, &self.height_maps);
         layout.bind(shared::BINDING_CUTOUTS, &self.cutouts);
+        layout.bind(shared::BINDING_NORMAL_MAPS, &self.normal_maps);
         self.texel_binder.bind_table(layout);
         let binder = &mut self.texel_binder;
         binder.bind(layout, shared::BINDING_TEXEL_ALBEDO, &self.texel_albedo)?;
@@ -235,6 +239,9 @@ fn material_flags(m: &Material) -> u32 {
     }
     if m.cutout().is_some() {
         flags |= shared::MATERIAL_CUTOUT;
+    }
+    if m.normal_texture.is_some() {
+        flags |= shared::MATERIAL_NORMAL_MAP;
     }
     flags
 }
@@ -267,40 +274,7 @@ fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
             images.extend(image.alpha.iter().map(|a| a.to_bits()));
             start
         });
-        let transform = t.transform.unwrap_or(UvTransform {
-            offset: Vec2::ZERO,
-            rotation: 0.0,
-            scale: Vec2::ONE,
-        });
-        let (sin, cos) = transform.rotation.sin_cos();
-        let wrap = |w: Wrap| match w {
-            Wrap::Repeat => shared::CUTOUT_WRAP_REPEAT,
-            Wrap::MirroredRepeat => shared::CUTOUT_WRAP_MIRRORED,
-            Wrap::ClampToEdge => shared::CUTOUT_WRAP_CLAMP,
-        };
-        h[0] = shared::CUTOUT_TEXTURED
-            | if t.nearest { shared::CUTOUT_NEAREST } else { 0 }
-            | if t.tex_coord == 1 {
-                shared::CUTOUT_TEXCOORD1
-            } else {
-                0
-            }
-            | wrap(t.wrap[0]) << 4
-            | wrap(t.wrap[1]) << 6;
-        h[3] = start;
-        h[4] = image.width;
-        h[5] = image.height;
-        let floats = [
-            transform.offset.x,
-            transform.offset.y,
-            transform.scale.x,
-            transform.scale.y,
-            sin,
-            cos,
-        ];
-        for (word, f) in h[6..].iter_mut().zip(floats) {
-            *word = f.to_bits();
-        }
+        sampled_texture_header(h, &t, image, start);
     }
     words.extend(images);
     if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
@@ -310,6 +284,86 @@ fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
         );
     }
     Buffer::with_data(ctx, "cut-outs", UploadUsage::Storage, &words)
+}
+
+/// Fills the sampling words of a texture header (`glsl/include/cutout.glsl`'s layout, shared
+/// by the normal maps): flags (textured, nearest, TEXCOORD_1, wraps), the image's first word
+/// `start`, its size, and KHR_texture_transform's offset, scale, sine and cosine. Words 1 and
+/// 2 are the caller's.
+fn sampled_texture_header(h: &mut [u32], t: &TextureRef, image: &TextureImage, start: u32) {
+    let transform = t.transform.unwrap_or(UvTransform {
+        offset: Vec2::ZERO,
+        rotation: 0.0,
+        scale: Vec2::ONE,
+    });
+    let (sin, cos) = transform.rotation.sin_cos();
+    let wrap = |w: Wrap| match w {
+        Wrap::Repeat => shared::CUTOUT_WRAP_REPEAT,
+        Wrap::MirroredRepeat => shared::CUTOUT_WRAP_MIRRORED,
+        Wrap::ClampToEdge => shared::CUTOUT_WRAP_CLAMP,
+    };
+    h[0] = shared::CUTOUT_TEXTURED
+        | if t.nearest { shared::CUTOUT_NEAREST } else { 0 }
+        | if t.tex_coord == 1 {
+            shared::CUTOUT_TEXCOORD1
+        } else {
+            0
+        }
+        | wrap(t.wrap[0]) << 4
+        | wrap(t.wrap[1]) << 6;
+    h[3] = start;
+    h[4] = image.width;
+    h[5] = image.height;
+    let floats = [
+        transform.offset.x,
+        transform.offset.y,
+        transform.scale.x,
+        transform.scale.y,
+        sin,
+        cos,
+    ];
+    for (word, f) in h[6..].iter_mut().zip(floats) {
+        *word = f.to_bits();
+    }
+}
+
+/// The normal maps in the layout of `BINDING_NORMAL_MAPS` (`glsl/include/normal_map.glsl`):
+/// one header per material as the cut-outs' (word 1: the `scale`; zeros where it has none),
+/// then each normal image that one reads, once, three floats a texel.
+fn normal_map_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
+    let header = shared::CUTOUT_HEADER_WORDS as usize;
+    let mut words = vec![0u32; header * scene.materials.len().max(1)];
+    let mut image_start: Vec<Option<u32>> = vec![None; scene.textures.len()];
+    let mut images: Vec<u32> = Vec::new();
+    let first = words.len();
+    for (m, material) in scene.materials.iter().enumerate() {
+        let Some((t, scale)) = material.normal_texture else {
+            continue;
+        };
+        let image = &scene.textures[t.image];
+        let start = *image_start[t.image].get_or_insert_with(|| {
+            let start = (first + images.len()) as u32;
+            images.extend(
+                image
+                    .texels
+                    .iter()
+                    .flat_map(|v| v.to_array())
+                    .map(f32::to_bits),
+            );
+            start
+        });
+        let h = &mut words[m * header..(m + 1) * header];
+        h[1] = scale.to_bits();
+        sampled_texture_header(h, &t, image, start);
+    }
+    words.extend(images);
+    if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
+        bail!(
+            "the normal textures hold {} values, more than one storage buffer on this device addresses; use smaller textures",
+            words.len()
+        );
+    }
+    Buffer::with_data(ctx, "normal maps", UploadUsage::Storage, &words)
 }
 
 /// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first

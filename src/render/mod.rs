@@ -12,6 +12,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat4, Vec3, Vec4};
 
+use crate::bake::directional::{self, DirectionalMap};
 use crate::gpu::surface::{self, SurfacePipelines};
 use crate::gpu::{GpuScene, SurfacePush, TexelAccess};
 use crate::io::Image;
@@ -241,6 +242,21 @@ pub fn render(
     view: &View,
     size: [u32; 2],
 ) -> Result<Image> {
+    render_with_directional(ctx, scene, lightmaps, None, view, size)
+}
+
+/// As [`render`], with the directional maps of the bake (`--directional sh-l1`, one per light
+/// map): normal-mapped materials (glTF `normalTexture`) then read E/π at their perturbed
+/// normals, the light map's value times the directional maps' ratio between the perturbed
+/// and the geometric normal, as README's *Directional light maps* describes for engines.
+pub fn render_with_directional(
+    ctx: &Arc<Context>,
+    scene: &Scene,
+    lightmaps: &[Image],
+    directional: Option<&[DirectionalMap]>,
+    view: &View,
+    size: [u32; 2],
+) -> Result<Image> {
     let [width, height] = size;
     let max = ctx
         .info
@@ -255,6 +271,17 @@ pub fn render(
             lightmaps.len(),
             scene.lightmaps.len()
         );
+    }
+    if let Some(maps) = directional {
+        let sizes_match = maps.len() == lightmaps.len()
+            && maps.iter().zip(lightmaps).all(|(m, l)| {
+                m.coefficients
+                    .iter()
+                    .all(|c| (c.width, c.height) == (l.width, l.height))
+            });
+        if !sizes_match {
+            bail!("the directional maps do not match the light maps in number or size");
+        }
     }
     let mut texels: Vec<[f32; 4]> = Vec::with_capacity(scene.texel_count());
     for (desc, image) in scene.lightmaps.iter().zip(lightmaps) {
@@ -288,6 +315,36 @@ pub fn render(
     layout.bind(shared::BINDING_RENDER_COLOR, &color);
     let binder = &mut gpu_scene.texel_binder;
     binder.bind(&layout, shared::BINDING_LIGHTMAP_TEXELS, &lightmap_texels)?;
+    // The directional maps' layers, in the light-map texels' order (one-texel zeros without).
+    let sh: Vec<Buffer> = (0..4)
+        .map(|k| {
+            let texels: Vec<[f32; 4]> = match directional {
+                Some(maps) => maps
+                    .iter()
+                    .flat_map(|m| m.coefficients[k].rgba.chunks_exact(4))
+                    .map(|t| [t[0], t[1], t[2], t[3]])
+                    .collect(),
+                None => vec![[0.0; 4]],
+            };
+            Buffer::with_bytes(
+                ctx,
+                &format!("directional layer {}", directional::BASIS[k]),
+                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
+                bytemuck::cast_slice(&texels),
+            )
+        })
+        .collect::<Result<_>>()?;
+    for (binding, buffer) in [
+        shared::BINDING_SH_L00,
+        shared::BINDING_SH_L1X,
+        shared::BINDING_SH_L1Y,
+        shared::BINDING_SH_L1Z,
+    ]
+    .into_iter()
+    .zip(&sh)
+    {
+        binder.bind(&layout, binding, buffer)?;
+    }
 
     let tessellated = gpu_scene.draws.iter().any(|d| d.tessellation.is_some());
     let pipelines = pipelines(ctx, &layout, access, size, tessellated)?;
@@ -304,7 +361,9 @@ pub fn render(
     commands.fill(&color, 0);
     commands.transfer_to_shaders();
     for pass in 0..2u32 {
-        push.target = [width, height, pass, 0];
+        // Bit 1: the directional maps are bound (render.frag).
+        let with_directional = if directional.is_some() { 2 } else { 0 };
+        push.target = [width, height, pass | with_directional, 0];
         surface::record_draws(
             &commands,
             &pipelines,
@@ -334,6 +393,58 @@ pub fn render(
 }
 
 /// Reads a bake's light maps (`DIR/<name>.exr`) for `scene`, checking names and sizes.
+/// The directional maps of a bake in `dir` (`<map>.sh.exr` of `--directional sh-l1`), when
+/// every light map has one; `None` when none has; an error naming the file when only some
+/// have, or one lacks a layer.
+pub fn read_directional(
+    scene: &Scene,
+    dir: &std::path::Path,
+) -> Result<Option<Vec<DirectionalMap>>> {
+    let paths: Vec<_> = scene
+        .lightmaps
+        .iter()
+        .map(|d| dir.join(crate::bake::manifest::directional_file(&d.name)))
+        .collect();
+    let present = paths.iter().filter(|p| p.exists()).count();
+    if present == 0 {
+        return Ok(None);
+    }
+    if present < paths.len() {
+        let missing = paths.iter().find(|p| !p.exists()).expect("one is missing");
+        bail!(
+            "'{}' is missing while other light maps have directional maps (bake with --directional sh-l1 again)",
+            missing.display()
+        );
+    }
+    paths
+        .iter()
+        .map(|path| {
+            let file = crate::io::read_exr_channels(path)?;
+            let channel = |name: &str| -> Result<&Vec<f32>> {
+                file.channels
+                    .iter()
+                    .find(|c| c.0 == name)
+                    .map(|c| &c.1)
+                    .ok_or_else(|| anyhow::anyhow!("'{}' has no channel {name}", path.display()))
+            };
+            let alpha = channel("A")?;
+            let layer = |basis: &str| -> Result<Image> {
+                let [r, g, b] = ["R", "G", "B"].map(|c| channel(&format!("{basis}.{c}")));
+                let (r, g, b) = (r?, g?, b?);
+                let rgba = (0..alpha.len())
+                    .flat_map(|i| [r[i], g[i], b[i], alpha[i]])
+                    .collect();
+                Ok(Image::new(file.width, file.height, rgba))
+            };
+            let [l0, l1x, l1y, l1z] = directional::BASIS.map(layer);
+            Ok(DirectionalMap {
+                coefficients: [l0?, l1x?, l1y?, l1z?],
+            })
+        })
+        .collect::<Result<Vec<_>>>()
+        .map(Some)
+}
+
 pub fn read_lightmaps(scene: &Scene, dir: &std::path::Path) -> Result<Vec<Image>> {
     scene
         .lightmaps

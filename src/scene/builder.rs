@@ -49,6 +49,9 @@ pub struct MaterialDesc {
     pub base_color_texture: Option<usize>,
     /// Likewise `emissiveTexture`, with `emission` its factor.
     pub emissive_texture: Option<usize>,
+    /// `normalTexture` (a texture of [`SceneBuilder::rgb_texture`], read linear) and its
+    /// `scale`, with TEXCOORD_0.
+    pub normal_texture: Option<(usize, f32)>,
     /// `alphaMode: MASK` with this `alphaCutoff` (the alpha is the base colour texture's).
     pub alpha_cutoff: Option<f32>,
 }
@@ -64,6 +67,7 @@ impl MaterialDesc {
             extras: None,
             base_color_texture: None,
             emissive_texture: None,
+            normal_texture: None,
             alpha_cutoff: None,
         }
     }

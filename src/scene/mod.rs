@@ -48,6 +48,10 @@ pub struct Material {
     pub base_color_texture: Option<TextureRef>,
     /// `emissiveTexture`: the emission is [`Material::emission`] times this texture.
     pub emissive_texture: Option<TextureRef>,
+    /// `normalTexture`, decoded linear (tangent-space normals, `2 rgb - 1`), with its
+    /// `scale`. The bake lights the geometric normal; the preview reads this with the
+    /// directional maps (`--directional sh-l1`), as an engine would.
+    pub normal_texture: Option<(TextureRef, f32)>,
     /// glTF `alphaMode`: opaque, cut out (`MASK`) or blended.
     pub alpha_mode: AlphaMode,
 }

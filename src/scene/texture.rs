@@ -385,6 +385,7 @@ mod tests {
             tessellation: None,
             base_color_texture: Some(reference(Wrap::ClampToEdge, true)),
             emissive_texture: None,
+            normal_texture: None,
             alpha_mode: AlphaMode::Mask(Cutout {
                 cutoff: 0.5,
                 factor_alpha: 1.0,
@@ -440,6 +441,7 @@ mod tests {
                 tessellation: None,
                 base_color_texture: Some(texture),
                 emissive_texture: None,
+                normal_texture: None,
                 alpha_mode: crate::scene::AlphaMode::Opaque,
             }],
             instances: vec![Instance {

@@ -208,6 +208,16 @@ fn materials(
                 "baseColorTexture",
             )?;
             let emissive_texture = texture(m.emissive_texture(), "emissiveTexture")?;
+            let normal_texture = m
+                .normal_texture()
+                .map(|n| {
+                    let t = n.texture();
+                    textures
+                        .normal_reference(&t, n.tex_coord())
+                        .map(|r| (r, n.scale()))
+                })
+                .transpose()
+                .with_context(|| format!("'{display}': material '{name}'"))?;
             let alpha_mode = alpha_mode(&m, base[3])
                 .with_context(|| format!("'{display}': material '{name}'"))?;
             Ok(Material {
@@ -218,6 +228,7 @@ fn materials(
                 tessellation,
                 base_color_texture,
                 emissive_texture,
+                normal_texture,
                 alpha_mode,
             })
         })
@@ -230,6 +241,7 @@ fn materials(
         tessellation: None,
         base_color_texture: None,
         emissive_texture: None,
+        normal_texture: None,
         alpha_mode: AlphaMode::Opaque,
     });
     Ok((materials, height_maps, textures.images))

@@ -16,12 +16,21 @@ use glam::{Vec2, Vec3};
 
 use crate::scene::texture::{srgb_to_linear, TextureImage, TextureRef, UvTransform, Wrap};
 
-/// Decoded images so far, by glTF image index.
+/// How an image's 8- and 16-bit channels map to values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Encoding {
+    /// Colour: sRGB to linear light.
+    Srgb,
+    /// Data (normal maps): v / max, as stored.
+    Linear,
+}
+
+/// Decoded images so far, by glTF image index and encoding.
 pub(super) struct Textures<'a> {
     pub base: &'a Path,
     pub buffers: &'a [gltf::buffer::Data],
     pub images: Vec<TextureImage>,
-    by_index: BTreeMap<usize, usize>,
+    by_index: BTreeMap<(usize, Encoding), usize>,
 }
 
 impl<'a> Textures<'a> {
@@ -34,9 +43,39 @@ impl<'a> Textures<'a> {
         }
     }
 
-    /// The material's texture in slot `slot` (for messages), its image decoded.
+    /// The material's texture in slot `slot` (for messages), its image decoded as sRGB colour.
     pub fn reference(&mut self, info: &gltf::texture::Info, slot: &str) -> Result<TextureRef> {
-        let texture = info.texture();
+        let transform = info.texture_transform();
+        let tex_coord = transform
+            .as_ref()
+            .and_then(|t| t.tex_coord())
+            .unwrap_or(info.tex_coord());
+        let transform = transform.map(|t| UvTransform {
+            offset: Vec2::from(t.offset()),
+            rotation: t.rotation(),
+            scale: Vec2::from(t.scale()),
+        });
+        self.reference_to(&info.texture(), tex_coord, transform, slot, Encoding::Srgb)
+    }
+
+    /// The material's `normalTexture`, its image decoded linear (the `gltf` crate reads no
+    /// KHR_texture_transform on it, so none applies).
+    pub fn normal_reference(
+        &mut self,
+        texture: &gltf::texture::Texture,
+        tex_coord: u32,
+    ) -> Result<TextureRef> {
+        self.reference_to(texture, tex_coord, None, "normalTexture", Encoding::Linear)
+    }
+
+    fn reference_to(
+        &mut self,
+        texture: &gltf::texture::Texture,
+        tex_coord: u32,
+        transform: Option<UvTransform>,
+        slot: &str,
+        encoding: Encoding,
+    ) -> Result<TextureRef> {
         let sampler = texture.sampler();
         let image = texture.source();
         let what = format!(
@@ -46,12 +85,9 @@ impl<'a> Textures<'a> {
                 .map_or_else(|| format!("image {}", image.index()), str::to_string),
             texture.index()
         );
-        let image = self.image(&image).map_err(|e| anyhow!("{what}: {e:#}"))?;
-        let transform = info.texture_transform();
-        let tex_coord = transform
-            .as_ref()
-            .and_then(|t| t.tex_coord())
-            .unwrap_or(info.tex_coord());
+        let image = self
+            .image(&image, encoding)
+            .map_err(|e| anyhow!("{what}: {e:#}"))?;
         if tex_coord > 1 {
             bail!("{what}: TEXCOORD_{tex_coord} is not read (only TEXCOORD_0 and TEXCOORD_1)");
         }
@@ -61,11 +97,6 @@ impl<'a> Textures<'a> {
             WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
             WrappingMode::ClampToEdge => Wrap::ClampToEdge,
         };
-        let transform = transform.map(|t| UvTransform {
-            offset: Vec2::from(t.offset()),
-            rotation: t.rotation(),
-            scale: Vec2::from(t.scale()),
-        });
         if let Some(t) = transform {
             if !(t.offset.is_finite() && t.scale.is_finite() && t.rotation.is_finite()) {
                 bail!("{what}: KHR_texture_transform has a non-finite value");
@@ -80,9 +111,10 @@ impl<'a> Textures<'a> {
         })
     }
 
-    /// Index into `images` of glTF image `image`, decoding it the first time.
-    fn image(&mut self, image: &gltf::image::Image) -> Result<usize> {
-        if let Some(&k) = self.by_index.get(&image.index()) {
+    /// Index into `images` of glTF image `image` decoded as `encoding`, decoding it the
+    /// first time.
+    fn image(&mut self, image: &gltf::image::Image, encoding: Encoding) -> Result<usize> {
+        if let Some(&k) = self.by_index.get(&(image.index(), encoding)) {
             return Ok(k);
         }
         use gltf::image::Source;
@@ -114,7 +146,7 @@ impl<'a> Textures<'a> {
         let name = image
             .name()
             .map_or_else(|| format!("image {}", image.index()), str::to_string);
-        let texels = linear_rgb(&data)?;
+        let texels = linear_rgb(&data, encoding)?;
         self.images.push(TextureImage {
             name,
             width: data.width,
@@ -122,14 +154,15 @@ impl<'a> Textures<'a> {
             texels,
             alpha: alpha(&data),
         });
-        self.by_index.insert(image.index(), self.images.len() - 1);
+        self.by_index
+            .insert((image.index(), encoding), self.images.len() - 1);
         Ok(self.images.len() - 1)
     }
 }
 
-/// The image's RGB in linear light (8- and 16-bit channels are sRGB; grey images give
-/// grey); alpha is dropped.
-fn linear_rgb(data: &gltf::image::Data) -> Result<Vec<Vec3>> {
+/// The image's RGB in linear light (8- and 16-bit channels are sRGB, or as stored for
+/// [`Encoding::Linear`]; grey images give grey); alpha is dropped.
+fn linear_rgb(data: &gltf::image::Data, encoding: Encoding) -> Result<Vec<Vec3>> {
     use gltf::image::Format;
     let (channels, bytes) = match data.format {
         Format::R8 => (1, 1),
@@ -148,14 +181,18 @@ fn linear_rgb(data: &gltf::image::Data) -> Result<Vec<Vec3>> {
     if count == 0 || data.pixels.len() < count * channels * bytes {
         bail!("is empty or shorter than its size");
     }
-    let lut: Vec<f32> = (0..256).map(|v| srgb_to_linear(v as f32 / 255.0)).collect();
+    let decode = |v: f32| match encoding {
+        Encoding::Srgb => srgb_to_linear(v),
+        Encoding::Linear => v,
+    };
+    let lut: Vec<f32> = (0..256).map(|v| decode(v as f32 / 255.0)).collect();
     let channel = |texel: usize, c: usize| -> f32 {
         let o = (texel * channels + c) * bytes;
         if bytes == 1 {
             lut[data.pixels[o] as usize]
         } else {
             let v = u16::from_le_bytes([data.pixels[o], data.pixels[o + 1]]);
-            srgb_to_linear(v as f32 / 65535.0)
+            decode(v as f32 / 65535.0)
         }
     };
     Ok((0..count)

@@ -248,6 +248,15 @@ fn material(m: &MaterialDesc) -> Material {
         },
         emissive_factor: EmissiveFactor(factor.map(exact)),
         emissive_texture: m.emissive_texture.map(texture_info),
+        normal_texture: m.normal_texture.map(|(texture, scale)| {
+            gltf_json::material::NormalTexture {
+                index: index(texture),
+                scale: exact(scale),
+                tex_coord: 0,
+                extensions: None,
+                extras: Default::default(),
+            }
+        }),
         double_sided: m.double_sided,
         alpha_mode: Valid(match m.alpha_cutoff {
             Some(_) => gltf_json::material::AlphaMode::Mask,
