@@ -82,7 +82,9 @@
 // spherical-harmonic projection of incident radiance, one buffer per basis function
 // (Y00, then Y1 along x, y and z; src/bake/directional.rs). The resolve adds each accumulated
 // direction's radiance there (PASS_DIRECTIONAL); before it, the direct pass its light samples
-// (LIGHT_PASS_DIRECTIONAL). One-entry dummies when the bake makes no directional maps.
+// (LIGHT_PASS_DIRECTIONAL). One-entry dummies when the bake makes no directional maps. The
+// preview binds the finished maps' layers here (render.frag, when SurfacePush.target.z has
+// bit 1).
 #define BINDING_SH_L00 26
 #define BINDING_SH_L1X 27
 #define BINDING_SH_L1Y 28
