@@ -28,21 +28,18 @@ vec3 tangent_space_normal(uint material, vec2 uv0, vec2 uv1) {
     uint h = material * uint(CUTOUT_HEADER_WORDS);
     uint flags = normal_maps[h];
     vec2 uv = (flags & CUTOUT_TEXCOORD1) != 0u ? uv1 : uv0;
-    vec2 s = uv * vec2(normal_map_word(h + 8u), normal_map_word(h + 9u));
-    float sine = normal_map_word(h + 10u);
-    float cosine = normal_map_word(h + 11u);
-    uv = vec2(normal_map_word(h + 6u), normal_map_word(h + 7u))
-        + vec2(cosine * s.x - sine * s.y, sine * s.x + cosine * s.y);
-    vec2 p = uv * vec2(float(normal_maps[h + 4u]), float(normal_maps[h + 5u]));
+    vec2 p = transformed_texel_position(uv, vec2(normal_map_word(h + 6u), normal_map_word(h + 7u)),
+        vec2(normal_map_word(h + 8u), normal_map_word(h + 9u)), normal_map_word(h + 10u),
+        normal_map_word(h + 11u), vec2(float(normal_maps[h + 4u]), float(normal_maps[h + 5u])));
     vec3 rgb;
     if ((flags & CUTOUT_NEAREST) != 0u) {
         rgb = normal_map_texel(h, int(floor(p.x)), int(floor(p.y)));
     } else {
-        p -= 0.5;
-        vec2 p0 = floor(p);
-        vec2 f = p - p0;
-        int x0 = int(p0.x);
-        int y0 = int(p0.y);
+        ivec2 corner;
+        vec2 f;
+        bilinear_corner(p, corner, f);
+        int x0 = corner.x;
+        int y0 = corner.y;
         vec3 top = mix(normal_map_texel(h, x0, y0), normal_map_texel(h, x0 + 1, y0), f.x);
         vec3 bottom = mix(normal_map_texel(h, x0, y0 + 1), normal_map_texel(h, x0 + 1, y0 + 1), f.x);
         rgb = mix(top, bottom, f.y);

@@ -277,13 +277,29 @@ fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
         sampled_texture_header(h, &t, image, start);
     }
     words.extend(images);
+    headed_texture_buffer(
+        ctx,
+        "cut-outs",
+        "the cut-out (alphaMode MASK) textures",
+        &words,
+    )
+}
+
+/// Uploads the words of a headed texture buffer (cut-outs, normal maps), refusing one that
+/// would pass one storage-buffer range, with `what` named.
+fn headed_texture_buffer(
+    ctx: &Arc<Context>,
+    name: &str,
+    what: &str,
+    words: &[u32],
+) -> Result<Buffer> {
     if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
         bail!(
-            "the cut-out (alphaMode MASK) textures hold {} alpha values, more than one storage buffer on this device addresses; use smaller textures",
+            "{what} hold {} values, more than one storage buffer on this device addresses; use smaller textures",
             words.len()
         );
     }
-    Buffer::with_data(ctx, "cut-outs", UploadUsage::Storage, &words)
+    Buffer::with_data(ctx, name, UploadUsage::Storage, words)
 }
 
 /// Fills the sampling words of a texture header (`glsl/include/cutout.glsl`'s layout, shared
@@ -357,13 +373,7 @@ fn normal_map_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
         sampled_texture_header(h, &t, image, start);
     }
     words.extend(images);
-    if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
-        bail!(
-            "the normal textures hold {} values, more than one storage buffer on this device addresses; use smaller textures",
-            words.len()
-        );
-    }
-    Buffer::with_data(ctx, "normal maps", UploadUsage::Storage, &words)
+    headed_texture_buffer(ctx, "normal maps", "the normal textures", &words)
 }
 
 /// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first
