@@ -154,9 +154,7 @@ void main() {
     }
     direct[texel] += vec4(sum / PI, 0.0);
     if (directional) {
-        sh_l00[texel] += vec4(sh_integral * SH_Y00, 0.0);
-        sh_l1x[texel] += vec4(sh_vector[0] * SH_Y1, 0.0);
-        sh_l1y[texel] += vec4(sh_vector[1] * SH_Y1, 0.0);
-        sh_l1z[texel] += vec4(sh_vector[2] * SH_Y1, 0.0);
+        add_to_sh(texel, sh_integral * SH_Y00, sh_vector[0] * SH_Y1, sh_vector[1] * SH_Y1,
+            sh_vector[2] * SH_Y1);
     }
 }

@@ -83,13 +83,19 @@ vec3 surface_emission(uint m, uint texel) {
     return materials[2u * m + 1u].rgb;
 }
 
+// Adds to texel's directional sums, per basis function (Y00, Y1 along x, y, z).
+void add_to_sh(uint texel, vec3 l0, vec3 l1x, vec3 l1y, vec3 l1z) {
+    sh_l00[texel] += vec4(l0, 0.0);
+    sh_l1x[texel] += vec4(l1x, 0.0);
+    sh_l1y[texel] += vec4(l1y, 0.0);
+    sh_l1z[texel] += vec4(l1z, 0.0);
+}
+
 // Adds radiance integrated over a solid angle around `from` (a unit direction towards the
 // light), `integral` = L dw, to texel's directional sums: its L1 projection.
 void add_directional(uint texel, vec3 from, vec3 integral) {
-    sh_l00[texel] += vec4(integral * SH_Y00, 0.0);
-    sh_l1x[texel] += vec4(integral * (SH_Y1 * from.x), 0.0);
-    sh_l1y[texel] += vec4(integral * (SH_Y1 * from.y), 0.0);
-    sh_l1z[texel] += vec4(integral * (SH_Y1 * from.z), 0.0);
+    add_to_sh(texel, integral * SH_Y00, integral * (SH_Y1 * from.x),
+        integral * (SH_Y1 * from.y), integral * (SH_Y1 * from.z));
 }
 
 // One light sample of the direct pass (mirrored by `bake::lights::GpuLight`).

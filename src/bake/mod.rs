@@ -194,13 +194,7 @@ fn light_on_gpu(
     let mut gpu = None;
     if plan.runs_direct() {
         let started = Instant::now();
-        let mut on_texels = GpuBake::new(
-            ctx,
-            texels.scene,
-            texels.gbuffer,
-            &plan.sampled_materials,
-            directional,
-        )?;
+        let mut on_texels = GpuBake::new(ctx, texels.scene, texels.gbuffer, plan)?;
         let (direct, direct_stats) = direct::light_texels(
             ctx,
             &mut on_texels,
@@ -213,10 +207,10 @@ fn light_on_gpu(
         direct_variance = direct.variance;
         if directional {
             // The light samples' part, complete; the bundles' starts from zero.
-            let texels = &mut on_texels.texels;
-            results.directional_direct =
-                Some(texels.directional_sums(ctx, &mut on_texels.commands)?);
-            texels.clear_directional(&mut on_texels.commands)?;
+            let sums = on_texels
+                .texels
+                .take_directional(ctx, &mut on_texels.commands)?;
+            results.directional_direct = Some(sums);
         }
         stats.direct_seconds = started.elapsed().as_secs_f64();
         if detail.factor == 1 {
@@ -237,13 +231,7 @@ fn light_on_gpu(
     let mut gpu = match gpu {
         Some(gpu) => gpu,
         None => {
-            let mut gpu = GpuBake::new(
-                ctx,
-                cells.scene,
-                cells.gbuffer,
-                &plan.sampled_materials,
-                directional,
-            )?;
+            let mut gpu = GpuBake::new(ctx, cells.scene, cells.gbuffer, plan)?;
             if let Some(d) = &results.direct {
                 gpu.texels
                     .set_direct_light(ctx, &mut gpu.commands, &detail.broadcast(d))?;

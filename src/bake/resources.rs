@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use anyhow::Result;
 
+use super::plan::{BakePlan, Pass};
 use super::texels::TexelBuffers;
 use crate::gpu::GpuScene;
 use crate::scene::lightmap::TexelGbuffer;
@@ -21,17 +22,17 @@ pub struct GpuBake {
 }
 
 impl GpuBake {
-    /// Uploads `scene` (`sampled[m]`: the direct pass samples material m's emission), creates
-    /// and binds the per-texel buffers (with directional sums when `directional`) and clears
-    /// them.
+    /// Uploads `scene` (the emission of the materials the plan's direct pass samples is left
+    /// to it), creates and binds the per-texel buffers (with directional sums when the plan
+    /// makes directional maps) and clears them.
     pub fn new(
         ctx: &Arc<Context>,
         scene: &Scene,
         gbuffer: &TexelGbuffer,
-        sampled: &[bool],
-        directional: bool,
+        plan: &BakePlan,
     ) -> Result<Self> {
-        let mut gpu_scene = GpuScene::upload(ctx, scene, sampled)?;
+        let directional = plan.runs(Pass::Directional);
+        let mut gpu_scene = GpuScene::upload(ctx, scene, &plan.sampled_materials)?;
         let layout = BindingLayout::new(ctx, shared::BINDING_COUNT)?;
         let access = gpu_scene.texel_binder.access;
         let texels = TexelBuffers::new(ctx, gpu_scene.texel_count, gbuffer, access, directional)?;

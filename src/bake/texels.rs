@@ -13,7 +13,7 @@ use crate::scene::lightmap::{self, TexelGbuffer};
 use crate::scene::tessellation;
 use crate::scene::Scene;
 use crate::vk::shaders::shared;
-use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, UploadUsage};
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
 
 /// Triangles the CPU refinement of one tessellated instance may produce for the G-buffer.
 const GBUFFER_TRIANGLE_BUDGET: f64 = 4e6;
@@ -103,10 +103,7 @@ impl TexelBuffers {
         };
         let storage = |name: &str| sized(name, u64::from(texels));
         let sh_texels = if directional { u64::from(texels) } else { 1 };
-        let upload = |name: &str, data: &[[f32; 4]]| {
-            let desc = access.buffer(BufferDesc::upload(0, UploadUsage::Storage));
-            Buffer::with_bytes(ctx, name, desc, bytemuck::cast_slice(data))
-        };
+        let upload = |name: &str, data: &[[f32; 4]]| access.upload(ctx, name, data);
         Ok(Self {
             estimate: storage("irradiance estimate")?,
             direction_lo: storage("direction sums (low words)")?,
@@ -180,14 +177,20 @@ impl TexelBuffers {
         commands.submit_and_wait()
     }
 
-    /// Clears the directional sums (after the direct pass's were read, before the bundles
-    /// add theirs; or when what they held turns out to be burn-in).
-    pub fn clear_directional(&self, commands: &mut Commands) -> Result<()> {
+    /// The directional sums so far, read and then cleared: the direct pass's part, before
+    /// the bundles add theirs.
+    pub fn take_directional(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+    ) -> Result<[Vec<[f32; 4]>; 4]> {
+        let sums = self.directional_sums(ctx, commands)?;
         commands.begin()?;
         for b in &self.directional {
             commands.fill(b, 0);
         }
-        commands.submit_and_wait()
+        commands.submit_and_wait()?;
+        Ok(sums)
     }
 
     /// The directional sums per basis function (Y00, Y1 along x, y, z), per texel rgb.

@@ -10,9 +10,7 @@ use crate::scene::tessellation::Tessellation;
 use crate::scene::texture::{self, TexelMaterials, TextureImage, TextureRef, UvTransform, Wrap};
 use crate::scene::{Material, Scene};
 use crate::vk::shaders::shared;
-use crate::vk::{
-    BindingLayout, Buffer, BufferDesc, Context, UploadUsage, VertexFormat, VertexLayout,
-};
+use crate::vk::{BindingLayout, Buffer, Context, UploadUsage, VertexFormat, VertexLayout};
 
 /// Vertex format of the scene: position, light-map UV, normal, TEXCOORD_0, interleaved.
 pub const VERTEX_FLOATS: usize = 10;
@@ -174,18 +172,8 @@ impl GpuScene {
             materials: Buffer::with_data(ctx, "materials", UploadUsage::Storage, &materials)?,
             environment: environment_buffer(ctx, scene)?,
             height_maps: height_map_buffer(ctx, scene)?,
-            texel_albedo: Buffer::with_bytes(
-                ctx,
-                "texel albedo",
-                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
-                bytemuck::cast_slice(&texel_materials.albedo),
-            )?,
-            texel_emission: Buffer::with_bytes(
-                ctx,
-                "texel emission",
-                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
-                bytemuck::cast_slice(&texel_materials.emission),
-            )?,
+            texel_albedo: access.upload(ctx, "texel albedo", &texel_materials.albedo)?,
+            texel_emission: access.upload(ctx, "texel emission", &texel_materials.emission)?,
             cutouts: cutout_buffer(ctx, scene)?,
             normal_maps: normal_map_buffer(ctx, scene)?,
             draws,
@@ -250,16 +238,12 @@ fn material_flags(m: &Material) -> u32 {
 /// header per material (zeros where it has none), then each alpha image that a cut-out
 /// reads, once.
 fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
-    let header = shared::CUTOUT_HEADER_WORDS as usize;
-    let mut words = vec![0u32; header * scene.materials.len().max(1)];
-    let mut image_start: Vec<Option<u32>> = vec![None; scene.textures.len()];
-    let mut images: Vec<u32> = Vec::new();
-    let first = words.len();
+    let mut buffer = HeadedTextures::new(scene);
     for (m, material) in scene.materials.iter().enumerate() {
         let Some(cutout) = material.cutout() else {
             continue;
         };
-        let h = &mut words[m * header..(m + 1) * header];
+        let h = buffer.header(m);
         h[1] = cutout.cutoff.to_bits();
         h[2] = cutout.factor_alpha.to_bits();
         let Some(t) = material.base_color_texture else {
@@ -269,37 +253,71 @@ fn cutout_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
         if image.alpha.is_empty() {
             continue; // an opaque image: alpha 1 everywhere, the factor alone decides
         }
-        let start = *image_start[t.image].get_or_insert_with(|| {
-            let start = (first + images.len()) as u32;
-            images.extend(image.alpha.iter().map(|a| a.to_bits()));
-            start
+        buffer.sampled(m, &t, image, |image| {
+            image.alpha.iter().map(|a| a.to_bits()).collect()
         });
-        sampled_texture_header(h, &t, image, start);
     }
-    words.extend(images);
-    headed_texture_buffer(
-        ctx,
-        "cut-outs",
-        "the cut-out (alphaMode MASK) textures",
-        &words,
-    )
+    buffer.upload(ctx, "cut-outs", "the cut-out (alphaMode MASK) textures")
 }
 
-/// Uploads the words of a headed texture buffer (cut-outs, normal maps), refusing one that
-/// would pass one storage-buffer range, with `what` named.
-fn headed_texture_buffer(
-    ctx: &Arc<Context>,
-    name: &str,
-    what: &str,
-    words: &[u32],
-) -> Result<Buffer> {
-    if words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
-        bail!(
-            "{what} hold {} values, more than one storage buffer on this device addresses; use smaller textures",
-            words.len()
-        );
+/// A buffer of per-material texture headers (`CUTOUT_HEADER_WORDS` each, zeros where a
+/// material has none) followed by the images they sample, each image once: the layout of
+/// the cut-outs and of the normal maps.
+struct HeadedTextures {
+    words: Vec<u32>,
+    /// Per scene texture, the first word of its image once added.
+    image_start: Vec<Option<u32>>,
+    images: Vec<u32>,
+}
+
+impl HeadedTextures {
+    fn new(scene: &Scene) -> Self {
+        let header = shared::CUTOUT_HEADER_WORDS as usize;
+        Self {
+            words: vec![0u32; header * scene.materials.len().max(1)],
+            image_start: vec![None; scene.textures.len()],
+            images: Vec::new(),
+        }
     }
-    Buffer::with_data(ctx, name, UploadUsage::Storage, words)
+
+    /// Material `m`'s header words.
+    fn header(&mut self, m: usize) -> &mut [u32] {
+        let header = shared::CUTOUT_HEADER_WORDS as usize;
+        &mut self.words[m * header..(m + 1) * header]
+    }
+
+    /// Makes material `m`'s header sample `t` (of `image`), adding the image's words
+    /// (`encode`) the first time a header reads it.
+    fn sampled(
+        &mut self,
+        m: usize,
+        t: &TextureRef,
+        image: &TextureImage,
+        encode: impl FnOnce(&TextureImage) -> Vec<u32>,
+    ) {
+        let first = self.words.len() + self.images.len();
+        let start = match self.image_start[t.image] {
+            Some(start) => start,
+            None => {
+                self.images.extend(encode(image));
+                *self.image_start[t.image].insert(first as u32)
+            }
+        };
+        sampled_texture_header(self.header(m), t, image, start);
+    }
+
+    /// Uploads headers and images, refusing what would pass one storage-buffer range, with
+    /// `what` named.
+    fn upload(mut self, ctx: &Arc<Context>, name: &str, what: &str) -> Result<Buffer> {
+        self.words.extend(self.images);
+        if self.words.len() as u64 * 4 > ctx.info.max_storage_buffer_range {
+            bail!(
+                "{what} hold {} values, more than one storage buffer on this device addresses; use smaller textures",
+                self.words.len()
+            );
+        }
+        Buffer::with_data(ctx, name, UploadUsage::Storage, &self.words)
+    }
 }
 
 /// Fills the sampling words of a texture header (`glsl/include/cutout.glsl`'s layout, shared
@@ -347,33 +365,18 @@ fn sampled_texture_header(h: &mut [u32], t: &TextureRef, image: &TextureImage, s
 /// one header per material as the cut-outs' (word 1: the `scale`; zeros where it has none),
 /// then each normal image that one reads, once, three floats a texel.
 fn normal_map_buffer(ctx: &Arc<Context>, scene: &Scene) -> Result<Buffer> {
-    let header = shared::CUTOUT_HEADER_WORDS as usize;
-    let mut words = vec![0u32; header * scene.materials.len().max(1)];
-    let mut image_start: Vec<Option<u32>> = vec![None; scene.textures.len()];
-    let mut images: Vec<u32> = Vec::new();
-    let first = words.len();
+    let mut buffer = HeadedTextures::new(scene);
     for (m, material) in scene.materials.iter().enumerate() {
         let Some((t, scale)) = material.normal_texture else {
             continue;
         };
-        let image = &scene.textures[t.image];
-        let start = *image_start[t.image].get_or_insert_with(|| {
-            let start = (first + images.len()) as u32;
-            images.extend(
-                image
-                    .texels
-                    .iter()
-                    .flat_map(|v| v.to_array())
-                    .map(f32::to_bits),
-            );
-            start
+        buffer.header(m)[1] = scale.to_bits();
+        buffer.sampled(m, &t, &scene.textures[t.image], |image| {
+            let rgb = image.texels.iter().flat_map(|v| v.to_array());
+            rgb.map(f32::to_bits).collect()
         });
-        let h = &mut words[m * header..(m + 1) * header];
-        h[1] = scale.to_bits();
-        sampled_texture_header(h, &t, image, start);
     }
-    words.extend(images);
-    headed_texture_buffer(ctx, "normal maps", "the normal textures", &words)
+    buffer.upload(ctx, "normal maps", "the normal textures")
 }
 
 /// The height maps in the layout of `BINDING_HEIGHT_MAPS`: count, a (width, height, first

@@ -20,7 +20,7 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 
 use crate::vk::shaders::shared;
-use crate::vk::{BindingLayout, Buffer, BufferDesc, Context, DeviceInfo};
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Context, DeviceInfo, UploadUsage};
 
 /// Bytes per texel of the largest per-texel buffer (a vec4 or four words).
 const TEXEL_BYTES: u64 = 16;
@@ -118,6 +118,13 @@ impl TexelAccess {
             Self::Bindings => desc,
             Self::Addresses => desc.addressed(),
         }
+    }
+
+    /// A host-written per-texel buffer of this access holding `texels` (the G-buffer,
+    /// textured materials' texel means, the preview's light-map layers).
+    pub fn upload(self, ctx: &Arc<Context>, name: &str, texels: &[[f32; 4]]) -> Result<Buffer> {
+        let desc = self.buffer(BufferDesc::upload(0, UploadUsage::Storage));
+        Buffer::with_bytes(ctx, name, desc, bytemuck::cast_slice(texels))
     }
 }
 

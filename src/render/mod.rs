@@ -18,7 +18,7 @@ use crate::gpu::{GpuScene, SurfacePush, TexelAccess};
 use crate::io::Image;
 use crate::scene::{Camera, Scene};
 use crate::vk::shaders::{self, shared};
-use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context, UploadUsage};
+use crate::vk::{BindingLayout, Buffer, BufferDesc, Commands, Context};
 
 /// Where the preview looks from.
 #[derive(Clone, Copy, Debug)]
@@ -265,38 +265,7 @@ pub fn render_with_directional(
     if width == 0 || height == 0 || width > max || height > max {
         bail!("--size {width}x{height} must be between 1 and {max} per side on this device");
     }
-    if lightmaps.len() != scene.lightmaps.len() {
-        bail!(
-            "{} light maps for a scene that has {}",
-            lightmaps.len(),
-            scene.lightmaps.len()
-        );
-    }
-    if let Some(maps) = directional {
-        let sizes_match = maps.len() == lightmaps.len()
-            && maps.iter().zip(lightmaps).all(|(m, l)| {
-                m.coefficients
-                    .iter()
-                    .all(|c| (c.width, c.height) == (l.width, l.height))
-            });
-        if !sizes_match {
-            bail!("the directional maps do not match the light maps in number or size");
-        }
-    }
-    let mut texels: Vec<[f32; 4]> = Vec::with_capacity(scene.texel_count());
-    for (desc, image) in scene.lightmaps.iter().zip(lightmaps) {
-        if (image.width, image.height) != (desc.width, desc.height) {
-            bail!(
-                "light map '{}' is {}x{}, but the scene bakes it at {}x{}",
-                desc.name,
-                image.width,
-                image.height,
-                desc.width,
-                desc.height
-            );
-        }
-        texels.extend(image.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2], t[3]]));
-    }
+    let texels = lightmap_texels(scene, lightmaps, directional)?;
 
     let mut gpu_scene = GpuScene::upload(ctx, scene, &vec![false; scene.materials.len()])?;
     let access = gpu_scene.texel_binder.access;
@@ -304,36 +273,13 @@ pub fn render_with_directional(
     let pixels = width as u64 * height as u64;
     let depth = Buffer::new(ctx, "preview depth", BufferDesc::storage(pixels * 4))?;
     let color = Buffer::new(ctx, "preview colour", BufferDesc::storage(pixels * 16))?;
-    let lightmap_texels = Buffer::with_bytes(
-        ctx,
-        "light-map texels",
-        access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
-        bytemuck::cast_slice(&texels),
-    )?;
+    let lightmap_texels = access.upload(ctx, "light-map texels", &texels)?;
     gpu_scene.bind(&layout)?;
     layout.bind(shared::BINDING_RENDER_DEPTH, &depth);
     layout.bind(shared::BINDING_RENDER_COLOR, &color);
     let binder = &mut gpu_scene.texel_binder;
     binder.bind(&layout, shared::BINDING_LIGHTMAP_TEXELS, &lightmap_texels)?;
-    // The directional maps' layers, in the light-map texels' order (one-texel zeros without).
-    let sh: Vec<Buffer> = (0..4)
-        .map(|k| {
-            let texels: Vec<[f32; 4]> = match directional {
-                Some(maps) => maps
-                    .iter()
-                    .flat_map(|m| m.coefficients[k].rgba.chunks_exact(4))
-                    .map(|t| [t[0], t[1], t[2], t[3]])
-                    .collect(),
-                None => vec![[0.0; 4]],
-            };
-            Buffer::with_bytes(
-                ctx,
-                &format!("directional layer {}", directional::BASIS[k]),
-                access.buffer(BufferDesc::upload(0, UploadUsage::Storage)),
-                bytemuck::cast_slice(&texels),
-            )
-        })
-        .collect::<Result<_>>()?;
+    let sh = directional_layers(ctx, access, directional)?;
     for (binding, buffer) in [
         shared::BINDING_SH_L00,
         shared::BINDING_SH_L1X,
@@ -393,6 +339,75 @@ pub fn render_with_directional(
 }
 
 /// Reads a bake's light maps (`DIR/<name>.exr`) for `scene`, checking names and sizes.
+/// Every light map's texels in scene order (the layout of `BINDING_LIGHTMAP_TEXELS`), after
+/// checking the maps (and the directional maps) against the scene's sizes.
+fn lightmap_texels(
+    scene: &Scene,
+    lightmaps: &[Image],
+    directional: Option<&[DirectionalMap]>,
+) -> Result<Vec<[f32; 4]>> {
+    if lightmaps.len() != scene.lightmaps.len() {
+        bail!(
+            "{} light maps for a scene that has {}",
+            lightmaps.len(),
+            scene.lightmaps.len()
+        );
+    }
+    if let Some(maps) = directional {
+        let sizes_match = maps.len() == lightmaps.len()
+            && maps.iter().zip(lightmaps).all(|(m, l)| {
+                m.coefficients
+                    .iter()
+                    .all(|c| (c.width, c.height) == (l.width, l.height))
+            });
+        if !sizes_match {
+            bail!("the directional maps do not match the light maps in number or size");
+        }
+    }
+    let mut texels: Vec<[f32; 4]> = Vec::with_capacity(scene.texel_count());
+    for (desc, image) in scene.lightmaps.iter().zip(lightmaps) {
+        if (image.width, image.height) != (desc.width, desc.height) {
+            bail!(
+                "light map '{}' is {}x{}, but the scene bakes it at {}x{}",
+                desc.name,
+                image.width,
+                image.height,
+                desc.width,
+                desc.height
+            );
+        }
+        texels.extend(image.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2], t[3]]));
+    }
+
+    Ok(texels)
+}
+
+/// The directional maps' four layers, each in the light-map texels' order, as the preview
+/// binds them at `BINDING_SH_*` (one-texel zeros without directional maps).
+fn directional_layers(
+    ctx: &Arc<Context>,
+    access: TexelAccess,
+    directional: Option<&[DirectionalMap]>,
+) -> Result<Vec<Buffer>> {
+    (0..4)
+        .map(|k| {
+            let texels: Vec<[f32; 4]> = match directional {
+                Some(maps) => maps
+                    .iter()
+                    .flat_map(|m| m.coefficients[k].rgba.chunks_exact(4))
+                    .map(|t| [t[0], t[1], t[2], t[3]])
+                    .collect(),
+                None => vec![[0.0; 4]],
+            };
+            access.upload(
+                ctx,
+                &format!("directional layer {}", directional::BASIS[k]),
+                &texels,
+            )
+        })
+        .collect()
+}
+
 /// The directional maps of a bake in `dir` (`<map>.sh.exr` of `--directional sh-l1`), when
 /// every light map has one; `None` when none has; an error naming the file when only some
 /// have, or one lacks a layer.
