@@ -30,6 +30,7 @@ fn main() {
     let include_dir = root.join("include");
     println!("cargo:rerun-if-changed={}", root.display());
     println!("cargo:rerun-if-env-changed=SHADERC_LIB_DIR");
+    link_denoiser();
 
     let mut stage_files = Vec::new();
     collect_stage_files(&root, &mut stage_files);
@@ -185,4 +186,18 @@ fn const_name(rel: &Path) -> String {
             }
         })
         .collect()
+}
+
+/// With the `oidn` feature and `OIDN_DIR` set (scripts/oidn-env.sh), the binaries and tests
+/// find Open Image Denoise's libraries at run time where the build linked them, without
+/// LD_LIBRARY_PATH. (The `oidn` crate's build script adds the link search path.)
+fn link_denoiser() {
+    println!("cargo:rerun-if-env-changed=OIDN_DIR");
+    if std::env::var_os("CARGO_FEATURE_OIDN").is_none() {
+        return;
+    }
+    if let Some(dir) = std::env::var_os("OIDN_DIR").filter(|d| !d.is_empty()) {
+        let lib = PathBuf::from(dir).join("lib");
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display());
+    }
 }
