@@ -7,8 +7,9 @@
 //! judged by the CPU [`reference`], an independent estimator for tests and benchmarks) → the
 //! command line in `main.rs` and `cli/`.
 //!
-//! Raw Vulkan calls are confined to [`vk`]: the rest of the crate is safe Rust, which the
-//! compiler enforces.
+//! Raw Vulkan calls are confined to [`vk`], and the denoiser's raw calls to one small module
+//! (`bake::denoise::oidn`, with the `oidn` feature): the rest of the crate is safe Rust,
+//! which the compiler enforces.
 #![deny(unsafe_code)]
 
 pub mod bake;

@@ -140,11 +140,26 @@ struct Bake<'a> {
     estimated_noise: Option<f64>,
     estimated_bounce_bias: Option<f64>,
     estimated_direct_noise: Option<f64>,
+    /// With `--denoise`: the filter, its time and the denoised maps' self-estimate.
+    denoise: Option<Denoised<'a>>,
     not_converged: Option<String>,
     environment_map: Option<EnvironmentMap>,
     punctual_lights: usize,
     peak_device_bytes: u64,
     passes: Vec<Pass<'a>>,
+}
+
+#[derive(Serialize)]
+struct Denoised<'a> {
+    filter: &'a str,
+    charts: usize,
+    seconds: f64,
+    /// Denoising the two half-bakes for the estimate.
+    estimate_seconds: f64,
+    /// The noise the two half-bakes keep after denoising, relative to the maps' mean.
+    estimated_noise: Option<f64>,
+    /// That noise with the bounce bias and the (undenoised) direct noise, in quadrature.
+    estimated_relative_rmse: Option<f64>,
 }
 
 /// Device time of the bundle passes, in milliseconds.
@@ -227,6 +242,14 @@ fn bake_section<'a>(
         estimated_noise: s.estimated_noise,
         estimated_bounce_bias: s.estimated_bias,
         estimated_direct_noise: s.estimated_direct_noise,
+        denoise: s.denoise.as_ref().map(|d| Denoised {
+            filter: &d.filter,
+            charts: d.charts,
+            seconds: d.seconds,
+            estimate_seconds: d.estimate_seconds,
+            estimated_noise: d.noise,
+            estimated_relative_rmse: s.denoised_rel_rmse,
+        }),
         not_converged: s.not_converged(settings.target_error),
         environment_map: scene.environment_map.as_ref().map(|m| EnvironmentMap {
             file: m.source.display().to_string(),

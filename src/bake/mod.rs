@@ -19,6 +19,7 @@
 //! radiance (open sky, furnace).
 
 pub mod bundle;
+pub mod denoise;
 pub mod detail;
 pub mod direct;
 mod direction;
@@ -46,7 +47,7 @@ pub mod windows;
 pub use plan::{BakePlan, Pass, PlannedPass};
 pub use resolution::ResolutionChoice;
 pub use sampling::Sampler;
-pub use settings::{BakeSettings, Directional};
+pub use settings::{BakeSettings, Denoise, Directional};
 pub use stopping::StopReason;
 pub use trace::TracedTexel;
 
@@ -75,6 +76,8 @@ pub fn bake(
     settings.validate(ctx)?;
     let mut settings = settings.for_device(ctx);
     let started = Instant::now();
+    // Made first, so that a build or machine without the denoiser fails before any work.
+    let mut denoiser = denoise::filter_for(settings.denoise)?;
     check_radiance(scene)?;
     // The plan weighs lookup cells by the coverage, which the output needs too: computed
     // once, its error reported after the plan's own.
@@ -105,11 +108,25 @@ pub fn bake(
         false => TexelResults::default(),
     };
     progress(settings.directions, settings.directions);
-    let (lightmaps, filled): (Vec<_>, Vec<_>) = results
+    let (mut lightmaps, filled): (Vec<_>, Vec<_>) = results
         .finish(scene, &coverage)
         .into_iter()
         .map(|f| (f.image, f.filled_texels))
         .unzip();
+    let mut raw_lightmaps = None;
+    if let Some(filter) = denoiser.as_deref_mut() {
+        raw_lightmaps = Some(lightmaps.clone());
+        let halves = results.finish_halves(scene, &coverage);
+        let report = denoise::denoise_bake(filter, &mut lightmaps, halves)?;
+        stats.denoised_rel_rmse = report.noise.map(|noise| {
+            stopping::total_error(
+                noise,
+                stats.estimated_bias.unwrap_or(0.0),
+                stats.estimated_direct_noise.unwrap_or(0.0),
+            )
+        });
+        stats.denoise = Some(report);
+    }
     let directional = plan
         .runs(Pass::Directional)
         .then(|| results.finish_directional(scene, &coverage));
@@ -118,6 +135,7 @@ pub fn bake(
     stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
     Ok(BakeOutput {
         lightmaps,
+        raw_lightmaps,
         directional,
         plan,
         stats,
@@ -266,6 +284,10 @@ fn light_on_gpu(
             detail.sums(&cells).into_owned()
         }));
     }
+    if settings.denoise != Denoise::Off {
+        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+        results.odd_bundles = Some(detail.sums(&odd).into_owned());
+    }
     // With one cell per texel the sums are the texels' already (no copy).
     results.bundles = Some(match detail.factor {
         1 => sums,
@@ -280,6 +302,9 @@ fn light_on_gpu(
 struct TexelResults {
     /// Accumulated (Σ radiance, Σ count) when bundles ran.
     bundles: Option<Vec<[f64; 4]>>,
+    /// The odd replicate's part of `bundles`, when the denoiser's self-estimate needs the
+    /// two half-bakes.
+    odd_bundles: Option<Vec<[f64; 4]>>,
     /// Direct E/π when the direct pass ran.
     direct: Option<Vec<[f32; 4]>>,
     /// Directional maps: per basis function (Y00, Y1 along x, y, z) the bundles' sums
@@ -298,6 +323,27 @@ impl TexelResults {
             };
             post::finish(lm.width, lm.height, results, mask)
         })
+    }
+
+    /// The two half-bakes' light maps (even and odd replicates, each with the whole direct
+    /// part), finished as the output is; `None` without both halves' sums.
+    fn finish_halves(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Option<[Vec<Image>; 2]> {
+        let (all, odd) = (self.bundles.as_ref()?, self.odd_bundles.as_ref()?);
+        let even: Vec<[f64; 4]> = all
+            .iter()
+            .zip(odd)
+            .map(|(a, o)| std::array::from_fn(|k| (a[k] - o[k]).max(0.0)))
+            .collect();
+        let half = |sums: &[[f64; 4]]| {
+            per_map(scene, coverage, |lm, mask, range| {
+                let results = post::TexelResults {
+                    bundles: Some(&sums[range.clone()]),
+                    direct: self.direct.as_ref().map(|d| &d[range]),
+                };
+                post::finish(lm.width, lm.height, results, mask).image
+            })
+        };
+        Some([half(&even), half(odd)])
     }
 
     /// The finished directional maps, one per `scene.lightmaps` entry.
@@ -384,6 +430,11 @@ pub struct BakeStats {
     pub estimated_noise: Option<f64>,
     pub estimated_bias: Option<f64>,
     pub estimated_direct_noise: Option<f64>,
+    /// With `--denoise`: what the denoiser did, and the self-estimate of the denoised maps:
+    /// the noise left in the two half-bakes denoised apart, with the bias and the direct
+    /// noise of `estimated_rel_rmse` (undenoised: an upper bound), in quadrature.
+    pub denoise: Option<denoise::DenoiseReport>,
+    pub denoised_rel_rmse: Option<f64>,
     pub direct: DirectStats,
     /// Per light map: covered texels no fragment reached, filled from their neighbours.
     pub filled_texels: Vec<usize>,
@@ -443,8 +494,11 @@ impl BakeStats {
 }
 
 pub struct BakeOutput {
-    /// One per light map of the scene, in its order: RGB = E/π, A = 1 on covered texels.
+    /// One per light map of the scene, in its order: RGB = E/π, A = 1 on covered texels;
+    /// denoised with `--denoise`.
     pub lightmaps: Vec<Image>,
+    /// With `--denoise`: the light maps before denoising.
+    pub raw_lightmaps: Option<Vec<Image>>,
     /// With `--directional sh-l1`, one per light map: its L1 spherical harmonics.
     pub directional: Option<Vec<directional::DirectionalMap>>,
     pub plan: BakePlan,

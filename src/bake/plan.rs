@@ -5,8 +5,9 @@
 
 use anyhow::{bail, Result};
 
+use super::denoise;
 use super::lights;
-use super::settings::{BakeSettings, Directional};
+use super::settings::{BakeSettings, Denoise, Directional};
 use super::windows::{self, WindowPlan};
 use crate::scene::{lightmap, tessellation};
 use crate::scene::{AlphaMode, LightKind, Scene};
@@ -36,6 +37,8 @@ pub enum Pass {
     LookupCells,
     /// L1 spherical harmonics of incident radiance per texel (`directional.rs`).
     Directional,
+    /// The finished light maps denoised chart by chart (`denoise/`).
+    Denoise,
 }
 
 impl Pass {
@@ -53,6 +56,7 @@ impl Pass {
             Self::Cutouts => "alpha cut-outs (alphaMode MASK)",
             Self::LookupCells => "lookup cells finer than texels",
             Self::Directional => "directional light maps (L1 spherical harmonics)",
+            Self::Denoise => "denoising of the light maps",
         }
     }
 }
@@ -188,6 +192,7 @@ impl BakePlan {
         let (lookup_detail, cells) = lookup_cells_pass(scene, settings, chart_border_share);
         passes.push(cells);
         passes.push(directional_pass(scene, settings));
+        passes.push(denoise_pass(scene, settings));
         Self {
             passes,
             sampled_materials,
@@ -353,6 +358,32 @@ fn directional_pass(scene: &Scene, settings: &BakeSettings) -> PlannedPass {
     };
     PlannedPass {
         pass: Pass::Directional,
+        runs,
+        why,
+    }
+}
+
+/// Denoising runs when asked for and there are texels to light.
+fn denoise_pass(scene: &Scene, settings: &BakeSettings) -> PlannedPass {
+    let asked = settings.denoise == Denoise::Oidn;
+    let (runs, why) = match (asked, scene.lightmaps.is_empty()) {
+        (false, _) => (false, "not asked for (--denoise oidn)".to_string()),
+        (true, true) => (false, "asked for, but no surface has a light map".to_string()),
+        (true, false) => (
+            true,
+            format!(
+                "asked for (--denoise oidn): Open Image Denoise's light-map filter on each chart apart, in its bounding box and {} to {} texels of its own values dilated, so no light crosses a gutter{}; the two half-bakes are denoised apart for the self-estimate",
+                denoise::CONTEXT_TEXELS.start(),
+                denoise::CONTEXT_TEXELS.end(),
+                match settings.directional {
+                    Directional::Off => "",
+                    Directional::ShL1 => "; the directional maps stay raw",
+                }
+            ),
+        ),
+    };
+    PlannedPass {
+        pass: Pass::Denoise,
         runs,
         why,
     }

@@ -37,7 +37,7 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
     };
 
     // The direct part is known at every covered texel (the texel G-buffer covers them all).
-    let mut value: Vec<Option<[f32; 3]>> = (0..n)
+    let value: Vec<Option<[f32; 3]>> = (0..n)
         .map(|i| {
             let b = bundle[i]?;
             let d = results.direct.map_or([0.0; 4], |d| d[i]);
@@ -45,7 +45,36 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
         })
         .collect();
 
-    // Dilate into the gutter so bilinear filtering at chart edges does not pull in black.
+    Finished {
+        image: with_gutters(width, height, value, covered),
+        filled_texels,
+    }
+}
+
+/// Dilates the covered texels' values of `image` (alpha > 0) into its gutters again, as
+/// [`finish`] does: after a step that changed them (denoising).
+pub fn dilate_gutters(image: &mut Image) {
+    let covered: Vec<bool> = image.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
+    let value = image
+        .rgba
+        .chunks_exact(4)
+        .zip(&covered)
+        .map(|(t, &c)| c.then(|| [t[0], t[1], t[2]]))
+        .collect();
+    *image = with_gutters(image.width, image.height, value, &covered);
+}
+
+/// The light map of per-texel `value`s (`None`: no value) with [`GUTTER_DILATION`] rings of
+/// gutter dilated into, so that bilinear filtering at chart edges does not pull in black;
+/// alpha is 1 on `covered` texels.
+fn with_gutters(
+    width: u32,
+    height: u32,
+    mut value: Vec<Option<[f32; 3]>>,
+    covered: &[bool],
+) -> Image {
+    let (w, h) = (width as usize, height as usize);
+    let n = w * h;
     for _ in 0..GUTTER_DILATION {
         let updates: Vec<(usize, [f32; 3])> = (0..n)
             .filter(|&i| value[i].is_none() && !covered[i])
@@ -58,17 +87,13 @@ pub fn finish(width: u32, height: u32, results: TexelResults, covered: &[bool]) 
             value[i] = Some(v);
         }
     }
-
     let mut rgba = vec![0.0f32; 4 * n];
     for i in 0..n {
         let v = value[i].unwrap_or([0.0; 3]);
         rgba[4 * i..4 * i + 3].copy_from_slice(&v);
         rgba[4 * i + 3] = if covered[i] { 1.0 } else { 0.0 };
     }
-    Finished {
-        image: Image::new(width, height, rgba),
-        filled_texels,
-    }
+    Image::new(width, height, rgba)
 }
 
 /// How many fragments the chart neighbours' mean counts for in a texel's value. A texel
@@ -164,7 +189,8 @@ pub fn relative_rmse(baked: &[Image], reference: &[Image]) -> f64 {
     (squares / n as f64).sqrt() / (sum / n as f64)
 }
 
-fn neighbours(w: usize, h: usize, i: usize) -> impl Iterator<Item = usize> {
+/// The 8 neighbours of texel `i` of a `w × h` grid that lie inside it.
+pub(crate) fn neighbours(w: usize, h: usize, i: usize) -> impl Iterator<Item = usize> {
     let (x, y) = ((i % w) as isize, (i / w) as isize);
     (-1isize..=1)
         .flat_map(move |dy| (-1isize..=1).map(move |dx| (dx, dy)))

@@ -68,6 +68,18 @@ pub struct BakeSettings {
     pub resolve_scope: Option<ResolveScope>,
     /// Directional light maps beside the irradiance maps (`--directional`).
     pub directional: Directional,
+    /// Whether the finished light maps are denoised (`--denoise`).
+    pub denoise: Denoise,
+}
+
+/// Whether and how the finished light maps are denoised ([`crate::denoise`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Denoise {
+    /// The raw estimate.
+    #[default]
+    Off,
+    /// Open Image Denoise's light-map filter, chart by chart (the `oidn` cargo feature).
+    Oidn,
 }
 
 /// What a bake writes beside each irradiance map (E/π).
@@ -106,6 +118,7 @@ impl Default for BakeSettings {
             trace_texels: Vec::new(),
             resolve_scope: None,
             directional: Directional::Off,
+            denoise: Denoise::Off,
         }
     }
 }

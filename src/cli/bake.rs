@@ -15,7 +15,7 @@ use super::{
 use bundlebake::bake::plan::CELLS_FROM_BORDER_SHARE;
 use bundlebake::bake::resolution::{self, ResolutionChoice};
 use bundlebake::bake::{
-    directional, interrupt, manifest, BakePlan, BakeSettings, Directional, Pass, Sampler,
+    directional, interrupt, manifest, BakePlan, BakeSettings, Denoise, Directional, Pass, Sampler,
 };
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
@@ -45,6 +45,22 @@ pub enum DirectionalArg {
     Off,
     /// L1 spherical harmonics of incident radiance, <lightmap>.sh.exr.
     ShL1,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DenoiseArg {
+    Off,
+    /// Open Image Denoise's light-map filter (a build with the `oidn` feature).
+    Oidn,
+}
+
+impl From<DenoiseArg> for Denoise {
+    fn from(arg: DenoiseArg) -> Self {
+        match arg {
+            DenoiseArg::Off => Self::Off,
+            DenoiseArg::Oidn => Self::Oidn,
+        }
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -103,6 +119,9 @@ pub struct BakeArgs {
     /// Directional light maps beside the irradiance maps: sh-l1 writes <lightmap>.sh.exr, per texel the L1 spherical harmonics of incident radiance (layers L0, L1x, L1y, L1z, RGB each, world axes; README, "Directional light maps"), from the same directions and light samples
     #[arg(long, value_enum, default_value_t = DirectionalArg::Off)]
     directional: DirectionalArg,
+    /// Denoise the finished light maps: oidn runs Open Image Denoise's RTLightmap filter on each chart apart (no light crosses a gutter), and the two half-bakes apart for the self-estimate of the denoised maps; needs a build with the `oidn` feature (README, "Denoising")
+    #[arg(long, value_enum, default_value_t = DenoiseArg::Off)]
+    denoise: DenoiseArg,
     /// Directions before output accumulation starts (default: from the largest albedo).
     #[arg(long)]
     burn_in: Option<u32>,
@@ -196,6 +215,7 @@ impl BakeArgs {
                 DirectionalArg::Off => Directional::Off,
                 DirectionalArg::ShL1 => Directional::ShL1,
             },
+            denoise: self.denoise.into(),
             ..defaults()
         };
         (settings, chosen)
@@ -381,6 +401,17 @@ fn print_summary(
         percent(s.estimated_direct_noise),
         s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
+    if let Some(d) = &s.denoise {
+        println!(
+            "  denoised: {} charts by {} in {:.2} s (+{:.2} s for the two half-bakes); self-estimated relative RMSE of the denoised maps: {} (noise left {})",
+            d.charts,
+            d.filter,
+            d.seconds,
+            d.estimate_seconds,
+            percent(s.denoised_rel_rmse),
+            percent(d.noise),
+        );
+    }
     if let Some(share) = output
         .plan
         .chart_border_share
