@@ -24,7 +24,7 @@ use crate::io;
 use crate::reference::{self, ReferenceSettings};
 use crate::scene::Scene;
 use crate::vk::Context;
-use report::Row;
+use report::{Row, Series};
 
 /// The grid and everything that stays fixed across it.
 #[derive(Clone, Debug)]
@@ -116,41 +116,56 @@ pub fn run(
     let mut rows = Vec::with_capacity(cells.len());
     for (k, cell) in cells.iter().enumerate() {
         let out = bake(cell)?;
-        let baked: Vec<[f32; 3]> = out
-            .lightmaps
-            .iter()
-            .flat_map(|lm| lm.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2]]))
-            .collect();
-        let error = reference::compare(&baked, &truth.map)?;
         let s = &out.stats;
-        let row = Row {
-            bundle_res: cell.bundle_res,
-            directions: cell.directions,
-            wall_seconds: s.seconds,
-            device_seconds: (s.raster_ns + s.exchange_ns + s.resolve_ns) * 1e-9 + s.direct_seconds,
-            rel_rmse: error.rel_rmse,
-            noise_floor: error.reference_noise_rel_rmse,
-            estimated_rel_rmse: s.estimated_rel_rmse,
+        let device_seconds = (s.raster_ns + s.exchange_ns + s.resolve_ns) * 1e-9 + s.direct_seconds;
+        let row = |maps: &[crate::io::Image], denoised: bool, wall_seconds, estimate| {
+            let baked: Vec<[f32; 3]> = maps
+                .iter()
+                .flat_map(|lm| lm.rgba.chunks_exact(4).map(|t| [t[0], t[1], t[2]]))
+                .collect();
+            let error = reference::compare(&baked, &truth.map)?;
+            anyhow::Ok(Row {
+                bundle_res: cell.bundle_res,
+                directions: cell.directions,
+                denoised,
+                wall_seconds,
+                device_seconds,
+                rel_rmse: error.rel_rmse,
+                noise_floor: error.reference_noise_rel_rmse,
+                estimated_rel_rmse: estimate,
+            })
         };
-        eprintln!(
-            "[{}/{}] {}² × {} directions (burn-in {}{}): {} s wall, {} s device, relative RMSE {} (self-estimate {})",
-            k + 1,
-            cells.len(),
-            row.bundle_res,
-            row.directions,
-            s.burn_in,
-            match (s.burn_in_cut, s.burn_in_wanted) {
-                (true, Some(w)) => format!(", cut: wants {w}"),
-                (true, None) => ", cut".to_string(),
-                _ => String::new(),
-            },
-            report::format_seconds(row.wall_seconds),
-            report::format_seconds(row.device_seconds),
-            report::format_percent(row.rel_rmse),
-            row.estimated_rel_rmse
-                .map_or("n/a".into(), report::format_percent)
-        );
-        rows.push(row);
+        // A denoised bake gives its raw maps' row too, timed without the denoising step.
+        let mut bake_rows = Vec::new();
+        match (&out.raw_lightmaps, &s.denoise) {
+            (Some(raw), Some(d)) => {
+                let raw_seconds = s.seconds - d.seconds - d.estimate_seconds;
+                bake_rows.push(row(raw, false, raw_seconds, s.estimated_rel_rmse)?);
+                bake_rows.push(row(&out.lightmaps, true, s.seconds, s.denoised_rel_rmse)?);
+            }
+            _ => bake_rows.push(row(&out.lightmaps, false, s.seconds, s.estimated_rel_rmse)?),
+        }
+        for row in &bake_rows {
+            eprintln!(
+                "[{}/{}] {} × {} directions (burn-in {}{}): {} s wall, {} s device, relative RMSE {} (self-estimate {})",
+                k + 1,
+                cells.len(),
+                Series::of(row).label(),
+                row.directions,
+                s.burn_in,
+                match (s.burn_in_cut, s.burn_in_wanted) {
+                    (true, Some(w)) => format!(", cut: wants {w}"),
+                    (true, None) => ", cut".to_string(),
+                    _ => String::new(),
+                },
+                report::format_seconds(row.wall_seconds),
+                report::format_seconds(row.device_seconds),
+                report::format_percent(row.rel_rmse),
+                row.estimated_rel_rmse
+                    .map_or("n/a".into(), report::format_percent)
+            );
+        }
+        rows.extend(bake_rows);
     }
 
     let header = report::Header {
@@ -197,13 +212,13 @@ fn chart(scene: &Scene, rows: &[Row], noise_floor: f64) -> plot::Chart {
         title: format!("{name}: accuracy vs time"),
         x_label: "wall time of the bake (seconds)".into(),
         y_label: "relative RMSE".into(),
-        series: report::bundle_resolutions(rows)
+        series: report::series(rows)
             .into_iter()
-            .map(|res| plot::Series {
-                label: format!("bundle {res}²"),
+            .map(|series| plot::Series {
+                label: format!("bundle {}", series.label()),
                 points: rows
                     .iter()
-                    .filter(|r| r.bundle_res == res)
+                    .filter(|r| Series::of(r) == series)
                     .map(|r| (r.wall_seconds, r.rel_rmse))
                     .collect(),
             })

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
+use super::bake::DenoiseArg;
 use super::{
     load_scene, open_context, report_light_units, require_light, run_bake, LightingArgs,
     LightmapArgs,
@@ -42,6 +43,9 @@ pub struct SweepCommand {
     /// Points the direct pass samples on the emitters, in every bake.
     #[arg(long, default_value_t = BakeSettings::default().light_samples)]
     light_samples: u32,
+    /// Denoise every bake too (oidn: as `bake --denoise oidn`): each bake then gives two rows, its raw maps (timed without the denoising step) and its denoised ones.
+    #[arg(long, value_enum, default_value_t = DenoiseArg::Off)]
+    denoise: DenoiseArg,
     #[arg(long)]
     device: Option<String>,
     #[command(flatten)]
@@ -56,6 +60,7 @@ impl SweepCommand {
             bake: BakeSettings {
                 seed: self.seed,
                 light_samples: self.light_samples,
+                denoise: self.denoise.into(),
                 ..Default::default()
             },
             reference: ReferenceSettings {

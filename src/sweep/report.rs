@@ -9,12 +9,15 @@
 
 use std::fmt::Write as _;
 
-/// One bake of the grid.
+/// One bake of the grid, as baked or denoised (a denoised bake gives both rows).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     pub bundle_res: u32,
     pub directions: u32,
-    /// Wall time of the whole bake (`BakeStats::seconds`).
+    /// Whether these are the bake's denoised maps (`--denoise`).
+    pub denoised: bool,
+    /// Wall time of the whole bake (`BakeStats::seconds`); for the raw row of a denoised
+    /// bake, without the denoising step.
     pub wall_seconds: f64,
     /// GPU timestamp time of the bundle passes plus the direct pass's wall time.
     pub device_seconds: f64,
@@ -22,14 +25,39 @@ pub struct Row {
     pub rel_rmse: f64,
     /// The reference's own noise on the same scale (0 for an analytic reference).
     pub noise_floor: f64,
-    /// The bake's own estimate of its relative RMSE (`BakeStats::estimated_rel_rmse`).
+    /// The bake's own estimate of its relative RMSE (`BakeStats::estimated_rel_rmse`, or
+    /// `rel_rmse_noise_removed` for the denoised row).
     pub estimated_rel_rmse: Option<f64>,
+}
+
+/// A curve of the report: the bakes of one bundle resolution, raw or denoised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Series {
+    pub bundle_res: u32,
+    pub denoised: bool,
+}
+
+impl Series {
+    pub fn of(row: &Row) -> Self {
+        Self {
+            bundle_res: row.bundle_res,
+            denoised: row.denoised,
+        }
+    }
+
+    /// "256²", or "256² denoised".
+    pub fn label(self) -> String {
+        match self.denoised {
+            false => format!("{}²", self.bundle_res),
+            true => format!("{}² denoised", self.bundle_res),
+        }
+    }
 }
 
 impl Row {
     /// The bake's error with the reference's noise taken out: since the reference's errors
     /// are independent of the bake's, rel RMSE² ≈ bake error² + noise floor².
-    pub fn denoised_rel_rmse(&self) -> f64 {
+    pub fn rel_rmse_noise_removed(&self) -> f64 {
         (self.rel_rmse.powi(2) - self.noise_floor.powi(2))
             .max(0.0)
             .sqrt()
@@ -38,7 +66,7 @@ impl Row {
     /// The self-estimate over the measured error (the reference's noise removed): 1 when
     /// the bake knows its error.
     pub fn estimate_ratio(&self) -> Option<f64> {
-        let measured = self.denoised_rel_rmse();
+        let measured = self.rel_rmse_noise_removed();
         self.estimated_rel_rmse
             .filter(|_| measured > 0.0)
             .map(|e| e / measured)
@@ -89,7 +117,7 @@ pub fn time_to_reach(points: &[(f64, f64)], target: f64) -> Reach {
 /// The CSV: a header and one line per row, errors as fractions (not percent).
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse\n",
+        "bundle_res,directions,denoised,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse\n",
     );
     for r in rows {
         let estimate = r
@@ -97,8 +125,14 @@ pub fn csv(rows: &[Row]) -> String {
             .map_or(String::new(), |e| e.to_string());
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{estimate}",
-            r.bundle_res, r.directions, r.wall_seconds, r.device_seconds, r.rel_rmse, r.noise_floor
+            "{},{},{},{},{},{},{},{estimate}",
+            r.bundle_res,
+            r.directions,
+            u8::from(r.denoised),
+            r.wall_seconds,
+            r.device_seconds,
+            r.rel_rmse,
+            r.noise_floor
         );
     }
     out
@@ -162,18 +196,18 @@ fn format_reach(reach: Reach) -> String {
     }
 }
 
-/// Distinct bundle resolutions of `rows`, in the order they first appear.
-pub fn bundle_resolutions(rows: &[Row]) -> Vec<u32> {
-    let mut out: Vec<u32> = Vec::new();
+/// Distinct series of `rows`, in the order they first appear.
+pub fn series(rows: &[Row]) -> Vec<Series> {
+    let mut out: Vec<Series> = Vec::new();
     for r in rows {
-        if !out.contains(&r.bundle_res) {
-            out.push(r.bundle_res);
+        if !out.contains(&Series::of(r)) {
+            out.push(Series::of(r));
         }
     }
     out
 }
 
-/// Per bundle resolution, the wall time to reach each of [`TARGETS`] by `error`.
+/// Per series, the wall time to reach each of [`TARGETS`] by `error`.
 fn reach_table(out: &mut String, rows: &[Row], error: impl Fn(&Row) -> f64) {
     out.push_str("| bundle |");
     for t in TARGETS {
@@ -182,13 +216,13 @@ fn reach_table(out: &mut String, rows: &[Row], error: impl Fn(&Row) -> f64) {
     out.push_str("\n|---|");
     out.push_str(&"---|".repeat(TARGETS.len()));
     out.push('\n');
-    for res in bundle_resolutions(rows) {
+    for series in series(rows) {
         let points: Vec<(f64, f64)> = rows
             .iter()
-            .filter(|r| r.bundle_res == res)
+            .filter(|r| Series::of(r) == series)
             .map(|r| (r.wall_seconds, error(r)))
             .collect();
-        let _ = write!(out, "| {res}² |");
+        let _ = write!(out, "| {} |", series.label());
         for target in TARGETS {
             let _ = write!(out, " {} |", format_reach(time_to_reach(&points, target)));
         }
@@ -238,8 +272,8 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
     for r in rows {
         let _ = write!(
             out,
-            "| {}² | {} | {} | {} | {} | {} |",
-            r.bundle_res,
+            "| {} | {} | {} | {} | {} | {} |",
+            Series::of(r).label(),
             r.directions,
             format_seconds(r.wall_seconds),
             format_seconds(r.device_seconds),
@@ -247,7 +281,7 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
             format_percent(r.noise_floor)
         );
         if cpu {
-            let _ = write!(out, " {} |", format_percent(r.denoised_rel_rmse()));
+            let _ = write!(out, " {} |", format_percent(r.rel_rmse_noise_removed()));
         }
         let _ = write!(
             out,
@@ -266,7 +300,7 @@ pub fn markdown(header: &Header, rows: &[Row]) -> String {
         out.push_str(
             "\nThe same with the reference's noise removed (√(rel. RMSE² − noise floor²)):\n\n",
         );
-        reach_table(&mut out, rows, Row::denoised_rel_rmse);
+        reach_table(&mut out, rows, Row::rel_rmse_noise_removed);
     }
     out.push_str(
         "\nRel. RMSE = √(mean over covered texels and RGB of (bake − reference)²) / mean(reference) \
@@ -284,6 +318,7 @@ mod tests {
         Row {
             bundle_res,
             directions,
+            denoised: false,
             wall_seconds: wall,
             device_seconds: wall * 0.8,
             rel_rmse: err,
@@ -328,26 +363,40 @@ mod tests {
 
     #[test]
     fn csv_has_a_header_and_one_line_per_bake() {
-        let rows = [row(256, 64, 1.5, 0.12), row(256, 256, 4.25, 0.06)];
+        let denoised = Row {
+            denoised: true,
+            ..row(256, 256, 5.5, 0.03)
+        };
+        let rows = [row(256, 64, 1.5, 0.12), row(256, 256, 4.25, 0.06), denoised];
         let text = csv(&rows);
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines.len(), 3, "{text}");
+        assert_eq!(lines.len(), 4, "{text}");
         assert_eq!(
             lines[0],
-            "bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse"
+            "bundle_res,directions,denoised,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse"
         );
-        assert_eq!(lines[2], "256,256,4.25,3.4000000000000004,0.06,0.003,0.06");
+        assert_eq!(
+            lines[2],
+            "256,256,0,4.25,3.4000000000000004,0.06,0.003,0.06"
+        );
+        assert!(lines[3].starts_with("256,256,1,5.5,"), "{text}");
         for line in &lines[1..] {
             let fields: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
-            assert_eq!(fields.len(), 7);
+            assert_eq!(fields.len(), 8);
         }
     }
 
     #[test]
     fn markdown_has_the_rows_the_reach_table_and_the_reference() {
+        let denoised = |r: Row| Row {
+            denoised: true,
+            ..r
+        };
         let rows = [
             row(256, 64, 1.0, 0.10),
+            denoised(row(256, 64, 1.2, 0.06)),
             row(256, 256, 4.0, 0.05),
+            denoised(row(256, 256, 4.2, 0.02)),
             row(512, 64, 2.0, 0.04),
             row(512, 256, 8.0, 0.02),
         ];
@@ -381,6 +430,19 @@ mod tests {
         );
         assert!(md.contains(&expected), "{expected}\n{md}");
         assert!(md.contains("noise removed"), "{md}");
+        // The denoised bakes are a series of their own: a row each, and a reach line
+        // (5 % between 1.2 s at 6 % and 4.2 s at 2 %; 2.5 % too).
+        assert!(md.contains("| 256² denoised | 64 | 1.20 |"), "{md}");
+        let t = |target: f64| {
+            let f = (target / 0.06f64).ln() / (0.02f64 / 0.06).ln();
+            format_seconds((1.2f64.ln() + f * (4.2f64 / 1.2).ln()).exp())
+        };
+        let expected = format!(
+            "| 256² denoised | {} s | {} s | not reached |",
+            t(0.05),
+            t(0.025)
+        );
+        assert!(md.contains(&expected), "{expected}\n{md}");
     }
 
     #[test]
@@ -417,11 +479,11 @@ mod tests {
     }
 
     #[test]
-    fn denoising_takes_the_floor_out_in_quadrature() {
+    fn the_reference_noise_comes_out_in_quadrature() {
         let mut r = row(1, 1, 1.0, 0.005);
         r.noise_floor = 0.003;
-        assert!((r.denoised_rel_rmse() - 0.004).abs() < 1e-12);
+        assert!((r.rel_rmse_noise_removed() - 0.004).abs() < 1e-12);
         r.rel_rmse = 0.002;
-        assert_eq!(r.denoised_rel_rmse(), 0.0);
+        assert_eq!(r.rel_rmse_noise_removed(), 0.0);
     }
 }
