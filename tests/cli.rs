@@ -278,25 +278,27 @@ fn sweep(scene: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
     bundlebake(&args)
 }
 
-/// (bundle_res, directions, rel_rmse, noise floor) per CSV row, after checking the header.
-fn sweep_csv(out: &Path) -> Vec<(u32, u32, f64, f64)> {
+/// (bundle_res, directions, rel_rmse, noise floor, denoised) per CSV row, after checking
+/// the header.
+fn sweep_csv(out: &Path) -> Vec<(u32, u32, f64, f64, bool)> {
     let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("bundle_res,directions,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse")
+        Some("bundle_res,directions,denoised,wall_seconds,device_seconds,rel_rmse,reference_noise_rel_rmse,estimated_rel_rmse")
     );
     lines
         .map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            assert_eq!(f.len(), 7, "{line}");
-            let seconds: [f64; 2] = [f[2].parse().unwrap(), f[3].parse().unwrap()];
+            assert_eq!(f.len(), 8, "{line}");
+            let seconds: [f64; 2] = [f[3].parse().unwrap(), f[4].parse().unwrap()];
             assert!(seconds.iter().all(|s| s.is_finite() && *s > 0.0), "{line}");
             (
                 f[0].parse().unwrap(),
                 f[1].parse().unwrap(),
-                f[4].parse().unwrap(),
                 f[5].parse().unwrap(),
+                f[6].parse().unwrap(),
+                f[2] == "1",
             )
         })
         .collect()
@@ -364,6 +366,33 @@ fn sweep_measures_analytic_scenes_and_writes_table_and_chart() {
         rows.iter().all(|r| r.2 < 1e-4),
         "open sky is exact: {rows:?}"
     );
+}
+
+/// `sweep --denoise oidn`: every bake gives its raw row and its denoised row; on the
+/// furnace (E/π = 2 everywhere) both stay within 1 % and the report has a denoised curve.
+#[cfg(feature = "oidn")]
+#[test]
+fn a_denoised_sweep_gives_each_bake_a_raw_and_a_denoised_row() {
+    let tmp = common::temp_dir("cli-sweep-denoise");
+    let furnace = tmp.path().join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&furnace).unwrap();
+    let out = tmp.path().join("out");
+    let grid = [
+        "--directions",
+        "128,256",
+        "--bundle-res",
+        "64",
+        "--denoise",
+        "oidn",
+    ];
+    let (ok, text) = sweep(&furnace, &out, &grid);
+    assert!(ok, "{text}");
+    let rows = sweep_csv(&out);
+    let keys: Vec<(u32, bool)> = rows.iter().map(|r| (r.1, r.4)).collect();
+    assert_eq!(keys, [(128, false), (128, true), (256, false), (256, true)]);
+    assert!(rows.iter().all(|r| r.2 < 0.01), "{rows:?}");
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(md.contains("| 64² denoised | 128 |"), "{md}");
 }
 
 #[test]

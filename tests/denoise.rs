@@ -1,20 +1,23 @@
 //! `--denoise oidn` on the Cornell box against a converged bake: what denoising buys at 64,
-//! 256 and 1024 directions, what it must not do (move a chart's mean, fill in the blocks'
-//! contact shadows), and its self-estimate. Built with the `oidn` feature only
+//! 256 and 1024 directions, for the irradiance and the directional maps, what it must not
+//! do (move a chart's mean, fill in the blocks' contact shadows), and its self-estimate. Built with the `oidn` feature only
 //! (scripts/test.sh builds the suite with it).
 #![cfg(feature = "oidn")]
 
 mod common;
 
 use bundlebake::bake::denoise;
-use bundlebake::bake::{BakeOutput, BakeSettings, Denoise};
+use bundlebake::bake::directional::BASIS;
+use bundlebake::bake::{BakeOutput, BakeSettings, Denoise, Directional};
 use bundlebake::io::Image;
 use bundlebake::scene::library;
 
+/// With directional maps, so that their denoising is measured by the same bakes.
 fn settings(directions: u32, seed: u64, denoise: Denoise) -> BakeSettings {
     BakeSettings {
         seed,
         denoise,
+        directional: Directional::ShL1,
         ..common::small(directions, 128)
     }
 }
@@ -80,6 +83,32 @@ struct Measured {
     raw: f64,
     denoised: f64,
     estimate: f64,
+    /// Per directional layer (BASIS order): relative RMSE, raw and denoised.
+    directional: [(f64, f64); 4],
+}
+
+fn layers(out: &BakeOutput) -> &[Image; 4] {
+    &out.directional.as_ref().expect("directional maps")[0].coefficients
+}
+
+/// The directional layers' error against `converged`'s, relative to its L0 layer's mean:
+/// of a bake without denoising and of one with (the same seed, so the same raw maps).
+fn directional_errors(
+    raw: &BakeOutput,
+    denoised: &BakeOutput,
+    converged: &BakeOutput,
+) -> [(f64, f64); 4] {
+    let truth = layers(converged);
+    let all: Vec<usize> = (0..truth[0].rgba.len() / 4)
+        .filter(|&i| truth[0].rgba[4 * i + 3] > 0.0)
+        .collect();
+    let scale = mean_over(&truth[0], &all);
+    std::array::from_fn(|k| {
+        (
+            rmse_over(&layers(raw)[k], &truth[k], &all, scale),
+            rmse_over(&layers(denoised)[k], &truth[k], &all, scale),
+        )
+    })
 }
 
 fn measure(out: &BakeOutput, reference: &Image, directions: u32) -> Measured {
@@ -93,6 +122,7 @@ fn measure(out: &BakeOutput, reference: &Image, directions: u32) -> Measured {
         raw: rmse_over(raw, reference, &all, mean),
         denoised: rmse_over(denoised, reference, &all, mean),
         estimate: out.stats.denoised_rel_rmse.expect("a denoised estimate"),
+        directional: [(0.0, 0.0); 4],
     };
 
     // The denoiser moves no chart's mean by 1 % (charts of 64 texels or more: a smaller one
@@ -171,7 +201,36 @@ fn denoising_the_cornell_box_lowers_its_error_and_keeps_means_and_contact_shadow
     let reference = &converged.lightmaps[0];
     for directions in [64u32, 256, 1024] {
         let out = common::bake_checked(&scene, &settings(directions, 1, Denoise::Oidn));
-        let m = measure(&out, reference, directions);
+        let mut m = measure(&out, reference, directions);
+        let raw = common::bake_checked(&scene, &settings(directions, 1, Denoise::Off));
+        // Denoising comes after the bake: the raw maps are the plain bake's, bit for bit.
+        assert!(out.raw_lightmaps.as_ref() == Some(&raw.lightmaps));
+        m.directional = directional_errors(&raw, &out, &converged);
+        // Nor does it move a directional layer's mean (by 1 % of L0's).
+        let all: Vec<usize> = (0..reference.rgba.len() / 4)
+            .filter(|&i| reference.rgba[4 * i + 3] > 0.0)
+            .collect();
+        let l0 = mean_over(&layers(&raw)[0], &all);
+        for k in 0..4 {
+            let shift =
+                (mean_over(&layers(&out)[k], &all) - mean_over(&layers(&raw)[k], &all)) / l0;
+            assert!(
+                shift.abs() < 0.01,
+                "{directions}: {} moved by {shift} of L0",
+                BASIS[k]
+            );
+        }
+        for (k, (before, after)) in m.directional.iter().enumerate() {
+            eprintln!(
+                "{directions} directions: {} relative RMSE raw {before:.4}, denoised {after:.4}",
+                BASIS[k]
+            );
+            assert!(
+                after < before,
+                "{directions}: {} rose from {before} to {after}",
+                BASIS[k]
+            );
+        }
         assert!(
             m.denoised < m.raw,
             "{directions}: denoised {} against raw {}",

@@ -160,6 +160,8 @@ struct Denoised<'a> {
     estimated_noise: Option<f64>,
     /// That noise with the bounce bias and the (undenoised) direct noise, in quadrature.
     estimated_relative_rmse: Option<f64>,
+    /// With `--directional sh-l1`: the filter of the L1 bands (L0 takes `filter`).
+    directional_filter: Option<&'a str>,
 }
 
 /// Device time of the bundle passes, in milliseconds.
@@ -249,6 +251,7 @@ fn bake_section<'a>(
             estimate_seconds: d.estimate_seconds,
             estimated_noise: d.noise,
             estimated_relative_rmse: s.denoised_rel_rmse,
+            directional_filter: d.directional_filter.as_deref(),
         }),
         not_converged: s.not_converged(settings.target_error),
         environment_map: scene.environment_map.as_ref().map(|m| EnvironmentMap {

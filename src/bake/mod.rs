@@ -77,7 +77,7 @@ pub fn bake(
     let mut settings = settings.for_device(ctx);
     let started = Instant::now();
     // Made first, so that a build or machine without the denoiser fails before any work.
-    let mut denoiser = denoise::filter_for(settings.denoise)?;
+    let mut denoisers = denoise::Denoisers::for_settings(&settings)?;
     check_radiance(scene)?;
     // The plan weighs lookup cells by the coverage, which the output needs too: computed
     // once, its error reported after the plan's own.
@@ -113,11 +113,14 @@ pub fn bake(
         .into_iter()
         .map(|f| (f.image, f.filled_texels))
         .unzip();
+    let mut directional = plan
+        .runs(Pass::Directional)
+        .then(|| results.finish_directional(scene, &coverage));
     let mut raw_lightmaps = None;
-    if let Some(filter) = denoiser.as_deref_mut() {
+    if let Some(denoisers) = &mut denoisers {
         raw_lightmaps = Some(lightmaps.clone());
         let halves = results.finish_halves(scene, &coverage);
-        let report = denoise::denoise_bake(filter, &mut lightmaps, halves)?;
+        let report = denoisers.denoise(&mut lightmaps, directional.as_deref_mut(), halves)?;
         stats.denoised_rel_rmse = report.noise.map(|noise| {
             stopping::total_error(
                 noise,
@@ -127,9 +130,6 @@ pub fn bake(
         });
         stats.denoise = Some(report);
     }
-    let directional = plan
-        .runs(Pass::Directional)
-        .then(|| results.finish_directional(scene, &coverage));
     stats.filled_texels = filled;
     stats.seconds = started.elapsed().as_secs_f64();
     stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;

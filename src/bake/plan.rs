@@ -377,7 +377,7 @@ fn denoise_pass(scene: &Scene, settings: &BakeSettings) -> PlannedPass {
                 denoise::CONTEXT_TEXELS.end(),
                 match settings.directional {
                     Directional::Off => "",
-                    Directional::ShL1 => "; the directional maps stay raw",
+                    Directional::ShL1 => "; the directional maps too (L0 as light, each L1 band over L0 in the filter's directional mode)",
                 }
             ),
         ),

@@ -23,8 +23,9 @@ mod oidn;
 
 use anyhow::Result;
 
+use super::directional::DirectionalMap;
 use super::post::{self, neighbours};
-use super::settings::Denoise;
+use super::settings::{BakeSettings, Denoise, Directional};
 use crate::io::Image;
 
 /// Texels of context around each chart's bounding box (the chart's values dilated): half
@@ -34,24 +35,50 @@ use crate::io::Image;
 /// margin shrinks with it, never under the smaller bound.
 pub const CONTEXT_TEXELS: std::ops::RangeInclusive<usize> = 4..=16;
 
+/// What the images a [`Filter`] denoises hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Content {
+    /// Light: E/π, or a directional map's L0 band. HDR, never negative.
+    Light,
+    /// A directional map's L1 coefficients over √3 times its L0 (so within [-1, 1] for
+    /// any radiance that is nowhere negative): OIDN's directional mode.
+    Normalized,
+}
+
+impl Content {
+    /// The range a denoised value is clamped to.
+    fn clamp(self, v: f32) -> f32 {
+        match self {
+            Self::Light => v.max(0.0),
+            Self::Normalized => v.clamp(-1.0, 1.0),
+        }
+    }
+}
+
 /// A denoiser of packed RGB images (three floats a pixel, row y = 0 first).
 pub trait Filter {
     /// Which library and filter, as printed and written to the manifest.
     fn name(&self) -> String;
+    /// What its images hold.
+    fn content(&self) -> Content;
     /// Denoises `rgb`, `width × height` pixels, in place.
     fn filter_rgb(&mut self, rgb: &mut [f32], width: usize, height: usize) -> Result<()>;
 }
 
-/// The filter `--denoise` asks for (`None` for off), or why this build cannot give it.
-pub fn filter_for(denoise: Denoise) -> Result<Option<Box<dyn Filter>>> {
+/// The filter `--denoise` asks for, of images holding `content` (`None` for off), or why
+/// this build cannot give it.
+pub fn filter_for(denoise: Denoise, content: Content) -> Result<Option<Box<dyn Filter>>> {
     match denoise {
         Denoise::Off => Ok(None),
         #[cfg(feature = "oidn")]
-        Denoise::Oidn => Ok(Some(Box::new(oidn::Oidn::new()?))),
+        Denoise::Oidn => Ok(Some(Box::new(oidn::Oidn::new(content)?))),
         #[cfg(not(feature = "oidn"))]
-        Denoise::Oidn => anyhow::bail!(
-            "--denoise oidn: this bundlebake was built without Open Image Denoise; run scripts/setup-debian.sh, then `source scripts/oidn-env.sh` and build with `cargo build --release --features oidn` (README, \"Denoising\")"
-        ),
+        Denoise::Oidn => {
+            let _ = content;
+            anyhow::bail!(
+                "--denoise oidn: this bundlebake was built without Open Image Denoise; run scripts/setup-debian.sh, then `source scripts/oidn-env.sh` and build with `cargo build --release --features oidn` (README, \"Denoising\")"
+            )
+        }
     }
 }
 
@@ -68,38 +95,116 @@ pub struct DenoiseReport {
     /// The noise left in the denoised maps, relative to their mean ([`halves_noise`]);
     /// `None` without two half-bakes.
     pub noise: Option<f64>,
+    /// Whether the directional maps were denoised too, and the filter for their L1 bands.
+    pub directional_filter: Option<String>,
 }
 
-/// Denoises a bake's light `maps` in place, and its two half-bakes `halves` (even and odd
-/// replicates, finished as the maps are) for the self-estimate.
-pub fn denoise_bake(
-    filter: &mut dyn Filter,
-    maps: &mut [Image],
-    halves: Option<[Vec<Image>; 2]>,
-) -> Result<DenoiseReport> {
-    let started = std::time::Instant::now();
-    let mut charts = 0;
-    for map in maps.iter_mut() {
-        charts += denoise_map(filter, map)?;
+/// The filters a bake's `--denoise` asks for: one for light, and with directional maps one
+/// for their normalized L1 bands. Made before any work, so that a build or machine without
+/// the denoiser fails first.
+pub struct Denoisers {
+    light: Box<dyn Filter>,
+    normalized: Option<Box<dyn Filter>>,
+}
+
+impl Denoisers {
+    /// `None` when the settings ask for no denoising.
+    pub fn for_settings(settings: &BakeSettings) -> Result<Option<Self>> {
+        let Some(light) = filter_for(settings.denoise, Content::Light)? else {
+            return Ok(None);
+        };
+        let normalized = match settings.directional {
+            Directional::ShL1 => filter_for(settings.denoise, Content::Normalized)?,
+            Directional::Off => None,
+        };
+        Ok(Some(Self { light, normalized }))
     }
-    let seconds = started.elapsed().as_secs_f64();
-    let started = std::time::Instant::now();
-    let noise = match halves {
-        Some([mut even, mut odd]) => {
-            for map in even.iter_mut().chain(odd.iter_mut()) {
-                denoise_map(filter, map)?;
-            }
-            halves_noise(&even, &odd, maps)
+
+    /// Denoises a bake's light `maps` and `directional` maps in place, and its two
+    /// half-bakes `halves` (even and odd replicates, finished as the maps are) for the
+    /// self-estimate.
+    pub fn denoise(
+        &mut self,
+        maps: &mut [Image],
+        directional: Option<&mut [DirectionalMap]>,
+        halves: Option<[Vec<Image>; 2]>,
+    ) -> Result<DenoiseReport> {
+        let started = std::time::Instant::now();
+        let light = self.light.as_mut();
+        let mut charts = 0;
+        for map in maps.iter_mut() {
+            charts += denoise_map(light, map)?;
         }
-        None => None,
-    };
-    Ok(DenoiseReport {
-        filter: filter.name(),
-        charts,
-        seconds,
-        estimate_seconds: started.elapsed().as_secs_f64(),
-        noise,
-    })
+        let mut directional_filter = None;
+        if let (Some(directional), Some(normalized)) = (directional, self.normalized.as_deref_mut())
+        {
+            for map in directional {
+                denoise_directional(light, normalized, &mut map.coefficients)?;
+            }
+            directional_filter = Some(normalized.name());
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let started = std::time::Instant::now();
+        let noise = match halves {
+            Some([mut even, mut odd]) => {
+                for map in even.iter_mut().chain(odd.iter_mut()) {
+                    denoise_map(light, map)?;
+                }
+                halves_noise(&even, &odd, maps)
+            }
+            None => None,
+        };
+        Ok(DenoiseReport {
+            filter: light.name(),
+            charts,
+            seconds,
+            estimate_seconds: started.elapsed().as_secs_f64(),
+            noise,
+            directional_filter,
+        })
+    }
+}
+
+/// √3 = Y1/Y00: an L1 coefficient is at most this times the L0 one (all the light from
+/// one direction).
+const L1_OVER_L0_BOUND: f32 = 1.732_050_8;
+
+/// Denoises one light map's directional coefficients (`--directional sh-l1`, layers in
+/// [`super::directional::BASIS`] order) in place: L0 as light by `light`, each L1 band over
+/// √3·L0 (within [-1, 1]) by `normalized` (OIDN's directional mode), then scaled back by the
+/// denoised L0. Where L0 is 0 so are the L1 bands.
+pub fn denoise_directional(
+    light: &mut dyn Filter,
+    normalized: &mut dyn Filter,
+    coefficients: &mut [Image; 4],
+) -> Result<()> {
+    let raw_l0 = coefficients[0].clone();
+    denoise_map(light, &mut coefficients[0])?;
+    let (l0, bands) = coefficients.split_first_mut().expect("four layers");
+    for band in bands {
+        for (b, r) in band
+            .rgba
+            .chunks_exact_mut(4)
+            .zip(raw_l0.rgba.chunks_exact(4))
+        {
+            for k in 0..3 {
+                b[k] = match r[k] > 0.0 {
+                    true => (b[k] / (L1_OVER_L0_BOUND * r[k])).clamp(-1.0, 1.0),
+                    false => 0.0,
+                };
+            }
+        }
+        denoise_map(normalized, band)?;
+        for (b, l) in band.rgba.chunks_exact_mut(4).zip(l0.rgba.chunks_exact(4)) {
+            if b[3] > 0.0 {
+                for k in 0..3 {
+                    b[k] *= L1_OVER_L0_BOUND * l[k];
+                }
+            }
+        }
+        post::dilate_gutters(band);
+    }
+    Ok(())
 }
 
 /// The noise of the mean of two independent half-estimates `even` and `odd`, relative to
@@ -178,7 +283,8 @@ impl Chart {
 }
 
 /// Denoises the covered texels of `image` (alpha > 0) chart by chart, then dilates its
-/// gutters again ([`post::dilate_gutters`]). Denoised values below 0 are clamped to 0.
+/// gutters again ([`post::dilate_gutters`]). Denoised values are clamped to the range of
+/// the filter's [`Content`].
 /// Returns the number of charts.
 pub fn denoise_map(filter: &mut dyn Filter, image: &mut Image) -> Result<usize> {
     let (width, height) = (image.width as usize, image.height as usize);
@@ -213,7 +319,7 @@ pub fn denoise_map(filter: &mut dyn Filter, image: &mut Image) -> Result<usize> 
                 let (x, y) = (at[0] + w % windows[c].width, at[1] + w / windows[c].width);
                 let p = y * page.width + x;
                 for k in 0..3 {
-                    image.rgba[4 * i + k] = rgb[3 * p + k].max(0.0);
+                    image.rgba[4 * i + k] = filter.content().clamp(rgb[3 * p + k]);
                 }
             }
         }
@@ -401,6 +507,10 @@ mod tests {
             "box".into()
         }
 
+        fn content(&self) -> Content {
+            Content::Light
+        }
+
         fn filter_rgb(&mut self, rgb: &mut [f32], width: usize, height: usize) -> Result<()> {
             let r = self.0 as isize;
             let input = rgb.to_vec();
@@ -557,7 +667,9 @@ mod tests {
     #[cfg(feature = "oidn")]
     #[test]
     fn oidn_keeps_constant_charts_constant_beside_a_bright_one() {
-        let mut filter = filter_for(Denoise::Oidn).unwrap().expect("a filter");
+        let mut filter = filter_for(Denoise::Oidn, Content::Light)
+            .unwrap()
+            .expect("a filter");
         let mut map = two_charts(1.0, 100.0);
         denoise_map(filter.as_mut(), &mut map).unwrap();
         for (i, t) in map.rgba.chunks_exact(4).enumerate() {

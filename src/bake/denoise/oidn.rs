@@ -10,7 +10,7 @@ use std::ffi::CStr;
 use anyhow::{anyhow, Result};
 use oidn::sys;
 
-use super::Filter;
+use super::{Content, Filter};
 
 /// The library's version, as printed and written to the manifest.
 const VERSION: &str = "Open Image Denoise 2.5.1";
@@ -23,6 +23,7 @@ pub struct Oidn {
     // Field order is drop order: the filter is released before its device.
     filter: LightmapFilter,
     device: oidn::Device,
+    content: Content,
 }
 
 /// An owned `OIDNFilter` of type `RTLightmap`, released on drop.
@@ -36,8 +37,9 @@ impl Drop for LightmapFilter {
 }
 
 impl Oidn {
-    /// The CPU device and the light-map filter, or why the library could not make them.
-    pub fn new() -> Result<Self> {
+    /// The CPU device and the light-map filter for images of `content` (in directional
+    /// mode for normalized coefficients), or why the library could not make them.
+    pub fn new(content: Content) -> Result<Self> {
         let device = oidn::Device::cpu()
             .map_err(|e| anyhow!("{VERSION} could not create its CPU device: {e}"))?;
         // SAFETY: the device outlives the filter (field order of `Oidn`); the type name is a
@@ -50,9 +52,15 @@ impl Oidn {
                 .map_or(String::new(), |e| format!(": {e}"));
             return Err(anyhow!("{VERSION} has no RTLightmap filter{why}"));
         }
+        let filter = LightmapFilter(handle);
+        if content == Content::Normalized {
+            // SAFETY: a live filter handle and a NUL-terminated parameter name.
+            unsafe { sys::oidnSetFilterBool(filter.0, c"directional".as_ptr(), true) }
+        }
         Ok(Self {
-            filter: LightmapFilter(handle),
+            filter,
             device,
+            content,
         })
     }
 
@@ -77,7 +85,16 @@ impl Oidn {
 
 impl Filter for Oidn {
     fn name(&self) -> String {
-        format!("{VERSION}, RTLightmap filter, CPU device")
+        match self.content {
+            Content::Light => format!("{VERSION}, RTLightmap filter, CPU device"),
+            Content::Normalized => {
+                format!("{VERSION}, RTLightmap filter (directional), CPU device")
+            }
+        }
+    }
+
+    fn content(&self) -> Content {
+        self.content
     }
 
     fn filter_rgb(&mut self, rgb: &mut [f32], width: usize, height: usize) -> Result<()> {
