@@ -211,13 +211,11 @@ fn denoising_the_cornell_box_lowers_its_error_and_keeps_means_and_contact_shadow
             .filter(|&i| reference.rgba[4 * i + 3] > 0.0)
             .collect();
         let l0 = mean_over(&layers(&raw)[0], &all);
-        for k in 0..4 {
-            let shift =
-                (mean_over(&layers(&out)[k], &all) - mean_over(&layers(&raw)[k], &all)) / l0;
+        for ((name, denoised), raw) in BASIS.iter().zip(layers(&out)).zip(layers(&raw)) {
+            let shift = (mean_over(denoised, &all) - mean_over(raw, &all)) / l0;
             assert!(
                 shift.abs() < 0.01,
-                "{directions}: {} moved by {shift} of L0",
-                BASIS[k]
+                "{directions}: {name} moved by {shift} of L0"
             );
         }
         for (k, (before, after)) in m.directional.iter().enumerate() {
