@@ -126,7 +126,8 @@ fn measure(out: &BakeOutput, reference: &Image, directions: u32) -> Measured {
     };
 
     // The denoiser moves no chart's mean by 1 % (charts of 64 texels or more: a smaller one
-    // is a few texels of one block face, whose mean is noise itself).
+    // is a few texels of one block face, whose mean is noise itself). Each chart is given
+    // back its raw mean (`keep_chart_means`), so this checks that that is done.
     let covered: Vec<bool> = reference.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
     let charts = denoise::charts(
         reference.width as usize,
@@ -177,7 +178,7 @@ fn measure(out: &BakeOutput, reference: &Image, directions: u32) -> Measured {
         "{directions}: a chart's mean moved by {worst_shift}"
     );
     // Measured (lavapipe, 128² bundles): the band's RMSE 0.78-0.98x and its largest error
-    // 0.58-0.86x of the raw bake's, its mean moved by at most 0.08 % of the map's mean
+    // 0.58-0.86x of the raw bake's, its mean moved by at most 0.09 % of the map's mean
     // (README, "Denoising").
     assert!(
         band_denoised < 1.25 * band_raw,
@@ -213,6 +214,7 @@ fn denoising_the_cornell_box_lowers_its_error_and_keeps_means_and_contact_shadow
         let l0 = mean_over(&layers(&raw)[0], &all);
         for ((name, denoised), raw) in BASIS.iter().zip(layers(&out)).zip(layers(&raw)) {
             let shift = (mean_over(denoised, &all) - mean_over(raw, &all)) / l0;
+            eprintln!("{directions} directions: {name} mean moved by {shift:+.4} of L0");
             assert!(
                 shift.abs() < 0.01,
                 "{directions}: {name} moved by {shift} of L0"
@@ -251,7 +253,7 @@ fn denoising_the_cornell_box_lowers_its_error_and_keeps_means_and_contact_shadow
 
 /// `bake --denoise oidn` through the command line: under an open sky the raw bake is exact
 /// (E/π = 1 on every texel) and the denoiser must keep it so, within 0.3 % on every texel
-/// (measured: 0.13 % at most, 0.05 % RMS); the manifest names the filter and its
+/// (measured: 0.09 % at most, 0.03 % RMS); the manifest names the filter and its
 /// self-estimate, the plan says why.
 #[test]
 fn the_cli_denoises_an_open_sky_and_says_so() {

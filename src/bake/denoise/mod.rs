@@ -171,25 +171,26 @@ const L1_OVER_L0_BOUND: f32 = 1.732_050_8;
 
 /// Denoises one light map's directional coefficients (`--directional sh-l1`, layers in
 /// [`super::directional::BASIS`] order) in place: L0 as light by `light`, each L1 band over
-/// √3·L0 (within [-1, 1]) by `normalized` (OIDN's directional mode), then scaled back by the
-/// denoised L0. Where L0 is 0 so are the L1 bands.
+/// √3 times the denoised L0 (within [-1, 1]) by `normalized` (OIDN's directional mode),
+/// then scaled back by it, and each chart given back its raw mean ([`keep_chart_means`]).
+/// Where L0 is 0 so are the L1 bands.
 pub fn denoise_directional(
     light: &mut dyn Filter,
     normalized: &mut dyn Filter,
     coefficients: &mut [Image; 4],
 ) -> Result<()> {
-    let raw_l0 = coefficients[0].clone();
     denoise_map(light, &mut coefficients[0])?;
     let (l0, bands) = coefficients.split_first_mut().expect("four layers");
+    let covered: Vec<bool> = l0.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
+    let charts = charts(l0.width as usize, l0.height as usize, &covered);
     for band in bands {
-        for (b, r) in band
-            .rgba
-            .chunks_exact_mut(4)
-            .zip(raw_l0.rgba.chunks_exact(4))
-        {
+        let raw = band.clone();
+        // Over the denoised L0, which the band is scaled back by: over the raw one, its
+        // noise would correlate the ratio with its scale and move the band's mean.
+        for (b, r) in band.rgba.chunks_exact_mut(4).zip(l0.rgba.chunks_exact(4)) {
             for k in 0..3 {
                 b[k] = match r[k] > 0.0 {
-                    true => (b[k] / (L1_OVER_L0_BOUND * r[k])).clamp(-1.0, 1.0),
+                    true => b[k] / (L1_OVER_L0_BOUND * r[k]),
                     false => 0.0,
                 };
             }
@@ -202,6 +203,7 @@ pub fn denoise_directional(
                 }
             }
         }
+        keep_chart_means(band, &raw, &charts, MeanFix::Offset);
         post::dilate_gutters(band);
     }
     Ok(())
@@ -284,12 +286,13 @@ impl Chart {
 
 /// Denoises the covered texels of `image` (alpha > 0) chart by chart, then dilates its
 /// gutters again ([`post::dilate_gutters`]). Denoised values are clamped to the range of
-/// the filter's [`Content`].
+/// the filter's [`Content`]; light keeps each chart's raw mean ([`keep_chart_means`]).
 /// Returns the number of charts.
 pub fn denoise_map(filter: &mut dyn Filter, image: &mut Image) -> Result<usize> {
     let (width, height) = (image.width as usize, image.height as usize);
     let covered: Vec<bool> = image.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
     let charts = charts(width, height, &covered);
+    let raw = image.clone();
     let windows: Vec<Window> = charts
         .iter()
         .map(|c| Window::around(c, c.context()))
@@ -324,8 +327,49 @@ pub fn denoise_map(filter: &mut dyn Filter, image: &mut Image) -> Result<usize> 
             }
         }
     }
+    if filter.content() == Content::Light {
+        keep_chart_means(image, &raw, &charts, MeanFix::Scale);
+    }
     post::dilate_gutters(image);
     Ok(charts.len())
+}
+
+/// How [`keep_chart_means`] gives a chart back its raw mean.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum MeanFix {
+    /// Light: scaled, so it stays non-negative (where the denoised mean is above 0).
+    Scale,
+    /// Signed coefficients: shifted.
+    Offset,
+}
+
+/// Gives every chart of `image` the mean `raw` has over it, per channel. A chart's raw mean
+/// is an unbiased estimate far less noisy than its texels, and what a denoiser changes in it
+/// is its own bias: on the Cornell box at 64 directions it took up to 0.74 % from a chart's
+/// light and 1.3 % of L0 from the L1z band's mean. The fix keeps what the denoiser did
+/// within the chart and none of what it did to the chart as a whole.
+fn keep_chart_means(image: &mut Image, raw: &Image, charts: &[Chart], fix: MeanFix) {
+    for chart in charts {
+        let mean = |image: &Image, k: usize| {
+            let sum: f64 = chart
+                .texels
+                .iter()
+                .map(|&i| f64::from(image.rgba[4 * i + k]))
+                .sum();
+            sum / chart.texels.len() as f64
+        };
+        for k in 0..3 {
+            let (before, after) = (mean(raw, k), mean(image, k));
+            for &i in &chart.texels {
+                let v = &mut image.rgba[4 * i + k];
+                match fix {
+                    MeanFix::Scale if after > 0.0 => *v = (f64::from(*v) * before / after) as f32,
+                    MeanFix::Scale => {}
+                    MeanFix::Offset => *v = (f64::from(*v) + before - after) as f32,
+                }
+            }
+        }
+    }
 }
 
 /// Side of the square images chart windows are packed into (a window wider or taller than
