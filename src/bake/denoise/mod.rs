@@ -5,11 +5,12 @@
 //! 8-connected) is denoised in a window of its own: its bounding box and a margin of
 //! [`CONTEXT_TEXELS`], where every texel outside the chart holds the chart's own values
 //! dilated outwards, ring by ring. Small windows are packed side by side into shared images
-//! ([`PAGE_SIDE`]), a chart's margin between it and the next window. The filter then never sees another chart's light nor a
-//! gutter's black, and no light crosses a gutter; only the chart's covered texels are taken
-//! back, and the gutters are dilated again from the denoised values.
+//! ([`PAGE_SIDE`]), a chart's margin between it and the next window. The filter then never
+//! sees another chart's light nor a gutter's black, and no light crosses a gutter; only the
+//! chart's covered texels are taken back, each chart keeps its raw mean
+//! ([`keep_chart_means`]), and the gutters are dilated again from the denoised values.
 //!
-//! The self-estimate of the denoised maps ([`denoise_bake`]): the two half-bakes (the
+//! The self-estimate of the denoised maps ([`Denoisers::denoise`]): the two half-bakes (the
 //! replicates of [`super::stopping`]) are denoised apart, and their difference estimates the
 //! noise the denoiser left. Each half has half the directions, so it keeps more noise than
 //! the whole: the estimate leans high. What it cannot see is what the denoiser takes away
@@ -87,7 +88,7 @@ pub fn filter_for(denoise: Denoise, content: Content) -> Result<Option<Box<dyn F
 pub struct DenoiseReport {
     /// The filter, as [`Filter::name`] gives it.
     pub filter: String,
-    /// Charts denoised over all light maps (each in an image of its own).
+    /// Charts denoised over all light maps (each in a window of its own).
     pub charts: usize,
     /// Wall time of denoising the output maps, and of the two half-bakes for the estimate.
     pub seconds: f64,
@@ -95,7 +96,7 @@ pub struct DenoiseReport {
     /// The noise left in the denoised maps, relative to their mean ([`halves_noise`]);
     /// `None` without two half-bakes.
     pub noise: Option<f64>,
-    /// Whether the directional maps were denoised too, and the filter for their L1 bands.
+    /// With directional maps: the filter of their L1 bands (L0 takes `filter`).
     pub directional_filter: Option<String>,
 }
 
