@@ -120,7 +120,12 @@ pub fn bake(
     if let Some(denoisers) = &mut denoisers {
         raw_lightmaps = Some(lightmaps.clone());
         let halves = results.finish_halves(scene, &coverage);
-        let report = denoisers.denoise(&mut lightmaps, directional.as_deref_mut(), halves)?;
+        let report = denoisers.denoise(
+            &mut lightmaps,
+            directional.as_deref_mut(),
+            halves,
+            stats.estimated_noise,
+        )?;
         stats.denoised_rel_rmse = report.noise.map(|noise| {
             stopping::total_error(
                 noise,

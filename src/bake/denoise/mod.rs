@@ -11,8 +11,8 @@
 //! ([`keep_chart_means`]), and the gutters are dilated again from the denoised values.
 //!
 //! The self-estimate of the denoised maps ([`Denoisers::denoise`]): the two half-bakes (the
-//! replicates of [`super::stopping`]) are denoised apart, and their difference estimates the
-//! noise the denoiser left. Each half has half the directions, so it keeps more noise than
+//! replicates of [`super::stopping`]) are denoised apart, and how much their difference
+//! shrinks scales the bake's own noise estimate. Each half has half the directions, so it keeps more noise than
 //! the whole: the estimate leans high. What it cannot see is what the denoiser takes away
 //! from both halves alike (a contact shadow blurred), which the tests bound against an
 //! independent reference.
@@ -93,8 +93,8 @@ pub struct DenoiseReport {
     /// Wall time of denoising the output maps, and of the two half-bakes for the estimate.
     pub seconds: f64,
     pub estimate_seconds: f64,
-    /// The noise left in the denoised maps, relative to their mean ([`halves_noise`]);
-    /// `None` without two half-bakes.
+    /// The bundle noise left in the denoised maps, relative to their mean
+    /// ([`Denoisers::denoise`]); `None` without two half-bakes.
     pub noise: Option<f64>,
     /// With directional maps: the filter of their L1 bands (L0 takes `filter`).
     pub directional_filter: Option<String>,
@@ -123,12 +123,15 @@ impl Denoisers {
 
     /// Denoises a bake's light `maps` and `directional` maps in place, and its two
     /// half-bakes `halves` (even and odd replicates, finished as the maps are) for the
-    /// self-estimate.
+    /// self-estimate: the bake's estimated bundle noise `raw_noise` times what denoising
+    /// did to the halves' difference ([`halves_noise`] after over before), so that maps
+    /// and charts left raw keep the raw estimate.
     pub fn denoise(
         &mut self,
         maps: &mut [Image],
         directional: Option<&mut [DirectionalMap]>,
         halves: Option<[Vec<Image>; 2]>,
+        raw_noise: Option<f64>,
     ) -> Result<DenoiseReport> {
         let started = std::time::Instant::now();
         let light = self.light.as_mut();
@@ -146,14 +149,20 @@ impl Denoisers {
         }
         let seconds = started.elapsed().as_secs_f64();
         let started = std::time::Instant::now();
-        let noise = match halves {
-            Some([mut even, mut odd]) => {
+        let noise = match (halves, raw_noise) {
+            (Some([mut even, mut odd]), Some(raw_noise)) => {
+                let before = halves_noise(&even, &odd, maps);
                 for map in even.iter_mut().chain(odd.iter_mut()) {
                     denoise_map(light, map)?;
                 }
-                halves_noise(&even, &odd, maps)
+                let after = halves_noise(&even, &odd, maps);
+                // Halves that agree exactly (an exact bake) have nothing to shrink.
+                before.zip(after).map(|(b, a)| match b > 0.0 {
+                    true => raw_noise * a / b,
+                    false => raw_noise,
+                })
             }
-            None => None,
+            _ => None,
         };
         Ok(DenoiseReport {
             filter: light.name(),
@@ -285,14 +294,25 @@ impl Chart {
     }
 }
 
+/// Charts of fewer texels are left raw. What noise a chart that small has is already
+/// smoothed by the bake's neighbour prior, and a filter can only move light between its few
+/// texels: on the 2CylinderEngine sample (texels 12 units, 47,000 texels in thousands of
+/// charts, against the CPU reference) denoising every chart raised the error from 7.39 % to
+/// 8.35 % at 256 directions, charts of 16 texels and more 7.46 %, of 32 or 64 and more
+/// 7.40 %, while the Cornell box's charts (the smallest is a block's side) are all larger.
+pub const MIN_CHART_TEXELS: usize = 64;
+
 /// Denoises the covered texels of `image` (alpha > 0) chart by chart, then dilates its
 /// gutters again ([`post::dilate_gutters`]). Denoised values are clamped to the range of
 /// the filter's [`Content`]; light keeps each chart's raw mean ([`keep_chart_means`]).
-/// Returns the number of charts.
+/// Returns the number of charts denoised (those of [`MIN_CHART_TEXELS`] or more).
 pub fn denoise_map(filter: &mut dyn Filter, image: &mut Image) -> Result<usize> {
     let (width, height) = (image.width as usize, image.height as usize);
     let covered: Vec<bool> = image.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
-    let charts = charts(width, height, &covered);
+    let charts: Vec<Chart> = charts(width, height, &covered)
+        .into_iter()
+        .filter(|c| c.texels.len() >= MIN_CHART_TEXELS)
+        .collect();
     let raw = image.clone();
     let windows: Vec<Window> = charts
         .iter()
@@ -585,26 +605,30 @@ mod tests {
         }
     }
 
-    /// A map of two charts one gutter texel apart: a 6 × 6 square of `a` on the left, an L
-    /// of `b` on the right (rows 1-6 of column 8, and row 6 of columns 8-11), and a lone
-    /// texel of `b` touching the L at a corner only (8-connected: the same chart).
+    /// A map of two charts one gutter texel apart: a 10 × 10 square of `a` on the left, an L
+    /// of `b` on the right (columns 12-15 of rows 1-10, and rows 7-10 of columns 16-22), and
+    /// a lone texel of `b` touching the L at a corner only (8-connected: the same chart).
     fn two_charts(a: f32, b: f32) -> Image {
-        let (w, h) = (12u32, 8u32);
+        let (w, h) = (24u32, 12u32);
         let mut rgba = vec![0.0f32; (4 * w * h) as usize];
         let mut set = |x: u32, y: u32, v: f32| {
             let i = (4 * (y * w + x)) as usize;
             rgba[i..i + 4].copy_from_slice(&[v, v, v, 1.0]);
         };
-        for y in 1..7 {
-            for x in 1..7 {
+        for y in 1..=10 {
+            for x in 1..=10 {
                 set(x, y, a);
             }
-            set(8, y, b);
+            for x in 12..=15 {
+                set(x, y, b);
+            }
         }
-        for x in 8..12 {
-            set(x, 6, b);
+        for y in 7..=10 {
+            for x in 16..=22 {
+                set(x, y, b);
+            }
         }
-        set(9, 7, b);
+        set(23, 11, b);
         Image::new(w, h, rgba)
     }
 
@@ -612,13 +636,13 @@ mod tests {
     fn charts_are_the_8_connected_covered_texels() {
         let map = two_charts(1.0, 2.0);
         let covered: Vec<bool> = map.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
-        let found = charts(12, 8, &covered);
+        let found = charts(24, 12, &covered);
         assert_eq!(found.len(), 2, "{found:?}");
-        assert_eq!(found[0].texels.len(), 36);
-        assert_eq!((found[0].min, found[0].max), ([1, 1], [6, 6]));
-        // The L's 9 texels and the corner-touching one.
-        assert_eq!(found[1].texels.len(), 10);
-        assert_eq!((found[1].min, found[1].max), ([8, 1], [11, 7]));
+        assert_eq!(found[0].texels.len(), 100);
+        assert_eq!((found[0].min, found[0].max), ([1, 1], [10, 10]));
+        // The L's 68 texels and the corner-touching one.
+        assert_eq!(found[1].texels.len(), 69);
+        assert_eq!((found[1].min, found[1].max), ([12, 1], [23, 11]));
     }
 
     /// A filter that blurs over no more texels than the smallest margin sees only the
@@ -632,16 +656,40 @@ mod tests {
         let charts = denoise_map(&mut BoxFilter(radius), &mut map).unwrap();
         assert_eq!(charts, 2);
         for (i, t) in map.rgba.chunks_exact(4).enumerate() {
-            let (x, y) = (i % 12, i / 12);
+            let (x, y) = (i % 24, i / 24);
             if t[3] > 0.0 {
-                let expected = if x < 7 { 1.0 } else { 100.0 };
+                let expected = if x < 11 { 1.0 } else { 100.0 };
                 assert_eq!(t[..3], [expected; 3], "texel ({x}, {y})");
             }
         }
         // The gutter column between them holds a dilated mean of both, alpha 0.
-        let gutter = map.texel(7, 3);
+        let gutter = map.texel(11, 3);
         assert_eq!(gutter[3], 0.0);
         assert!(gutter[0] > 1.0 && gutter[0] < 100.0, "{gutter:?}");
+    }
+
+    /// A chart under [`MIN_CHART_TEXELS`] comes back as it was (only its gutters dilated),
+    /// though the filter would have smoothed it.
+    #[test]
+    fn small_charts_stay_raw() {
+        let values: Vec<f32> = (0..9).map(|k| k as f32).collect();
+        let mut rgba = vec![0.0f32; 4 * 5 * 5];
+        for (k, &v) in values.iter().enumerate() {
+            let i = 4 * ((1 + k / 3) * 5 + 1 + k % 3);
+            rgba[i..i + 4].copy_from_slice(&[v, v, v, 1.0]);
+        }
+        let mut map = Image::new(5, 5, rgba);
+        let before = map.clone();
+        assert_eq!(denoise_map(&mut BoxFilter(1), &mut map).unwrap(), 0);
+        let covered = |image: &Image| -> Vec<[f32; 4]> {
+            image
+                .rgba
+                .chunks_exact(4)
+                .filter(|t| t[3] > 0.0)
+                .map(|t| [t[0], t[1], t[2], t[3]])
+                .collect()
+        };
+        assert_eq!(covered(&map), covered(&before));
     }
 
     /// Each window's margin holds its own chart's values: the square's window is all 1,
@@ -650,9 +698,9 @@ mod tests {
     fn a_window_continues_its_own_chart() {
         let map = two_charts(1.0, 100.0);
         let covered: Vec<bool> = map.rgba.chunks_exact(4).map(|t| t[3] > 0.0).collect();
-        let found = charts(12, 8, &covered);
+        let found = charts(24, 12, &covered);
         let window = Window::around(&found[0], 4);
-        assert_eq!((window.width, window.height), (14, 14));
+        assert_eq!((window.width, window.height), (18, 18));
         let rgb = window.fill(&map, &found[0]);
         assert!(rgb.iter().all(|&v| v == 1.0));
     }
@@ -719,7 +767,7 @@ mod tests {
         denoise_map(filter.as_mut(), &mut map).unwrap();
         for (i, t) in map.rgba.chunks_exact(4).enumerate() {
             if t[3] > 0.0 {
-                let expected = if i % 12 < 7 { 1.0 } else { 100.0 };
+                let expected = if i % 24 < 11 { 1.0 } else { 100.0 };
                 for &v in &t[..3] {
                     assert!(
                         (v / expected - 1.0).abs() < 0.005,
