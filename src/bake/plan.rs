@@ -372,7 +372,8 @@ fn denoise_pass(scene: &Scene, settings: &BakeSettings) -> PlannedPass {
         (true, false) => (
             true,
             format!(
-                "asked for (--denoise oidn): Open Image Denoise's light-map filter on each chart apart, in its bounding box and {} to {} texels of its own values dilated, so no light crosses a gutter{}; the two half-bakes are denoised apart for the self-estimate",
+                "asked for (--denoise oidn): Open Image Denoise's light-map filter on each chart of {} texels or more apart (smaller ones stay raw), in its bounding box and {} to {} texels of its own values dilated, so no light crosses a gutter, each chart keeping its raw mean{}; the two half-bakes are denoised apart for the self-estimate",
+                denoise::MIN_CHART_TEXELS,
                 denoise::CONTEXT_TEXELS.start(),
                 denoise::CONTEXT_TEXELS.end(),
                 match settings.directional {
