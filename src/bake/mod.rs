@@ -334,11 +334,7 @@ impl TexelResults {
     /// part), finished as the output is; `None` without both halves' sums.
     fn finish_halves(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Option<[Vec<Image>; 2]> {
         let (all, odd) = (self.bundles.as_ref()?, self.odd_bundles.as_ref()?);
-        let even: Vec<[f64; 4]> = all
-            .iter()
-            .zip(odd)
-            .map(|(a, o)| std::array::from_fn(|k| (a[k] - o[k]).max(0.0)))
-            .collect();
+        let even = stopping::even_half(all, odd);
         let half = |sums: &[[f64; 4]]| {
             per_map(scene, coverage, |lm, mask, range| {
                 let results = post::TexelResults {

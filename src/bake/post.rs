@@ -201,7 +201,13 @@ pub(crate) fn neighbours(w: usize, h: usize, i: usize) -> impl Iterator<Item = u
         })
 }
 
-fn neighbour_mean(value: &[Option<[f32; 3]>], w: usize, h: usize, i: usize) -> Option<[f32; 3]> {
+/// The mean of texel `i`'s 8 neighbours that have a value, if any has.
+pub(crate) fn neighbour_mean(
+    value: &[Option<[f32; 3]>],
+    w: usize,
+    h: usize,
+    i: usize,
+) -> Option<[f32; 3]> {
     let mut sum = [0.0f32; 3];
     let mut count = 0;
     for j in neighbours(w, h, i) {

@@ -156,11 +156,7 @@ pub fn estimate_error(
     maps: &[(usize, usize)],
     direct: Option<DirectPart>,
 ) -> Option<NoiseEstimate> {
-    let even: Vec<[f64; 4]> = all
-        .iter()
-        .zip(odd)
-        .map(|(a, o)| std::array::from_fn(|k| (a[k] - o[k]).max(0.0)))
-        .collect();
+    let even = even_half(all, odd);
     let (mut squares, mut direct_squares, mut total, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
     let mut offset = 0;
     for &(width, height) in maps {
@@ -200,6 +196,15 @@ pub fn estimate_error(
             .and_then(|d| d.variance)
             .map(|_| (direct_squares / n as f64).sqrt() / mean),
     })
+}
+
+/// The even replicate's sums, from all of them and the odd replicate's (clamped at 0
+/// against float rounding).
+pub fn even_half(all: &[[f64; 4]], odd: &[[f64; 4]]) -> Vec<[f64; 4]> {
+    all.iter()
+        .zip(odd)
+        .map(|(a, o)| std::array::from_fn(|k| (a[k] - o[k]).max(0.0)))
+        .collect()
 }
 
 /// The direct pass's noise over the `covered` texels, relative to its mean, for a bake that

@@ -25,7 +25,7 @@ mod oidn;
 use anyhow::Result;
 
 use super::directional::DirectionalMap;
-use super::post::{self, neighbours};
+use super::post::{self, neighbour_mean, neighbours};
 use super::settings::{BakeSettings, Denoise, Directional};
 use crate::io::Image;
 
@@ -538,26 +538,16 @@ fn dilate(value: &mut [Option<[f32; 3]>], width: usize, height: usize) {
                 }
             }
         }
-        let means: Vec<[f32; 3]> = next
+        // Every pixel of the next ring has a neighbour of this one.
+        let means: Vec<Option<[f32; 3]>> = next
             .iter()
-            .map(|&j| mean_of_filled(value, width, height, j))
+            .map(|&j| neighbour_mean(value, width, height, j))
             .collect();
         for (&j, v) in next.iter().zip(means) {
-            value[j] = Some(v);
+            value[j] = v;
         }
         ring = next;
     }
-}
-
-fn mean_of_filled(value: &[Option<[f32; 3]>], width: usize, height: usize, i: usize) -> [f32; 3] {
-    let (mut sum, mut count) = ([0.0f32; 3], 0u32);
-    for v in neighbours(width, height, i).filter_map(|j| value[j]) {
-        for k in 0..3 {
-            sum[k] += v[k];
-        }
-        count += 1;
-    }
-    sum.map(|s| s / count.max(1) as f32)
 }
 
 #[cfg(test)]
