@@ -1,20 +1,18 @@
 #version 460
-// Radiance exchange (Hermes et al. 2010; the seed paper's section 2.2), one invocation per
-// bundle pixel of the current tile.
+// Radiance exchange (Hermes et al. 2010; the seed paper's section 2.2), gather pass: one
+// invocation per fragment of the current tile, after the line pass (lines.comp) has paired
+// each fragment with the one it gathers from along its line (BINDING_LINE_WORK).
 //
-// The pixel's fragments, sorted by depth, are the successive surface points along one line
-// of the bundle. Each fragment gathers from its neighbour on the side its front face looks
-// at: the neighbour's outgoing radiance (emission + albedo * current irradiance estimate /
-// pi, where the estimate includes the direct pass's light and emission is left out when
-// the direct pass already sampled the emitters) when the neighbour's front faces back, its
-// emission alone when it is double-sided,
-// nothing when its back faces us; or the environment when nothing lies in front. A
-// neighbour without a light map (texel NO_TEXEL) sends its emission alone. One
-// traversal serves both line orientations, +w and -w.
+// A receiver gathers its source's outgoing radiance (emission + albedo * current irradiance
+// estimate / pi, where the estimate includes the direct pass's light and emission is left
+// out when the direct pass already sampled the emitters) when the source's front faces
+// back, its emission alone when it is double-sided, nothing when its back faces us; or the
+// sky (the line pass looked it up) when nothing lies in front. A source without a light
+// map (texel NO_TEXEL) sends its emission alone.
 //
 // Each gathered radiance goes into the receiving texel's per-direction sum as 64-bit fixed
-// point, so the total does not depend on the order in which invocations add (the lists are
-// sorted with a total order, too), and the same seed gives bit-identical light maps.
+// point, so the total does not depend on the order in which invocations add, and the same
+// seed gives bit-identical light maps.
 //
 // The MEASURE_TRANSPORT variant also sums the transport the burn-in follows (see
 // measure_transport); the plain stage leaves that code out, as its mere presence slowed the
@@ -33,79 +31,9 @@
 // variant: MEASURE_TRANSPORT+TOUCHED_LIST+TEXEL_ADDRESSES
 #include "bake.glsl"
 #include "dispatch.glsl"
+#include "fragment.glsl"
 
 layout(local_size_x = WORKGROUP_SIZE) in;
-
-// Three words: the sort moves and compares these in a private array, which lavapipe keeps
-// in scratch memory, so the tolerance is decoded from `flags` where it is needed.
-struct Fragment {
-    float depth; // relative to the window's depth centre, in units of its depth range
-    uint texel;
-    uint flags;  // FRAGMENT_* bits, tolerance code, material << FRAGMENT_MATERIAL_SHIFT
-};
-
-Fragment unpack(uvec4 node) {
-    return Fragment(uintBitsToFloat(node.x), node.y, node.z);
-}
-
-// How far `depth` may be from the surface's (glsl/bundle.frag encodes it).
-float tolerance(Fragment f) {
-    uint code = (f.flags >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
-    return exp2(float(code) * 0.25 - 64.0);
-}
-
-bool faces_camera(Fragment f) {
-    return (f.flags & FRAGMENT_FACES_CAMERA) != 0u;
-}
-
-// Total order, so that coplanar fragments sort the same every time: depth; at equal depth
-// the fragment facing the camera first (see the zero-thickness pass in main); then texel
-// and flags.
-bool before(Fragment a, Fragment b) {
-    if (a.depth != b.depth) return a.depth < b.depth;
-    if (faces_camera(a) != faces_camera(b)) return faces_camera(a);
-    if (a.texel != b.texel) return a.texel < b.texel;
-    return a.flags < b.flags;
-}
-
-// Two fragments whose depths are within both their tolerances may lie on one plane: two
-// triangles rasterized on the same plane interpolate depths that differ by a few ulps. Each
-// fragment's tolerance follows the magnitudes its depth was computed from (bundle.frag), not
-// the scene's extent: a fixed fraction of the depth range (2^-20 once) grew past a 1 cm gap
-// under a box on a 10 km ground, which then swapped with the ground and gathered from below.
-bool coincide(Fragment a, Fragment b) {
-    return abs(a.depth - b.depth) <= tolerance(a) + tolerance(b);
-}
-
-// Two fragments on back-to-back surfaces: their texels' normals are opposite. (A line that
-// grazes a room's concave edge also meets an away-facing and then a camera-facing fragment
-// within the tolerance, but on surfaces at an angle; that pair must keep its order.) A
-// surface without a light map has no texel normal; opposite facings within the tolerance
-// are then taken as back to back, the common case (a thin wall, an object resting on a
-// floor), as its texel normals would say.
-bool back_to_back(Fragment a, Fragment b) {
-    if (a.texel == NO_TEXEL || b.texel == NO_TEXEL) {
-        return true;
-    }
-    return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
-}
-
-// `neighbour` is a copy of `receiver`'s surface along the line (a duplicated face, a decal):
-// same facing, coincident, and (where both have texels) the same normal; the same angle test
-// as `back_to_back`, so that a line grazing a concave edge between two faces that both look
-// at the camera keeps them apart. The receiver then looks past it: whichever of the twins
-// sorts behind would otherwise gather from its twin's back side, nothing (21 % of the
-// energy of an albedo-0.5 furnace with one doubled wall), where it should receive what the
-// front one does.
-bool twins(Fragment receiver, Fragment neighbour) {
-    if (faces_camera(receiver) != faces_camera(neighbour) || !coincide(receiver, neighbour)) {
-        return false;
-    }
-    if (receiver.texel == NO_TEXEL || neighbour.texel == NO_TEXEL) {
-        return true;
-    }
-    return dot(texel_normal[receiver.texel].xyz, texel_normal[neighbour.texel].xyz) > 0.9;
-}
 
 // E / pi at the texel as lookups see it: the bundles' running estimate plus the direct
 // pass's light-sampled part (zero when no direct pass ran).
@@ -198,19 +126,20 @@ void deposit(uint texel, vec3 radiance, bool hidden) {
 }
 
 // What arrives from where nothing is in front, for receivers that face the camera (they
-// look back along the bundle) and for those that face away (they look along it). The same
-// for every line of the bundle, so each invocation looks it up once, outside the list walk.
+// look back along the bundle) and for those that face away (they look along it), as the
+// line pass looked it up for the whole bundle.
 struct Sky {
     vec3 facing_camera;
     vec3 facing_away;
 };
 
-Sky environment_of_bundle() {
-    if ((pc.pass_info.y & PASS_ENVIRONMENT_MAP) == 0u) {
-        return Sky(pc.environment.rgb, pc.environment.rgb);
+Sky sky_of_bundle() {
+    vec3 facing_camera, facing_away;
+    for (uint c = 0u; c < 3u; ++c) {
+        facing_camera[c] = uintBitsToFloat(line_work[LINE_WORK_SKY_FACING_CAMERA + c]);
+        facing_away[c] = uintBitsToFloat(line_work[LINE_WORK_SKY_FACING_AWAY + c]);
     }
-    vec3 forward = pc.forward.xyz;
-    return Sky(environment_map_radiance(-forward), environment_map_radiance(forward));
+    return Sky(facing_camera, facing_away);
 }
 
 #ifdef MEASURE_TRANSPORT
@@ -246,8 +175,10 @@ void add_to_status(uint low_word, float value) {
 // Adds this invocation's transport sums to one of TRANSPORT_SLOTS copies (by workgroup),
 // which the host adds up: no workgroup reduction and its barriers, and little contention
 // on one address.
+// A receiver whose own lookup is still 0 (its texel not reached yet) may gather reflected
+// light all the same, which counts.
 void flush_transport() {
-    if (transport_lookup == vec3(0.0)) {
+    if (transport_lookup == vec3(0.0) && transport_reflected == vec3(0.0)) {
         return;
     }
     uint slot = STATUS_TRANSPORT + TRANSPORT_SLOT_WORDS * (gl_WorkGroupID.x % TRANSPORT_SLOTS);
@@ -278,110 +209,16 @@ void gather(Fragment receiver, bool has_source, Fragment source, Sky sky) {
 #endif
 }
 
-// Exchanges along the line of bundle pixel `pixel`; returns the fragment pairs it counted.
-uint exchange_line(uint pixel, Sky sky) {
-    Fragment sorted[SORTED_LIST_CAPACITY];
-    uint n = 0u;
-    uint node = heads[pixel];
-    while (node != LIST_END && n < SORTED_LIST_CAPACITY) {
-        uvec4 raw = nodes[node];
-        Fragment f = unpack(raw);
-        uint j = n;
-        while (j > 0u && before(f, sorted[j - 1u])) {
-            sorted[j] = sorted[j - 1u];
-            j--;
-        }
-        sorted[j] = f;
-        n++;
-        node = raw.w;
+void main() {
+    uint index = invocation_index();
+    if (index >= line_work[LINE_WORK_FRAGMENTS]) {
+        return;
     }
-
-    if (node == LIST_END) {
-        // A zero-thickness wall is two back-to-back faces at the same depth. Read as the two
-        // sides of a thin slab, the face that looks at the camera comes first and the one
-        // that looks away second, so each gathers from its own side; in the other order each
-        // would gather from the other one (they face each other), and light would cross the
-        // wall. After the exact sort, move each camera-facing fragment in front of
-        // back-to-back away-facing ones within the tolerance; the input is the uniquely
-        // sorted list, so the result is still independent of list order. (Inline: passing
-        // the array to a function copies it in and out, which doubled the pass's time.)
-        for (uint i = 1u; i < n; ++i) {
-            uint j = i;
-            while (j > 0u && faces_camera(sorted[j]) && !faces_camera(sorted[j - 1u])
-                    && coincide(sorted[j], sorted[j - 1u])
-                    && back_to_back(sorted[j], sorted[j - 1u])) {
-                Fragment t = sorted[j];
-                sorted[j] = sorted[j - 1u];
-                sorted[j - 1u] = t;
-                j--;
-            }
-        }
-        // Each fragment gathers from the nearest fragment on its side that is not a twin.
-        // One walk and one gather for both facings: lavapipe runs the invocations of a SIMD
-        // group in lockstep, so two branches that each gather ran both gathers (and their
-        // atomics) for every fragment, half of them masked off.
-        for (uint i = 0u; i < n; ++i) {
-            Fragment f = sorted[i];
-            // Sorted positions shifted by one, so that 0 is "in front of the first" and
-            // n + 1 "behind the last": the neighbour is sorted[k - 1].
-            bool toward_camera = faces_camera(f);
-            uint k = toward_camera ? i : i + 2u;
-            while (k > 0u && k <= n && twins(f, sorted[k - 1u])) {
-                k = toward_camera ? k - 1u : k + 1u;
-            }
-            bool has_source = k > 0u && k <= n;
-            gather(f, has_source, sorted[has_source ? k - 1u : i], sky);
-        }
-#ifdef MEASURE_TRANSPORT
-        flush_transport();
-#endif
-        return max(n, 1u) - 1u;
-    }
-
-    // Deep list: for each fragment, find its neighbour by scanning the whole list, passing
-    // over its twins as the sorted walk does. Only exactly equal depths get the
-    // zero-thickness order here (through `before`).
-    uint count = 0u;
-    for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
-        Fragment f = unpack(nodes[a]);
-        bool toward_camera = faces_camera(f);
-        bool found = false;
-        Fragment best = f;
-        for (uint b = heads[pixel]; b != LIST_END; b = nodes[b].w) {
-            if (b == a) continue;
-            Fragment g = unpack(nodes[b]);
-            bool candidate = toward_camera ? before(g, f) : before(f, g);
-            if (!candidate || twins(f, g)) continue;
-            bool closer = toward_camera ? before(best, g) : before(g, best);
-            if (!found || closer) {
-                best = g;
-                found = true;
-            }
-        }
-        gather(f, found, best, sky);
-        count++;
-    }
+    uint at = line_work[LINE_WORK_PAIRS_BASE] + 4u * index;
+    Fragment receiver = Fragment(0.0, line_work[at], line_work[at + 1u]);
+    Fragment source = Fragment(0.0, line_work[at + 2u], line_work[at + 3u]);
+    gather(receiver, source.flags != NO_SOURCE, source, sky_of_bundle());
 #ifdef MEASURE_TRANSPORT
     flush_transport();
 #endif
-    return count - 1u;
-}
-
-void main() {
-    uint pixel = invocation_index();
-    if (pixel >= pc.tile.x * pc.tile.y) {
-        return;
-    }
-    if (counters[pc.tile.z] > pc.tile.w) {
-        // Some fragments of this tile were dropped: results would be wrong, so write
-        // nothing and tell the host, which retries the direction with more room.
-        if (pixel == 0u) {
-            atomicOr(status[0], 1u);
-        }
-        return;
-    }
-    uint pairs = exchange_line(pixel, environment_of_bundle());
-    if (pairs != 0u) {
-        atomicAdd(status[1], pairs);
-    }
 }

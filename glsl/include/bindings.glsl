@@ -93,7 +93,25 @@
 // (CUTOUT_HEADER_WORDS a material, word 1 the texture's scale), then the images, rgb floats
 // as stored (2 rgb - 1 is the tangent-space normal). Read only for MATERIAL_NORMAL_MAP.
 #define BINDING_NORMAL_MAPS 30
-#define BINDING_COUNT 31
+// What the line pass (lines.comp) hands on, uint words. Per tile: [0..3) the gather
+// pass's workgroup counts, [3] the fragments it takes (0 after an overflow); [4..7) the
+// long-line pass's workgroup counts (x grows as lines are added), [7] how many long lines;
+// [8..11) the sky's radiance for receivers facing the camera, [12..15) for those facing away
+// (float bits); [15] where the pairs start (the host writes it). Then the pixels of the long
+// lines (up to a tile's pixels), then per list node its pair for the gather pass
+// (exchange.comp): (receiver texel, receiver flags, source texel, source flags), the source
+// being the fragment the receiver gathers from, source flags NO_SOURCE where nothing lies
+// in front. (One buffer, as lavapipe allows 32 storage buffers per stage.)
+#define BINDING_LINE_WORK 31
+#define LINE_WORK_GATHER_GROUPS 0
+#define LINE_WORK_FRAGMENTS 3
+#define LINE_WORK_LONG_GROUPS 4
+#define LINE_WORK_LONG_LINES 7
+#define LINE_WORK_SKY_FACING_CAMERA 8
+#define LINE_WORK_SKY_FACING_AWAY 12
+#define LINE_WORK_PAIRS_BASE 15
+#define LINE_WORK_HEADER_WORDS 16
+#define BINDING_COUNT 32
 #define TEXEL_SLOT_ESTIMATE 0
 #define TEXEL_SLOT_DIRECTION_LO 1
 #define TEXEL_SLOT_DIRECTION_HI 2
@@ -119,8 +137,14 @@
 #define NO_TEXEL 0xffffffffu
 // Counter slots, i.e. the most tiles one direction can be split into.
 #define MAX_TILES 256
-// Lists up to this long are sorted in registers; longer ones take the quadratic walk.
+// Lines of up to SHORT_LINE fragments none of which coincide are ordered in registers by
+// the line pass; the others go to its LONG_LINES variant, which sorts lists up to
+// SORTED_LIST_CAPACITY long in a private array and walks longer ones quadratically.
+#define SHORT_LINE 4
 #define SORTED_LIST_CAPACITY 32
+// Source flags of a pair whose receiver has nothing in front (BINDING_LINE_WORK): the flags of
+// no fragment, as the material count stays below the largest index (src/gpu/scene.rs).
+#define NO_SOURCE 0xffffffffu
 #define WORKGROUP_SIZE 64
 // Light kinds (Light.axis.w).
 #define LIGHT_AREA_SAMPLE 0

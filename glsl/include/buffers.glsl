@@ -12,6 +12,7 @@ layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads { uint heads[]; };
 layout(std430, set = 0, binding = BINDING_NODES) buffer Nodes { uvec4 nodes[]; };
 layout(std430, set = 0, binding = BINDING_COUNTERS) buffer Counters { uint counters[]; };
 layout(std430, set = 0, binding = BINDING_MATERIALS) readonly buffer Materials { vec4 materials[]; };
+layout(std430, set = 0, binding = BINDING_LINE_WORK) buffer LineWork { uint line_work[]; };
 
 // The per-texel buffers: at their bindings, or (TEXEL_ADDRESSES) by address, through the
 // same names, so the passes read alike either way.

@@ -235,13 +235,9 @@ impl DirectionPasses {
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 1 + 2 * slot);
                 }
-                self.exchange.record(
-                    commands,
-                    layout,
-                    &push,
-                    work.measure_transport,
-                    touched_list,
-                );
+                let variant = (work.measure_transport, touched_list);
+                self.exchange
+                    .record(commands, layout, &self.lists, &push, variant);
                 if let Some(ts) = &self.timestamps {
                     commands.timestamp(ts, first_mark + 2 + 2 * slot);
                 }

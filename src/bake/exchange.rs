@@ -1,22 +1,32 @@
-//! The radiance exchange (Hermes et al. 2010; paper section 2.2): one invocation per bundle
-//! pixel of a tile walks the pixel's list in depth order and lets each pair of successive
-//! fragments gather from each other, adding to the receiving texels' per-direction sums
-//! (`glsl/exchange.comp`, which explains the gather rules, the total order that makes it
-//! deterministic, and zero-thickness walls).
+//! The radiance exchange (Hermes et al. 2010; paper section 2.2), in three dispatches per
+//! tile:
+//! 1. the line pass, one invocation per bundle pixel, orders the pixel's fragments in depth
+//!    and pairs each with the one it gathers from (`glsl/lines.comp`, which explains the
+//!    order, zero-thickness walls and why the work is split so);
+//! 2. its long-line variant, over the lines the first could not take in registers;
+//! 3. the gather pass, one invocation per fragment, adds what each receiver gathers to its
+//!    texel's per-direction sums (`glsl/exchange.comp`: the gather rules, and the fixed
+//!    point that makes the sums deterministic).
+//!
+//! The later two read their workgroup counts from the tile's line work, which the line
+//! pass writes (`ListBuffers::line_work`).
 
 use std::sync::Arc;
 
 use anyhow::Result;
 
+use super::lists::ListBuffers;
 use super::push::Push;
 use crate::gpu::{workgroups_for, TexelAccess};
-use crate::vk::shaders;
+use crate::vk::shaders::{self, shared};
 use crate::vk::{BindingLayout, Commands, ComputePipeline, Context};
 
-/// The exchange, plain and measuring the transport the burn-in follows, each with and
-/// without the touched-texel list (variants of the same stage: the measure's code slowed the
-/// plain exchange by 60 % on lavapipe even where it did not run).
+/// The line passes, and the gather pass plain and measuring the transport the burn-in
+/// follows, each with and without the touched-texel list (variants of the same stage: the
+/// measure's code slowed the plain exchange by 60 % on lavapipe even where it did not run).
 pub struct ExchangePass {
+    short_lines: ComputePipeline,
+    long_lines: ComputePipeline,
     /// Indexed by [measure as usize][touched_list as usize].
     pipelines: [[ComputePipeline; 2]; 2],
     /// The device's workgroup limit along x and y (`gpu::workgroups_for`).
@@ -29,6 +39,13 @@ impl ExchangePass {
             ComputePipeline::new(ctx, layout, access.stage(bound, addressed), name)
         };
         Ok(Self {
+            // Short lines read no per-texel buffer: one stage serves both accesses.
+            short_lines: ComputePipeline::new(ctx, layout, shaders::LINES_COMP, "line pass")?,
+            long_lines: pipeline(
+                shaders::LINES_COMP_LONG_LINES,
+                shaders::LINES_COMP_LONG_LINES_TEXEL_ADDRESSES,
+                "line pass (long lines)",
+            )?,
             pipelines: [
                 [
                     pipeline(
@@ -59,21 +76,30 @@ impl ExchangePass {
         })
     }
 
-    /// Records the exchange over the tile the raster just filled: waits for the raster's
-    /// list writes, dispatches one invocation per pixel of `push.tile`; `measure`: with the
-    /// transport sums; `touched_list`: listing the texels it deposits into, for the resolve.
+    /// Records the exchange over the tile the raster just filled into `lists`: waits for
+    /// the raster's list writes, dispatches the line pass over the pixels of `push.tile`,
+    /// then the long lines and the gather pass as the line pass sized them; `measure`: with
+    /// the transport sums; `touched_list`: listing the texels it deposits into, for the
+    /// resolve.
     pub fn record(
         &self,
         commands: &Commands,
         layout: &BindingLayout,
+        lists: &ListBuffers,
         push: &Push,
-        measure: bool,
-        touched_list: bool,
+        (measure, touched_list): (bool, bool),
     ) {
         commands.raster_to_compute();
         let pixels = push.tile[0] * push.tile[1];
-        let pipeline = &self.pipelines[measure as usize][touched_list as usize];
         let groups = workgroups_for(pixels, self.max_groups);
-        commands.dispatch(pipeline, layout, push.bytes(), groups);
+        commands.dispatch(&self.short_lines, layout, push.bytes(), groups);
+        commands.compute_to_indirect();
+        let work = &lists.line_work;
+        let long_groups = 4 * u64::from(shared::LINE_WORK_LONG_GROUPS);
+        commands.dispatch_indirect(&self.long_lines, layout, push.bytes(), work, long_groups);
+        commands.compute_to_compute();
+        let gather = &self.pipelines[measure as usize][touched_list as usize];
+        let gather_groups = 4 * u64::from(shared::LINE_WORK_GATHER_GROUPS);
+        commands.dispatch_indirect(gather, layout, push.bytes(), work, gather_groups);
     }
 }

@@ -9,6 +9,10 @@
 //! bigger node buffer while the device's `maxStorageBufferRange` allows (128 MiB on
 //! lavapipe), else in twice as many scissor tiles per side. Tiles rasterize the same
 //! viewport, so a tiled direction yields exactly an untiled one's fragments.
+//!
+//! Beside the lists, what the exchange's line pass hands on (`glsl/lines.comp`): a pair per
+//! node (receiver and source, for the gather pass) and the tile's line work (workgroup
+//! counts, the sky, the lines left for the long-line pass).
 
 use std::sync::Arc;
 
@@ -52,10 +56,17 @@ impl Tiling {
 /// Bytes of one list node: uvec4(depth bits, texel, flags, next).
 pub const NODE_BYTES: u64 = 16;
 
+/// Bytes of one node's pair in the line work: receiver texel, flags, source texel, flags.
+pub const PAIR_BYTES: u64 = 16;
+
 /// Per-pixel list storage for one tile of one direction, grown or tiled on overflow.
 pub struct ListBuffers {
     pub heads: Buffer,
     nodes: Buffer,
+    /// `BINDING_LINE_WORK`: a header, up to a tile's pixels as long lines, a pair per node;
+    /// sized with `heads` and `nodes`. The exchange's later passes read their workgroup
+    /// counts here.
+    pub line_work: Buffer,
     counters: Buffer,
     /// uint[0]: overflow flag; uint[1]: fragment pairs exchanged; then the transport sums
     /// (see `exchange.comp`).
@@ -120,14 +131,23 @@ pub struct ListCounts {
 impl ListBuffers {
     /// Room for `windows` windows of up to `MAX_TILES` tiles each (one counter per tile).
     pub fn new(ctx: &Arc<Context>, settings: &BakeSettings, windows: usize) -> Result<Self> {
+        // The line work holds a pair per node after a header and an untiled window's long
+        // lines, within one storage-buffer range too.
+        let r = settings.bundle_res as u64;
+        let line_work_rest = Self::line_work_bytes(r * r, 0);
         let device_limit = (ctx.info.max_storage_buffer_range / NODE_BYTES)
-            .min(ctx.info.device_local_bytes / 4 / NODE_BYTES)
+            .min(
+                ctx.info
+                    .max_storage_buffer_range
+                    .saturating_sub(line_work_rest)
+                    / PAIR_BYTES,
+            )
+            .min(ctx.info.device_local_bytes / 4 / (NODE_BYTES + PAIR_BYTES))
             .max(1);
         let limit = settings
             .max_node_capacity
             .unwrap_or(device_limit)
             .clamp(1, device_limit);
-        let r = settings.bundle_res as u64;
         let capacity = settings
             .initial_node_capacity
             .unwrap_or((r * r).max(1 << 16))
@@ -140,6 +160,7 @@ impl ListBuffers {
         Ok(Self {
             heads: Self::heads_for(ctx, tiling)?,
             nodes: Self::nodes(ctx, capacity)?,
+            line_work: Self::line_work_for(ctx, tiling, capacity)?,
             counters: Buffer::new(ctx, "list counters", BufferDesc::readback(counter_bytes))?,
             status: Buffer::new(
                 ctx,
@@ -157,6 +178,24 @@ impl ListBuffers {
         Buffer::new(ctx, "list heads", BufferDesc::storage(side * side * 4))
     }
 
+    /// Bytes of the line work for tiles of `pixels` and `capacity` nodes.
+    fn line_work_bytes(pixels: u64, capacity: u64) -> u64 {
+        4 * (u64::from(shared::LINE_WORK_HEADER_WORDS) + pixels) + PAIR_BYTES * capacity
+    }
+
+    /// Word of the line work where the pairs start, after the long lines of a full tile.
+    fn pairs_base(&self) -> u32 {
+        let side = self.tiling.tile_side();
+        shared::LINE_WORK_HEADER_WORDS + side * side
+    }
+
+    fn line_work_for(ctx: &Arc<Context>, tiling: Tiling, capacity: u64) -> Result<Buffer> {
+        let side = tiling.tile_side() as u64;
+        let bytes = Self::line_work_bytes(side * side, capacity);
+        Buffer::new(ctx, "line work", BufferDesc::indirect_storage(bytes))
+            .with_context(|| format!("creating the line work for {capacity} list nodes"))
+    }
+
     fn nodes(ctx: &Arc<Context>, capacity: u64) -> Result<Buffer> {
         Buffer::new(
             ctx,
@@ -169,6 +208,7 @@ impl ListBuffers {
     pub fn bind(&self, layout: &BindingLayout) {
         layout.bind(shared::BINDING_HEADS, &self.heads);
         layout.bind(shared::BINDING_NODES, &self.nodes);
+        layout.bind(shared::BINDING_LINE_WORK, &self.line_work);
         layout.bind(shared::BINDING_COUNTERS, &self.counters);
         layout.bind(shared::BINDING_STATUS, &self.status);
     }
@@ -198,10 +238,19 @@ impl ListBuffers {
         commands.copy_range(&self.status, 0, &history.status, k as u64 * status, status);
     }
 
-    /// Records the clear of the heads of a tile of `size` pixels, before its raster.
+    /// Records the clear of the heads of a tile of `size` pixels, and of its long-line
+    /// list (no lines, workgroup counts 0 × 1 × 1), before its raster; and where the pairs
+    /// start.
     pub fn record_clear_heads(&self, commands: &Commands, size: [u32; 2]) {
         let bytes = size[0] as u64 * size[1] as u64 * 4;
         commands.fill_range(&self.heads, 0, bytes, shared::LIST_END);
+        let word = |w: u32| 4 * u64::from(w);
+        let long = word(shared::LINE_WORK_LONG_GROUPS);
+        commands.fill_range(&self.line_work, long, 4, 0);
+        commands.fill_range(&self.line_work, long + 4, 8, 1);
+        commands.fill_range(&self.line_work, long + 12, 4, 0);
+        let base = word(shared::LINE_WORK_PAIRS_BASE);
+        commands.fill_range(&self.line_work, base, 4, self.pairs_base());
     }
 
     /// After the submit: what direction `k` of the batch held in the slots `slots` (from
@@ -232,6 +281,7 @@ impl ListBuffers {
                 .min(self.limit)
                 .max(needed);
             self.nodes = Self::nodes(ctx, capacity)?;
+            self.line_work = Self::line_work_for(ctx, self.tiling, capacity)?;
             self.capacity = capacity;
             return Ok(());
         }
@@ -249,6 +299,7 @@ impl ListBuffers {
             self.nodes = Self::nodes(ctx, self.limit)?;
             self.capacity = self.limit;
         }
+        self.line_work = Self::line_work_for(ctx, self.tiling, self.capacity)?;
         Ok(())
     }
 }
