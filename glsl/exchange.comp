@@ -1,7 +1,8 @@
 #version 460
 // Radiance exchange (Hermes et al. 2010; the seed paper's section 2.2), gather pass: one
 // invocation per fragment of the current tile, after the line pass (lines.comp) has paired
-// each fragment with the one it gathers from along its line (BINDING_LINE_WORK).
+// each fragment with the one it gathers from along its line (its source, in
+// BINDING_LINE_WORK).
 //
 // A receiver gathers its source's outgoing radiance (emission + albedo * current irradiance
 // estimate / pi, where the estimate includes the direct pass's light and emission is left
@@ -214,10 +215,11 @@ void main() {
     if (index >= line_work[LINE_WORK_FRAGMENTS]) {
         return;
     }
-    uint at = line_work[LINE_WORK_PAIRS_BASE] + 4u * index;
-    Fragment receiver = Fragment(0.0, line_work[at], line_work[at + 1u]);
-    Fragment source = Fragment(0.0, line_work[at + 2u], line_work[at + 3u]);
-    gather(receiver, source.flags != NO_SOURCE, source, sky_of_bundle());
+    Fragment receiver = unpack(nodes[index]);
+    uint source_node = line_work[line_work[LINE_WORK_SOURCES_BASE] + index];
+    bool has_source = source_node != LIST_END;
+    Fragment source = unpack(nodes[has_source ? source_node : index]);
+    gather(receiver, has_source, source, sky_of_bundle());
 #ifdef MEASURE_TRANSPORT
     flush_transport();
 #endif

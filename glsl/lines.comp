@@ -2,7 +2,7 @@
 #extension GL_EXT_control_flow_attributes : require
 // Line pass of the radiance exchange, one invocation per bundle pixel of the current tile:
 // orders the pixel's fragments along its line and pairs each with the fragment it gathers
-// from (BINDING_LINE_WORK), for the gather pass (exchange.comp), which then runs once per
+// from (its source, in BINDING_LINE_WORK), for the gather pass (exchange.comp), which then runs once per
 // fragment.
 //
 // The pixel's fragments, sorted by depth, are the successive surface points along one line
@@ -25,7 +25,7 @@
 // others (longer lines, zero-thickness walls, duplicated faces) for the LONG_LINES variant,
 // dispatched after it over those lines only, which keeps the general rules and the array.
 //
-// Both write one pair per fragment, from the sorted (total) order, so the pairs do not
+// Both write one source per fragment, from the sorted (total) order, so the pairs do not
 // depend on the order the raster appended the fragments in; the gather pass sums them in
 // fixed point, so a seed gives bit-identical light maps.
 // variant: LONG_LINES
@@ -36,13 +36,10 @@
 
 layout(local_size_x = WORKGROUP_SIZE) in;
 
-// Hands receiver `f` (list node `node`) its source to the gather pass.
-void pair(uint node, Fragment f, bool has_source, Fragment source) {
-    uint at = line_work[LINE_WORK_PAIRS_BASE] + 4u * node;
-    line_work[at] = f.texel;
-    line_work[at + 1u] = f.flags;
-    line_work[at + 2u] = has_source ? source.texel : NO_TEXEL;
-    line_work[at + 3u] = has_source ? source.flags : NO_SOURCE;
+// Hands the gather pass the source of the fragment at list node `node`: list node
+// `source`, or LIST_END for none.
+void pair(uint node, uint source) {
+    line_work[line_work[LINE_WORK_SOURCES_BASE] + node] = source;
 }
 
 // Adds a line's pairs of successive fragments to the status count the bench reports.
@@ -145,9 +142,9 @@ bool pair_short_line(uint pixel) {
     [[unroll]] for (uint i = 0u; i < SHORT_LINE; ++i) {
         if (i < n) {
             bool toward_camera = faces_camera(s[i]);
-            bool has_source = toward_camera ? i > 0u : i + 1u < n;
-            Fragment source = toward_camera ? s[i == 0u ? 0u : i - 1u] : s[min(i + 1u, SHORT_LINE - 1u)];
-            pair(id[i], s[i], has_source, source);
+            uint in_front = i == 0u ? LIST_END : id[i - 1u];
+            uint behind = i + 1u < n ? id[min(i + 1u, SHORT_LINE - 1u)] : LIST_END;
+            pair(id[i], toward_camera ? in_front : behind);
         }
     }
     count_pairs(n);
@@ -233,7 +230,7 @@ void pair_long_line(uint pixel) {
                 k = toward_camera ? k - 1u : k + 1u;
             }
             bool has_source = k > 0u && k <= n;
-            pair(sorted_node[i], f, has_source, sorted[has_source ? k - 1u : i]);
+            pair(sorted_node[i], has_source ? sorted_node[k - 1u] : LIST_END);
         }
         count_pairs(n);
         return;
@@ -246,7 +243,7 @@ void pair_long_line(uint pixel) {
     for (uint a = heads[pixel]; a != LIST_END; a = nodes[a].w) {
         Fragment f = unpack(nodes[a]);
         bool toward_camera = faces_camera(f);
-        bool found = false;
+        uint best_node = LIST_END;
         Fragment best = f;
         for (uint b = heads[pixel]; b != LIST_END; b = nodes[b].w) {
             if (b == a) continue;
@@ -254,12 +251,12 @@ void pair_long_line(uint pixel) {
             bool candidate = toward_camera ? before(g, f) : before(f, g);
             if (!candidate || twins(f, g)) continue;
             bool closer = toward_camera ? before(best, g) : before(g, best);
-            if (!found || closer) {
+            if (best_node == LIST_END || closer) {
                 best = g;
-                found = true;
+                best_node = b;
             }
         }
-        pair(a, f, found, best);
+        pair(a, best_node);
         count++;
     }
     count_pairs(count);

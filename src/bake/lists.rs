@@ -10,9 +10,9 @@
 //! lavapipe), else in twice as many scissor tiles per side. Tiles rasterize the same
 //! viewport, so a tiled direction yields exactly an untiled one's fragments.
 //!
-//! Beside the lists, what the exchange's line pass hands on (`glsl/lines.comp`): a pair per
-//! node (receiver and source, for the gather pass) and the tile's line work (workgroup
-//! counts, the sky, the lines left for the long-line pass).
+//! Beside the lists, what the exchange's line pass hands on (`glsl/lines.comp`): the tile's
+//! line work (workgroup counts, the sky, the lines left for the long-line pass) and each
+//! node's source, the node it gathers from, for the gather pass.
 
 use std::sync::Arc;
 
@@ -56,14 +56,14 @@ impl Tiling {
 /// Bytes of one list node: uvec4(depth bits, texel, flags, next).
 pub const NODE_BYTES: u64 = 16;
 
-/// Bytes of one node's pair in the line work: receiver texel, flags, source texel, flags.
-pub const PAIR_BYTES: u64 = 16;
+/// Bytes of one node's source in the line work (the node it gathers from).
+pub const SOURCE_BYTES: u64 = 4;
 
 /// Per-pixel list storage for one tile of one direction, grown or tiled on overflow.
 pub struct ListBuffers {
     pub heads: Buffer,
     nodes: Buffer,
-    /// `BINDING_LINE_WORK`: a header, up to a tile's pixels as long lines, a pair per node;
+    /// `BINDING_LINE_WORK`: a header, up to a tile's pixels as long lines, a source per node;
     /// sized with `heads` and `nodes`. The exchange's later passes read their workgroup
     /// counts here.
     pub line_work: Buffer,
@@ -131,7 +131,7 @@ pub struct ListCounts {
 impl ListBuffers {
     /// Room for `windows` windows of up to `MAX_TILES` tiles each (one counter per tile).
     pub fn new(ctx: &Arc<Context>, settings: &BakeSettings, windows: usize) -> Result<Self> {
-        // The line work holds a pair per node after a header and an untiled window's long
+        // The line work holds a source per node after a header and an untiled window's long
         // lines, within one storage-buffer range too.
         let r = settings.bundle_res as u64;
         let line_work_rest = Self::line_work_bytes(r * r, 0);
@@ -140,9 +140,9 @@ impl ListBuffers {
                 ctx.info
                     .max_storage_buffer_range
                     .saturating_sub(line_work_rest)
-                    / PAIR_BYTES,
+                    / SOURCE_BYTES,
             )
-            .min(ctx.info.device_local_bytes / 4 / (NODE_BYTES + PAIR_BYTES))
+            .min(ctx.info.device_local_bytes / 4 / (NODE_BYTES + SOURCE_BYTES))
             .max(1);
         let limit = settings
             .max_node_capacity
@@ -180,11 +180,11 @@ impl ListBuffers {
 
     /// Bytes of the line work for tiles of `pixels` and `capacity` nodes.
     fn line_work_bytes(pixels: u64, capacity: u64) -> u64 {
-        4 * (u64::from(shared::LINE_WORK_HEADER_WORDS) + pixels) + PAIR_BYTES * capacity
+        4 * (u64::from(shared::LINE_WORK_HEADER_WORDS) + pixels) + SOURCE_BYTES * capacity
     }
 
-    /// Word of the line work where the pairs start, after the long lines of a full tile.
-    fn pairs_base(&self) -> u32 {
+    /// Word of the line work where the sources start, after the long lines of a full tile.
+    fn sources_base(&self) -> u32 {
         let side = self.tiling.tile_side();
         shared::LINE_WORK_HEADER_WORDS + side * side
     }
@@ -239,7 +239,7 @@ impl ListBuffers {
     }
 
     /// Records the clear of the heads of a tile of `size` pixels, and of its long-line
-    /// list (no lines, workgroup counts 0 × 1 × 1), before its raster; and where the pairs
+    /// list (no lines, workgroup counts 0 × 1 × 1), before its raster; and where the sources
     /// start.
     pub fn record_clear_heads(&self, commands: &Commands, size: [u32; 2]) {
         let bytes = size[0] as u64 * size[1] as u64 * 4;
@@ -249,8 +249,8 @@ impl ListBuffers {
         commands.fill_range(&self.line_work, long, 4, 0);
         commands.fill_range(&self.line_work, long + 4, 8, 1);
         commands.fill_range(&self.line_work, long + 12, 4, 0);
-        let base = word(shared::LINE_WORK_PAIRS_BASE);
-        commands.fill_range(&self.line_work, base, 4, self.pairs_base());
+        let base = word(shared::LINE_WORK_SOURCES_BASE);
+        commands.fill_range(&self.line_work, base, 4, self.sources_base());
     }
 
     /// After the submit: what direction `k` of the batch held in the slots `slots` (from

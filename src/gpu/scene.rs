@@ -96,9 +96,8 @@ impl GpuScene {
             );
         }
 
-        // Bundle fragments keep their material above the flag and tie-tolerance bits; the
-        // largest index stays unused, so that no fragment's flags read NO_SOURCE.
-        let max_materials = (1u64 << (32 - shared::FRAGMENT_MATERIAL_SHIFT)) - 1;
+        // Bundle fragments keep their material above the flag and tie-tolerance bits.
+        let max_materials = 1u64 << (32 - shared::FRAGMENT_MATERIAL_SHIFT);
         if scene.materials.len() as u64 > max_materials {
             bail!(
                 "the scene has {} materials, more than the {max_materials} a bundle fragment can name",
