@@ -169,7 +169,7 @@ void main() {
         }
         return;
     }
-    if (!pair_short_line(pixel)) {
+    if ((pc.pass_info.y & PASS_ALL_LINES_LONG) != 0u || !pair_short_line(pixel)) {
         list_long_line(pixel);
     }
 }

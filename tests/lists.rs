@@ -172,6 +172,32 @@ fn same_seed_gives_bit_identical_light_maps() {
     );
 }
 
+/// The line pass orders lines of up to four fragments none of which coincide in registers
+/// and sends the rest to the general long-line pass (`glsl/lines.comp`). Sending every line
+/// there must give the same bits: the sorting network and the neighbour rule agree with the
+/// insertion sort, zero-thickness order and twin rule. The Cornell box has both kinds: most
+/// lines cross two walls or a block, while the blocks' bottoms lie on the floor (back to
+/// back, zero thickness) and lines through both blocks hold six fragments.
+#[test]
+fn lines_in_registers_match_the_general_line_pass() {
+    let scene = common::scene(&library::cornell_box(), "register_lines");
+    let settings = BakeSettings {
+        directions: 24,
+        bundle_res: 96,
+        ..Default::default()
+    };
+    let registers = common::bake_checked(&scene, &settings);
+    let general = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            register_lines: false,
+            ..settings
+        },
+    );
+    same_maps(&registers, &general);
+    assert_eq!(registers.stats.fragment_pairs, general.stats.fragment_pairs);
+}
+
 /// 40 stacked black planes under a white sky: every pixel's list is longer than the sorted
 /// capacity (32), so the quadratic walk runs. Only the top plane sees the sky (E/π = 1); every
 /// other plane looks at the back of the one above (E/π = 0), apart from the sky it sees

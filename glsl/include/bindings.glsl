@@ -171,6 +171,8 @@
 #define PASS_ODD_HALF 8u
 // Also add this accumulated direction to the directional sums (BINDING_SH_*).
 #define PASS_DIRECTIONAL 16u
+// The line pass sends every line to its long-line variant (tests compare the two paths).
+#define PASS_ALL_LINES_LONG 32u
 // LightPush.info.y of the direct pass: also add the light samples to the directional sums.
 #define LIGHT_PASS_DIRECTIONAL 1u
 // Real spherical-harmonic constants: Y00 = 1 / (2 sqrt(pi)), Y1m = sqrt(3 / (4 pi)) times

@@ -101,7 +101,7 @@ pub fn run(
             gpu.scene.texel_count,
             fixed_point_bits,
             ctx.info.max_compute_work_groups,
-            plan.runs(Pass::Directional),
+            (plan.runs(Pass::Directional), settings.register_lines),
         ),
         scene_window: (center, radius),
     };
@@ -298,14 +298,14 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
 }
 
 /// The push constants every direction starts from: texel count, flags (the environment map,
-/// directional sums), fixed-point bits, the device's workgroup limit (the touched list's
+/// directional sums, short lines in registers or not), fixed-point bits, the device's workgroup limit (the touched list's
 /// dispatch stays within it) and the constant environment.
 fn base_push(
     scene: &Scene,
     texel_count: u32,
     fixed_point_bits: i32,
     max_groups: u32,
-    directional: bool,
+    (directional, register_lines): (bool, bool),
 ) -> Push {
     let mut flags = match scene.environment_map {
         Some(_) => shared::PASS_ENVIRONMENT_MAP,
@@ -313,6 +313,9 @@ fn base_push(
     };
     if directional {
         flags |= shared::PASS_DIRECTIONAL;
+    }
+    if !register_lines {
+        flags |= shared::PASS_ALL_LINES_LONG;
     }
     let e = scene.environment;
     Push {

@@ -37,6 +37,9 @@ pub struct BakeSettings {
     /// Ceiling on the node capacity; past it a direction is tiled. Defaults to what the
     /// device allows (maxStorageBufferRange / 16 bytes).
     pub max_node_capacity: Option<u64>,
+    /// Order short lines in registers (`glsl/lines.comp`); off, every line takes the general
+    /// long-line pass, which gives the same light maps, slower (for tests).
+    pub register_lines: bool,
     /// Light emissive surfaces by light sampling (the direct pass) instead of by bundles.
     pub direct_light: bool,
     /// Points sampled on the emitters by the direct pass.
@@ -105,6 +108,7 @@ impl Default for BakeSettings {
             burn_in: None,
             initial_node_capacity: None,
             max_node_capacity: None,
+            register_lines: true,
             direct_light: true,
             light_samples: 256,
             shadow_res: None,
