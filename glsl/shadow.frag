@@ -9,12 +9,13 @@
 layout(location = 0) in vec3 offset;
 layout(location = 1) in vec2 lightmap_uv;
 layout(location = 2) in vec2 uv0;
+layout(location = 3) flat in uvec2 light_face; // light sample, cube face (shadow.vert)
 
 void main() {
     if (lp.info.z != 0u && cut_away(lp.info.z - 1u, uv0, lightmap_uv)) {
         discard;
     }
-    Light light = lights[lp.info.x];
+    Light light = lights[light_face.x];
     uint resolution = light.shadow.y;
     float distance_from_light;
     uint face = 0u;
@@ -22,7 +23,7 @@ void main() {
         distance_from_light = max(offset.z + light.frame_u.w, 0.0);
     } else {
         distance_from_light = length(offset);
-        face = lp.batch.w;
+        face = light_face.y;
     }
     uvec2 pixel = uvec2(gl_FragCoord.xy);
     uint index = light.shadow.x + (face * resolution + pixel.y) * resolution + pixel.x;

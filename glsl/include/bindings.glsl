@@ -142,6 +142,9 @@
 #define SHORT_LINE 4
 #define SORTED_LIST_CAPACITY 32
 #define WORKGROUP_SIZE 64
+// Faces of a light sample's shadow cube; the shadow raster draws this many instances a
+// light sample (those outside its face mask are culled).
+#define CUBE_FACES 6
 // Light kinds (Light.axis.w).
 #define LIGHT_AREA_SAMPLE 0
 #define LIGHT_POINT 1

@@ -9,8 +9,8 @@
 #include "buffers.glsl"
 
 layout(push_constant) uniform LightPush {
-    uvec4 batch; // first light of the batch, lights in it, texel count, face (shadow raster)
-    uvec4 info;  // light index (shadow raster), flags, cut-out material + 1 (shadow raster; 0: opaque), -
+    uvec4 batch; // first light of the batch, lights in it, texel count, -
+    uvec4 info;  // -, flags, cut-out material + 1 (shadow raster; 0: opaque), -
     vec4 bias;   // constant bias in map pixels, slope bias in map pixels, offset towards the light in texels, -
 } lp;
 

@@ -9,7 +9,7 @@ use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::interrupt;
-use super::lights::{self, GpuLight, CUBE_FACES};
+use super::lights::{self, GpuLight};
 use super::plan::{BakePlan, Pass};
 use super::resources::GpuBake;
 use super::settings::{BakeSettings, ShadowBias};
@@ -228,7 +228,7 @@ impl DirectPass {
             return Ok(DirectStats::default());
         }
         let r = self.resolution as u64;
-        let map_words = CUBE_FACES as u64 * r * r;
+        let map_words = shared::CUBE_FACES as u64 * r * r;
         let budget = SHADOW_BATCH_BYTES.min(ctx.info.max_storage_buffer_range);
         let per_batch = (budget / (4 * map_words)).max(1) as usize;
         if 4 * map_words > ctx.info.max_storage_buffer_range {
@@ -275,32 +275,29 @@ impl DirectPass {
             commands.begin()?;
             commands.fill(&shadow_maps, shared::SHADOW_EMPTY);
             commands.transfer_to_shaders();
-            for (k, light) in chunk.iter().enumerate() {
-                let faces = if light.kind() == shared::LIGHT_DIRECTIONAL {
-                    1
-                } else {
-                    light.face_mask()
+            // Every face of every light sample of the batch in one draw per range (the
+            // instances of shadow.vert), into the same map-sized viewport: the faces write
+            // their own maps through the storage buffer, not the framebuffer.
+            commands.begin_raster(&self.raster, layout, [0, 0], [self.resolution; 2]);
+            commands.bind_geometry(&scene.vertices, &scene.indices);
+            let instances = shared::CUBE_FACES * chunk.len() as u32;
+            for &[first_index, count, cutout] in &ranges {
+                let push = LightPush {
+                    batch: [first, chunk.len() as u32, scene.texel_count, 0],
+                    info: [0, 0, cutout, 0],
+                    bias,
                 };
-                for face in (0..CUBE_FACES).filter(|f| faces & (1 << f) != 0) {
-                    commands.begin_raster(&self.raster, layout, [0, 0], [self.resolution; 2]);
-                    commands.bind_geometry(&scene.vertices, &scene.indices);
-                    for &[first_index, count, cutout] in &ranges {
-                        let push = LightPush {
-                            batch: [first, chunk.len() as u32, scene.texel_count, face],
-                            info: [first + k as u32, 0, cutout, 0],
-                            bias,
-                        };
-                        commands.draw_indexed(
-                            layout,
-                            bytemuck::bytes_of(&push),
-                            first_index,
-                            count,
-                        );
-                    }
-                    commands.end_raster();
-                    stats.shadow_faces += 1;
-                }
+                let push = bytemuck::bytes_of(&push);
+                commands.draw_indexed_instanced(layout, push, first_index, count, instances);
             }
+            commands.end_raster();
+            stats.shadow_faces += chunk
+                .iter()
+                .map(|light| match light.kind() == shared::LIGHT_DIRECTIONAL {
+                    true => 1,
+                    false => light.face_mask().count_ones(),
+                })
+                .sum::<u32>();
             commands.raster_to_compute();
             let push = LightPush {
                 batch: [first, chunk.len() as u32, scene.texel_count, 0],

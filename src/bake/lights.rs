@@ -30,8 +30,6 @@ pub struct GpuLight {
     pub shadow: [u32; 4],
 }
 
-/// Cube faces a light sample may need (its map has room for all of them).
-pub const CUBE_FACES: u32 = 6;
 /// Faces +w, ±u, ±v: the hemisphere in front of a one-sided emitter.
 pub const FRONT_HEMISPHERE_FACES: u32 = 0b01_1111;
 pub const ALL_FACES: u32 = 0b11_1111;

@@ -400,12 +400,24 @@ impl Commands {
         first_index: u32,
         index_count: u32,
     ) {
+        self.draw_indexed_instanced(layout, push, first_index, index_count, 1);
+    }
+
+    /// As `draw_indexed`, `instances` times (`gl_InstanceIndex` 0 to `instances` - 1).
+    pub fn draw_indexed_instanced(
+        &self,
+        layout: &BindingLayout,
+        push: &[u8],
+        first_index: u32,
+        index_count: u32,
+        instances: u32,
+    ) {
         self.push(layout, push);
         // SAFETY: recording inside a render pass with geometry bound.
         unsafe {
             self.ctx
                 .device
-                .cmd_draw_indexed(self.cmd, index_count, 1, first_index, 0, 0)
+                .cmd_draw_indexed(self.cmd, index_count, instances, first_index, 0, 0)
         }
     }
 
