@@ -40,7 +40,11 @@ layout(local_size_x = WORKGROUP_SIZE) in;
 // pass's light-sampled part (zero when no direct pass ran).
 vec3 irradiance_estimate(uint texel) {
     vec4 e = estimate[texel];
-    return (e.w > 0.0 ? e.xyz / e.w : vec3(0.0)) + direct[texel].rgb;
+    vec3 bundles = e.w > 0.0 ? e.xyz / e.w : vec3(0.0);
+    if ((pc.pass_info.y & PASS_DIRECT_LIGHT) != 0u) {
+        return bundles + direct[texel].rgb;
+    }
+    return bundles;
 }
 
 // Radiance that `source` sends along the line towards `receiver`, which looks at it. (What
@@ -50,13 +54,13 @@ vec3 irradiance_estimate(uint texel) {
 // looks into a closed object (a floor under a block) or behind a one-sided surface.
 vec3 radiance_towards(Fragment receiver, Fragment source, out bool back_face) {
     uint material = source.flags >> FRAGMENT_MATERIAL_SHIFT;
-    vec4 base = materials[2u * material];       // albedo, flags
-    vec4 light = materials[2u * material + 1u]; // emission, sampled by the direct pass
+    vec4 base = materials[2u * material]; // albedo, flags
     uint flags = uint(base.w);
-    // Emitters the direct pass sampled (w = 1) reach receivers through light sampling.
+    // Emitters the direct pass sampled reach receivers through light sampling; the
+    // emission of the others is loaded only for them (cheap where no lane has one).
     vec3 emission = vec3(0.0);
-    if (light.w == 0.0) {
-        emission = light.rgb;
+    if ((flags & MATERIAL_CARRIED_EMISSION) != 0u) {
+        emission = materials[2u * material + 1u].rgb;
         if ((flags & MATERIAL_TEXTURED_EMISSION) != 0u && source.texel != NO_TEXEL) {
             emission = texel_emission[source.texel].rgb;
         }

@@ -176,6 +176,9 @@
 #define PASS_DIRECTIONAL 16u
 // The line pass sends every line to its long-line variant (tests compare the two paths).
 #define PASS_ALL_LINES_LONG 32u
+// A direct pass ran: lookups add its light (BINDING_DIRECT). Without one the exchange skips
+// the load (lavapipe loads lane by lane, unless no lane needs it).
+#define PASS_DIRECT_LIGHT 64u
 // LightPush.info.y of the direct pass: also add the light samples to the directional sums.
 #define LIGHT_PASS_DIRECTIONAL 1u
 // Real spherical-harmonic constants: Y00 = 1 / (2 sqrt(pi)), Y1m = sqrt(3 / (4 pi)) times
@@ -198,6 +201,9 @@
 #define MATERIAL_TEXTURED_EMISSION 4u
 #define MATERIAL_CUTOUT 8u
 #define MATERIAL_NORMAL_MAP 16u
+// It emits, and the bundles carry its light (the direct pass does not sample it): only then
+// does the exchange load the material's emission (lavapipe loads lane by lane).
+#define MATERIAL_CARRIED_EMISSION 32u
 // A cut-out's header (BINDING_CUTOUTS): flags, cutoff, factor alpha, first alpha word,
 // width, height, transform offset (2), scale (2), sin and cos of its rotation.
 #define CUTOUT_HEADER_WORDS 12

@@ -101,7 +101,11 @@ pub fn run(
             gpu.scene.texel_count,
             fixed_point_bits,
             ctx.info.max_compute_work_groups,
-            (plan.runs(Pass::Directional), settings.register_lines),
+            PushFlags {
+                directional: plan.runs(Pass::Directional),
+                direct_light: plan.runs(Pass::DirectEmitters) || plan.runs(Pass::Punctual),
+                register_lines: settings.register_lines,
+            },
         ),
         scene_window: (center, radius),
     };
@@ -297,24 +301,35 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
     }
 }
 
+/// What the per-direction passes are told through `Push::pass_info`'s flags, besides the
+/// environment map.
+struct PushFlags {
+    directional: bool,
+    direct_light: bool,
+    register_lines: bool,
+}
+
 /// The push constants every direction starts from: texel count, flags (the environment map,
-/// directional sums, short lines in registers or not), fixed-point bits, the device's workgroup limit (the touched list's
+/// [`PushFlags`]), fixed-point bits, the device's workgroup limit (the touched list's
 /// dispatch stays within it) and the constant environment.
 fn base_push(
     scene: &Scene,
     texel_count: u32,
     fixed_point_bits: i32,
     max_groups: u32,
-    (directional, register_lines): (bool, bool),
+    passes: PushFlags,
 ) -> Push {
     let mut flags = match scene.environment_map {
         Some(_) => shared::PASS_ENVIRONMENT_MAP,
         None => 0,
     };
-    if directional {
+    if passes.directional {
         flags |= shared::PASS_DIRECTIONAL;
     }
-    if !register_lines {
+    if passes.direct_light {
+        flags |= shared::PASS_DIRECT_LIGHT;
+    }
+    if !passes.register_lines {
         flags |= shared::PASS_ALL_LINES_LONG;
     }
     let e = scene.environment;

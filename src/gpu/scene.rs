@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 
 use super::texel_access::{TexelAccess, TexelBinder};
 use crate::scene::tessellation::Tessellation;
@@ -149,8 +149,13 @@ impl GpuScene {
             .iter()
             .zip(sampled)
             .flat_map(|(m, &sampled)| {
+                let mut flags = material_flags(m);
+                let emits = m.emission != Vec3::ZERO || m.emissive_texture.is_some();
+                if emits && !sampled {
+                    flags |= shared::MATERIAL_CARRIED_EMISSION;
+                }
                 [
-                    [m.albedo.x, m.albedo.y, m.albedo.z, material_flags(m) as f32],
+                    [m.albedo.x, m.albedo.y, m.albedo.z, flags as f32],
                     [
                         m.emission.x,
                         m.emission.y,
