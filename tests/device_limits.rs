@@ -84,6 +84,7 @@ fn a_bake_past_one_storage_range_and_one_row_of_workgroups_is_bit_identical() {
     let caps = LimitCaps {
         storage_buffer_range: Some(texel_bytes - 1),
         compute_work_groups: Some(7),
+        ..Default::default()
     };
     let full = common::context();
     let small = capped_context(caps);
@@ -135,4 +136,29 @@ fn a_bake_past_one_storage_range_and_one_row_of_workgroups_is_bit_identical() {
         }
     }
     assert_eq!(small.live_objects(), 0, "Vulkan objects leaked");
+}
+
+/// A device that lets a shader stage reach fewer storage buffers than the bake binds (32;
+/// some mobile GPUs allow fewer) is refused with the limit named, before any GPU work:
+/// past the limit lavapipe hung on the first dispatch.
+#[test]
+fn too_few_storage_buffers_per_stage_is_a_clear_error() {
+    let scene = common::scene(&library::furnace(0.5, 1.0, 16), "storage_buffer_limit");
+    let small = capped_context(LimitCaps {
+        storage_buffers_per_stage: Some(31),
+        ..Default::default()
+    });
+    let settings = BakeSettings {
+        directions: 4,
+        bundle_res: 32,
+        ..Default::default()
+    };
+    let error = match bake(&small, &scene, &settings, &mut |_, _| {}) {
+        Ok(_) => panic!("a bake that needs 32 storage buffers a stage ran on a device of 31"),
+        Err(e) => format!("{e:#}"),
+    };
+    assert!(
+        error.contains("maxPerStageDescriptorStorageBuffers") && error.contains("allows 31"),
+        "{error}"
+    );
 }

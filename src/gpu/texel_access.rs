@@ -189,6 +189,7 @@ mod tests {
             max_storage_buffer_range: range,
             max_memory_allocation_size: 1 << 31,
             max_compute_work_groups: 65_535,
+            max_storage_buffers_per_stage: 32,
             buffer_device_address: addresses,
             max_framebuffer_size: 0,
             max_viewport_size: 0,

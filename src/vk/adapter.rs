@@ -21,6 +21,9 @@ pub struct DeviceInfo {
     pub max_memory_allocation_size: u64,
     /// Workgroups a dispatch may have along x (and along y), the lesser of the two limits.
     pub max_compute_work_groups: u32,
+    /// Storage buffers one shader stage may reach (`maxPerStageDescriptorStorageBuffers`, and
+    /// no more than one set may hold): the bake's one layout names all its buffers.
+    pub max_storage_buffers_per_stage: u32,
     /// Shaders may read buffers by address (`bufferDeviceAddress`, enabled when present):
     /// per-texel buffers larger than one storage-buffer range are read so.
     pub buffer_device_address: bool,
@@ -200,6 +203,9 @@ impl Adapter {
             max_memory_allocation_size: self.max_memory_allocation_size,
             max_compute_work_groups: limits.max_compute_work_group_count[0]
                 .min(limits.max_compute_work_group_count[1]),
+            max_storage_buffers_per_stage: limits
+                .max_per_stage_descriptor_storage_buffers
+                .min(limits.max_descriptor_set_storage_buffers),
             buffer_device_address: self.buffer_device_address,
             max_framebuffer_size: limits
                 .max_framebuffer_width

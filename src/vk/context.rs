@@ -42,6 +42,8 @@ pub struct LimitCaps {
     pub storage_buffer_range: Option<u64>,
     /// Caps `maxComputeWorkGroupCount` along x and y.
     pub compute_work_groups: Option<u32>,
+    /// Caps `maxPerStageDescriptorStorageBuffers`.
+    pub storage_buffers_per_stage: Option<u32>,
 }
 
 impl LimitCaps {
@@ -51,6 +53,9 @@ impl LimitCaps {
         }
         if let Some(groups) = self.compute_work_groups {
             info.max_compute_work_groups = info.max_compute_work_groups.min(groups.max(1));
+        }
+        if let Some(buffers) = self.storage_buffers_per_stage {
+            info.max_storage_buffers_per_stage = info.max_storage_buffers_per_stage.min(buffers);
         }
     }
 }

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use ash::vk;
 
 use super::{Buffer, Context};
@@ -25,6 +25,14 @@ pub struct BindingLayout {
 
 impl BindingLayout {
     pub fn new(ctx: &Arc<Context>, storage_buffers: u32) -> Result<Self> {
+        // Past the limit lavapipe hung on the first dispatch instead of failing.
+        let limit = ctx.info.max_storage_buffers_per_stage;
+        if storage_buffers > limit {
+            bail!(
+                "the bake binds {storage_buffers} storage buffers to each shader stage; {} allows {limit} (maxPerStageDescriptorStorageBuffers)",
+                ctx.info.name
+            );
+        }
         let bindings: Vec<_> = (0..storage_buffers)
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
