@@ -220,7 +220,7 @@ void main() {
         return;
     }
     Fragment receiver = unpack(nodes[index]);
-    uint source_node = line_work[line_work[LINE_WORK_SOURCES_BASE] + index];
+    uint source_node = line_work[LINE_WORK_HEADER_WORDS + index];
     bool has_source = source_node != LIST_END;
     Fragment source = unpack(nodes[has_source ? source_node : index]);
     gather(receiver, has_source, source, sky_of_bundle());

@@ -39,7 +39,7 @@ layout(local_size_x = WORKGROUP_SIZE) in;
 // Hands the gather pass the source of the fragment at list node `node`: list node
 // `source`, or LIST_END for none.
 void pair(uint node, uint source) {
-    line_work[line_work[LINE_WORK_SOURCES_BASE] + node] = source;
+    line_work[LINE_WORK_HEADER_WORDS + node] = source;
 }
 
 // Adds a line's pairs of successive fragments to the status count the bench reports.
@@ -82,7 +82,7 @@ void write_gather_dispatch(bool overflowed) {
 // (capped at the device's limit; each invocation there then takes several lines).
 void list_long_line(uint pixel) {
     uint index = atomicAdd(line_work[LINE_WORK_LONG_LINES], 1u);
-    line_work[LINE_WORK_HEADER_WORDS + index] = pixel;
+    line_work[LINE_WORK_HEADER_WORDS + pc.tile.w + index] = pixel;
     if (index % WORKGROUP_SIZE == 0u) {
         atomicMax(line_work[LINE_WORK_LONG_GROUPS], min(index / WORKGROUP_SIZE + 1u, pc.pass_info.w));
     }
@@ -266,7 +266,7 @@ void main() {
     // One listed line per invocation, or several where the list outgrew the dispatch.
     uint stride = gl_NumWorkGroups.x * WORKGROUP_SIZE;
     for (uint slot = gl_GlobalInvocationID.x; slot < line_work[LINE_WORK_LONG_LINES]; slot += stride) {
-        pair_long_line(line_work[LINE_WORK_HEADER_WORDS + slot]);
+        pair_long_line(line_work[LINE_WORK_HEADER_WORDS + pc.tile.w + slot]);
     }
 }
 #endif

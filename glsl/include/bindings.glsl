@@ -97,10 +97,10 @@
 // pass's workgroup counts, [3] the fragments it takes (0 after an overflow); [4..7) the
 // long-line pass's workgroup counts (x grows as lines are added), [7] how many long lines;
 // [8..11) the sky's radiance for receivers facing the camera, [12..15) for those facing away
-// (float bits); [15] where the sources start (the host writes it). Then the pixels of the long
-// lines (up to a tile's pixels), then per list node, for the gather pass (exchange.comp),
-// its source: the node its fragment gathers from, LIST_END where nothing lies in front.
-// (One buffer, as lavapipe allows 32 storage buffers per stage.)
+// (float bits). Then, from LINE_WORK_HEADER_WORDS, per list node its source for the gather
+// pass (exchange.comp): the node its fragment gathers from, LIST_END where nothing lies in
+// front; then, after the node capacity (Push.tile.w), the pixels of the long lines (up to
+// a tile's pixels). (One buffer, as lavapipe allows 32 storage buffers per stage.)
 #define BINDING_LINE_WORK 31
 #define LINE_WORK_GATHER_GROUPS 0
 #define LINE_WORK_FRAGMENTS 3
@@ -108,7 +108,6 @@
 #define LINE_WORK_LONG_LINES 7
 #define LINE_WORK_SKY_FACING_CAMERA 8
 #define LINE_WORK_SKY_FACING_AWAY 12
-#define LINE_WORK_SOURCES_BASE 15
 #define LINE_WORK_HEADER_WORDS 16
 #define BINDING_COUNT 32
 #define TEXEL_SLOT_ESTIMATE 0

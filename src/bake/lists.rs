@@ -63,8 +63,8 @@ pub const SOURCE_BYTES: u64 = 4;
 pub struct ListBuffers {
     pub heads: Buffer,
     nodes: Buffer,
-    /// `BINDING_LINE_WORK`: a header, up to a tile's pixels as long lines, a source per node;
-    /// sized with `heads` and `nodes`. The exchange's later passes read their workgroup
+    /// `BINDING_LINE_WORK`: a header, a source per node, up to a tile's pixels as long
+    /// lines; sized with `nodes` and `heads`. The exchange's later passes read their workgroup
     /// counts here.
     pub line_work: Buffer,
     counters: Buffer,
@@ -131,7 +131,7 @@ pub struct ListCounts {
 impl ListBuffers {
     /// Room for `windows` windows of up to `MAX_TILES` tiles each (one counter per tile).
     pub fn new(ctx: &Arc<Context>, settings: &BakeSettings, windows: usize) -> Result<Self> {
-        // The line work holds a source per node after a header and an untiled window's long
+        // The line work holds a source per node beside a header and an untiled window's long
         // lines, within one storage-buffer range too.
         let r = settings.bundle_res as u64;
         let line_work_rest = Self::line_work_bytes(r * r, 0);
@@ -181,12 +181,6 @@ impl ListBuffers {
     /// Bytes of the line work for tiles of `pixels` and `capacity` nodes.
     fn line_work_bytes(pixels: u64, capacity: u64) -> u64 {
         4 * (u64::from(shared::LINE_WORK_HEADER_WORDS) + pixels) + SOURCE_BYTES * capacity
-    }
-
-    /// Word of the line work where the sources start, after the long lines of a full tile.
-    fn sources_base(&self) -> u32 {
-        let side = self.tiling.tile_side();
-        shared::LINE_WORK_HEADER_WORDS + side * side
     }
 
     fn line_work_for(ctx: &Arc<Context>, tiling: Tiling, capacity: u64) -> Result<Buffer> {
@@ -239,18 +233,12 @@ impl ListBuffers {
     }
 
     /// Records the clear of the heads of a tile of `size` pixels, and of its long-line
-    /// list (no lines, workgroup counts 0 × 1 × 1), before its raster; and where the sources
-    /// start.
+    /// list, before its raster.
     pub fn record_clear_heads(&self, commands: &Commands, size: [u32; 2]) {
         let bytes = size[0] as u64 * size[1] as u64 * 4;
         commands.fill_range(&self.heads, 0, bytes, shared::LIST_END);
-        let word = |w: u32| 4 * u64::from(w);
-        let long = word(shared::LINE_WORK_LONG_GROUPS);
-        commands.fill_range(&self.line_work, long, 4, 0);
-        commands.fill_range(&self.line_work, long + 4, 8, 1);
-        commands.fill_range(&self.line_work, long + 12, 4, 0);
-        let base = word(shared::LINE_WORK_SOURCES_BASE);
-        commands.fill_range(&self.line_work, base, 4, self.sources_base());
+        let long = 4 * u64::from(shared::LINE_WORK_LONG_GROUPS);
+        commands.clear_dispatch_list(&self.line_work, long);
     }
 
     /// After the submit: what direction `k` of the batch held in the slots `slots` (from

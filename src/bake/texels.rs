@@ -229,11 +229,7 @@ impl TexelBuffers {
                 commands.fill(&self.direction_lo, 0);
                 commands.fill(&self.direction_hi, 0);
             }
-            ResolveScope::TouchedTexels => {
-                commands.fill_range(&self.touched, 0, 4, 0);
-                commands.fill_range(&self.touched, 4, 8, 1);
-                commands.fill_range(&self.touched, 12, 4, 0);
-            }
+            ResolveScope::TouchedTexels => commands.clear_dispatch_list(&self.touched, 0),
         }
     }
 

@@ -214,6 +214,14 @@ impl Commands {
         }
     }
 
+    /// Resets the four words at `offset` of a list that a shader grows and a later pass is
+    /// dispatched over (`dispatch_indirect`): workgroup counts (0, 1, 1), then 0 entries.
+    pub fn clear_dispatch_list(&self, buffer: &Buffer, offset: u64) {
+        self.fill_range(buffer, offset, 4, 0);
+        self.fill_range(buffer, offset + 4, 8, 1);
+        self.fill_range(buffer, offset + 12, 4, 0);
+    }
+
     /// Everything recorded so far ends before anything recorded next begins (between two
     /// directions of one submission).
     pub fn full_barrier(&self) {
