@@ -11,7 +11,9 @@
 //    exponential moving average of radiance sums and fragment counts (decay pc.environment.w),
 //    whose ratio is the cosine-weighted mean of gathered radiance, i.e. E / pi. Forgetting
 //    old directions lets each bounce reach the lookups within a few directions, instead of
-//    the 1/n weight the plain running mean gives it (the bias of the paper's eq. 1).
+//    the 1/n weight the plain running mean gives it (the bias of the paper's eq. 1). Not
+//    under PASS_FREEZE_LOOKUPS: the lookups' bias probe runs its directions against fixed
+//    lookups (src/bake/lookup_bias.rs).
 // 2. After the burn-in (PASS_ACCUMULATE), adds the sums to the output accumulators with
 //    Kahan compensation, in a fixed order per texel, so long bakes keep their precision.
 // 3. TOUCHED_LIST: clears the texel's sums for the next direction, also when a tile
@@ -75,7 +77,9 @@ void fold(uint texel, uvec4 low_words, uvec4 high_words) {
     // lent the block's lowest row half its bounced light (5-11 % dark on the Cornell box).
     float hidden = float(high_words.w);
     vec4 lookup_sample = vec4(sum, float(count) - hidden) * pc.forward.w;
-    estimate[texel] = estimate[texel] * pc.environment.w + lookup_sample;
+    if ((pc.pass_info.y & PASS_FREEZE_LOOKUPS) == 0u) {
+        estimate[texel] = estimate[texel] * pc.environment.w + lookup_sample;
+    }
 
     if ((pc.pass_info.y & PASS_ACCUMULATE) != 0u) {
         vec4 s = accum_sum[texel];

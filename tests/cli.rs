@@ -814,8 +814,9 @@ fn blender_light_units_undo_the_exporters_683() {
     );
 }
 
-/// Where most texels lie on chart borders the summary says that the self-estimate misses
-/// the lookups' leak bias, and the manifest gives the share; where few do, it says nothing.
+/// Where most texels lie on chart borders the summary says what the self-estimate misses
+/// there, and the manifest gives the share; where few do, it says nothing. The summary
+/// gives the lookups' bias its probe measured.
 #[test]
 fn a_bake_whose_texels_are_mostly_chart_borders_says_what_its_estimate_misses() {
     let tmp = common::temp_dir("cli-borders");
@@ -828,8 +829,13 @@ fn a_bake_whose_texels_are_mostly_chart_borders_says_what_its_estimate_misses() 
         let out = tmp.path().join(if expect_note { "small" } else { "large" });
         let (ok, text) = bake_args(scene, &out, &args);
         assert!(ok, "{text}");
-        let note = text.contains("a bias this estimate does not see");
+        let note = text
+            .contains("but not where a border texel's few fragments and its footprint disagree");
         assert_eq!(note, expect_note, "{text}");
+        assert!(
+            text.contains("lookup resolution ") && text.contains("by a probe of"),
+            "{text}"
+        );
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
                 .unwrap();

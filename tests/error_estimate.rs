@@ -292,3 +292,103 @@ fn a_target_error_waits_for_the_bounces_and_a_short_budget_says_not_converged() 
         "bias {bias}, measured {measured}"
     );
 }
+
+/// Light leaks into slots narrower than a texel: a slot wall's texel near the mouth sends on
+/// its mean, the lit part included, to receivers deeper down that see only its dark part.
+/// The replicates share the lookups, so they cannot see that bias; the probe after the
+/// directions (`bake::lookup_bias`) must. The scene: 8 fins 0.1 m wide and 1 m deep, 0.04 m
+/// apart (texels about 0.08 m), on a bright ground under a white sky, against the CPU
+/// reference (its noise taken out in quadrature), fully covered texels.
+/// Bound: estimate / measured within [0.67, 1.5] with the probe; without it the estimate is
+/// under 0.67 of the error (the defect the probe mends).
+/// Measured (lavapipe, 128² bundles, 512 directions, 512 reference paths a texel): see the
+/// assertion's report.
+#[test]
+fn the_estimate_sees_light_leaking_into_slots_narrower_than_a_texel() {
+    use bundlebake::reference::{reference, ReferenceSettings};
+    let mut builder = library::fins(8, 0.1, 0.04, 32);
+    builder.environment([1.0; 3]);
+    let scene = common::scene(&builder, "estimate_fins");
+    let maps = reference(
+        &scene,
+        &ReferenceSettings {
+            samples_per_texel: 512,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let truth = common::reference_images(&maps);
+    // The reference's own noise over the compared texels, relative to their mean.
+    let (mut variance, mut total, mut n) = (0.0f64, 0.0f64, 0usize);
+    for m in &maps {
+        for i in 0..m.mean.len() {
+            if m.covered[i] && m.uv_coverage[i] > 0.999 {
+                for k in 0..3 {
+                    variance += m.std_error[i][k].powi(2);
+                    total += m.mean[i][k];
+                    n += 1;
+                }
+            }
+        }
+    }
+    let reference_noise = (variance / n as f64).sqrt() / (total / n as f64);
+    let outs = [true, false].map(|probe| {
+        let settings = BakeSettings {
+            probe_lookup_bias: probe,
+            ..common::small(512, 128)
+        };
+        (probe, common::bake_checked(&scene, &settings))
+    });
+    let mut ratios = Vec::new();
+    for (probe, out) in &outs {
+        let cmp = common::Comparison::reference(&out.lightmaps, &truth);
+        let measured = (cmp.relative_rmse().powi(2) - reference_noise.powi(2))
+            .max(0.0)
+            .sqrt();
+        let st = &out.stats;
+        let estimated = st.estimated_rel_rmse.expect("an estimate");
+        let report = format!(
+            "probe {probe}: transport {:?} estimated {estimated:.4} (noise {:.4}, bounces {:.4}, lookups {:?}), measured {measured:.4} (reference noise {reference_noise:.4} removed), ratio {:.2}",
+            st.transport,
+            st.estimated_noise.unwrap(),
+            st.estimated_bias.unwrap(),
+            st.estimated_lookup_bias,
+            estimated / measured
+        );
+        eprintln!("{report}");
+        ratios.push((estimated / measured, report, cmp));
+    }
+    let (with, report, cmp) = &ratios[0];
+    cmp.check((0.67..=1.5).contains(with), report);
+    let (without, report, cmp) = &ratios[1];
+    cmp.check(*without < 0.67, report);
+}
+
+/// A target that the lookups' resolution bias keeps out of reach: the loop stops once the
+/// replicates' noise meets it, and the bake then says it is not converged, naming the
+/// lookups' bias and what lowers it (not more directions). The fins of the test above
+/// (about 3.4 % of lookup bias) against a target of 1 %.
+#[test]
+fn a_target_below_the_lookups_bias_is_not_converged_and_says_why() {
+    let mut builder = library::fins(8, 0.1, 0.04, 32);
+    builder.environment([1.0; 3]);
+    let scene = common::scene(&builder, "estimate_fins_target");
+    let settings = BakeSettings {
+        target_error: Some(0.01),
+        ..common::small(1024, 128)
+    };
+    let out = common::bake_checked(&scene, &settings);
+    let st = &out.stats;
+    let lookups = st.estimated_lookup_bias.expect("the probe ran");
+    eprintln!(
+        "stopped by {} after {} directions: noise {:?}, lookups {lookups:.4}, whole {:?}",
+        st.stopped_by, st.directions, st.estimated_noise, st.estimated_rel_rmse
+    );
+    assert_eq!(st.stopped_by, StopReason::TargetError);
+    assert!(lookups > 0.02, "lookup bias {lookups}");
+    let message = st.not_converged(Some(0.01)).expect("not converged");
+    assert!(
+        message.contains("lookups' resolution bias") && message.contains("--lookup-detail"),
+        "{message}"
+    );
+}

@@ -178,6 +178,9 @@
 // A direct pass ran: lookups add its light (BINDING_DIRECT). Without one the exchange skips
 // the load (lavapipe loads lane by lane, unless no lane needs it).
 #define PASS_DIRECT_LIGHT 64u
+// The resolve leaves the lookups as they are (src/bake/lookup_bias.rs: directions run against
+// fixed, coarsened lookups).
+#define PASS_FREEZE_LOOKUPS 128u
 // LightPush.info.y of the direct pass: also add the light samples to the directional sums.
 #define LIGHT_PASS_DIRECTIONAL 1u
 // Real spherical-harmonic constants: Y00 = 1 / (2 sqrt(pi)), Y1m = sqrt(3 / (4 pi)) times

@@ -59,6 +59,12 @@ impl Detail {
         Cow::Owned(fine)
     }
 
+    /// The lookups' maps (width, height), in order: the output's, `factor` times finer.
+    pub fn cell_maps(&self) -> Vec<(usize, usize)> {
+        let n = self.factor as usize;
+        self.maps.iter().map(|&(w, h)| (w * n, h * n)).collect()
+    }
+
     /// Per output texel, the sums of its cells (Σ radiance rgb, Σ count): what the output's
     /// grid would have accumulated from the same fragments.
     pub fn sums<'a>(&self, cells: &'a [[f64; 4]]) -> Cow<'a, [[f64; 4]]> {

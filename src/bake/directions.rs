@@ -11,6 +11,7 @@ use super::bundle::Window;
 use super::detail::Detail;
 use super::direction::{DirectionPasses, DirectionWork};
 use super::interrupt;
+use super::lookup_bias::{self, Groups, RunSums};
 use super::plan::{BakePlan, Pass};
 use super::push::Push;
 use super::resources::GpuBake;
@@ -65,7 +66,8 @@ impl<'a> DirectionSampler<'a> {
 /// Runs the direction loop over the lookup cells of `scene`; `direct` is the direct pass's
 /// part on the output's texels and `detail` how cells add into them (both for the error
 /// estimate), `fixed_point_bits` the sums' fraction bits ([`update::fixed_point_bits`]).
-/// Returns the cells' accumulated sums.
+/// Returns the cells' accumulated sums, and after them the lookups' bias probe
+/// ([`super::lookup_bias`]) runs where reflected light reads lookups.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     ctx: &Arc<Context>,
@@ -78,7 +80,7 @@ pub fn run(
     direct: Option<DirectPart>,
     stats: &mut BakeStats,
     progress: &mut dyn FnMut(u32, u32),
-) -> Result<Vec<[f64; 4]>> {
+) -> Result<Accumulated> {
     let (center, radius) = (scene.bounds.center(), scene.bounds.radius());
     if !(radius > 0.0 && radius.is_finite()) {
         bail!("the scene's geometry has no extent (all vertices coincide)");
@@ -160,8 +162,13 @@ pub fn run(
             break;
         }
         // A budget never ends the loop before something accumulated: past half of it the
-        // burn-in is cut, so the next direction does.
-        if rule.out_of_time() && burn_in.accumulated() > 0 {
+        // burn-in is cut, so the next direction does. It keeps room for the bias probe's
+        // directions, at what a direction has cost so far.
+        let probe_reserve = match settings.probe_lookup_bias {
+            true => probe_directions() as f64 * rule.loop_seconds() / f64::from(index),
+            false => 0.0,
+        };
+        if rule.out_of_time_keeping(probe_reserve) && burn_in.accumulated() > 0 {
             stats.stopped_by = StopReason::TimeBudget;
             break;
         }
@@ -177,13 +184,160 @@ pub fn run(
     stats.node_capacity = passes.lists.capacity;
     // One readback of the sums serves the final estimate, the trace and the output.
     let accumulated = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
+    let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
     if burn_in.accumulated() >= 2 && stats.stopped_by != StopReason::TargetError {
-        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
         noise = texel_estimate(detail, &accumulated, &odd, direct);
     }
     record_burn_in(stats, &burn_in, noise);
     stats.traced = trace.finish(&accumulated);
-    Ok(accumulated)
+    let lambda = burn_in.transport().unwrap_or(0.0);
+    let probes = settings.probe_lookup_bias
+        && lambda > 0.0
+        && burn_in.accumulated() >= 2
+        && stats.stopped_by != StopReason::Interrupted;
+    if probes {
+        let started = std::time::Instant::now();
+        let bake = BakeSums {
+            cells: &accumulated,
+            direct,
+        };
+        let first = stats.directions;
+        let found =
+            probe_lookup_bias(ctx, gpu, &mut passes, &planner, first, detail, bake, lambda)?;
+        stats.lookup_probe_seconds = started.elapsed().as_secs_f64();
+        match found {
+            Some(found) => record_lookup_bias(stats, noise, burn_in.bias(), found),
+            // A signal during the probe stops the bake as one during the loop does.
+            None => stats.stopped_by = StopReason::Interrupted,
+        }
+    }
+    Ok(Accumulated {
+        all: accumulated,
+        odd,
+    })
+}
+
+/// The cells' accumulated sums of a bake: all of them and the odd half's.
+pub struct Accumulated {
+    pub all: Vec<[f64; 4]>,
+    pub odd: Vec<[f64; 4]>,
+}
+
+/// Directions the lookups' bias probe runs in all (both its runs take the same ones).
+fn probe_directions() -> u32 {
+    2 * lookup_bias::PROBE_DIRECTIONS
+}
+
+/// What the bake accumulated, for the probe's mean: the cells' sums and the direct part.
+#[derive(Clone, Copy)]
+struct BakeSums<'a> {
+    cells: &'a [[f64; 4]],
+    direct: Option<DirectPart<'a>>,
+}
+
+/// Runs the lookups' bias probe ([`super::lookup_bias`]) after the bake: its directions from
+/// `first` on, with frozen lookups, against the bake's lookups and against them pooled over
+/// blocks of 2 × 2 cells. Overwrites the lookups, the direct light and the output
+/// accumulators (after they were read). `None` when interrupted.
+#[allow(clippy::too_many_arguments)]
+fn probe_lookup_bias(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    passes: &mut DirectionPasses,
+    planner: &Planner,
+    first: u32,
+    detail: &Detail,
+    bake: BakeSums,
+    lambda: f64,
+) -> Result<Option<f64>> {
+    let Some(fine) = probe_run(ctx, gpu, passes, planner, first, detail)? else {
+        return Ok(None);
+    };
+    let state = gpu.texels.lookups(ctx, &mut gpu.commands)?;
+    let direct_cells = match planner.base_push.pass_info[1] & shared::PASS_DIRECT_LIGHT {
+        0 => None,
+        _ => Some(gpu.texels.direct_light(ctx, &mut gpu.commands)?),
+    };
+    let groups = Groups::new(&detail.cell_maps(), &gpu.texels.covered, 1);
+    let (pooled, pooled_direct) = groups.pool(&state, direct_cells.as_deref());
+    gpu.texels.set_lookups(ctx, &mut gpu.commands, &pooled)?;
+    if let Some(d) = pooled_direct {
+        gpu.texels.set_direct_light(ctx, &mut gpu.commands, &d)?;
+    }
+    let Some(pooled) = probe_run(ctx, gpu, passes, planner, first, detail)? else {
+        return Ok(None);
+    };
+    let mean = output_mean(&detail.sums(bake.cells), &detail.covered, bake.direct);
+    Ok(Some(lookup_bias::estimate(
+        &fine,
+        &pooled,
+        &detail.covered,
+        mean,
+        lambda,
+    )))
+}
+
+/// One run of the probe's directions against the lookups as they are, from cleared output
+/// sums; its sums per output texel. `None` when interrupted.
+fn probe_run(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    passes: &mut DirectionPasses,
+    planner: &Planner,
+    first: u32,
+    detail: &Detail,
+) -> Result<Option<RunSums>> {
+    gpu.texels.clear_output_sums(&mut gpu.commands)?;
+    let mut i = 0;
+    while i < lookup_bias::PROBE_DIRECTIONS {
+        if interrupt::requested() {
+            return Ok(None);
+        }
+        let end = (i + passes.batch_room() as u32).min(lookup_bias::PROBE_DIRECTIONS);
+        let works: Vec<_> = (first + i..first + end)
+            .map(|k| planner.probe_direction(k))
+            .collect();
+        passes.run_batch(ctx, gpu, &works)?;
+        i = end;
+    }
+    let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
+    let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+    Ok(Some(RunSums {
+        all: detail.sums(&all).into_owned(),
+        odd: detail.sums(&odd).into_owned(),
+    }))
+}
+
+/// The mean output (bundles + direct, over channels) of the covered texels the bundles
+/// reached, which the self-estimate is relative to.
+fn output_mean(sums: &[[f64; 4]], covered: &[bool], direct: Option<DirectPart>) -> f64 {
+    let (mut total, mut n) = (0.0f64, 0usize);
+    for (t, s) in sums.iter().enumerate() {
+        if !covered[t] || s[3] <= 0.0 {
+            continue;
+        }
+        let d = direct.map_or([0.0; 4], |d| d.e_over_pi[t]);
+        for k in 0..3 {
+            total += s[k] / s[3] + f64::from(d[k]);
+            n += 1;
+        }
+    }
+    match n {
+        0 => 0.0,
+        _ => total / n as f64,
+    }
+}
+
+/// The lookups' bias in `stats`, and the whole estimate with it (in quadrature with the
+/// replicates' noise, the bounce bias `bounce_bias` and the direct noise).
+fn record_lookup_bias(
+    stats: &mut BakeStats,
+    noise: Option<NoiseEstimate>,
+    bounce_bias: f64,
+    found: f64,
+) {
+    stats.estimated_lookup_bias = Some(found);
+    stats.estimated_rel_rmse = noise.map(|n| n.total(bounce_bias.hypot(found)));
 }
 
 /// What the loop decided for a direction before it ran.
@@ -204,6 +358,44 @@ struct Planner<'a> {
 }
 
 impl<'a> Planner<'a> {
+    /// Direction `i`'s windows, and the base push with its orientation and weight.
+    fn oriented(&self, i: u32) -> (Vec<(Window, &'a [bool])>, Push, f32) {
+        let (direction, weight) = self.sampler.sample(i);
+        let windows = self
+            .plan
+            .windows
+            .iter()
+            .map(|w| {
+                let focus = (w.center, w.radius);
+                let res = self.settings.bundle_res;
+                let window = Window::focused(&direction, self.scene_window, focus, res);
+                (window, w.serves.as_slice())
+            })
+            .collect::<Vec<_>>();
+        let mut push = self.base_push;
+        windows[0].0.apply(&mut push, weight);
+        (windows, push, weight)
+    }
+
+    /// Direction `i` of the lookups' bias probe: accumulated into the output's sums (in its
+    /// half), with the lookups frozen, and nothing else (no directional sums, no measure).
+    fn probe_direction(&self, i: u32) -> DirectionWork<'a> {
+        let (windows, mut push, _) = self.oriented(i);
+        let flags = &mut push.pass_info[1];
+        *flags = (*flags & !shared::PASS_DIRECTIONAL)
+            | shared::PASS_ACCUMULATE
+            | shared::PASS_FREEZE_LOOKUPS;
+        if directions::in_odd_half(i as u64) {
+            *flags |= shared::PASS_ODD_HALF;
+        }
+        DirectionWork {
+            windows,
+            push,
+            trace: None,
+            measure_transport: false,
+        }
+    }
+
     /// Direction `i`'s work, asking `burn_in` whether it accumulates and measures.
     fn direction(
         &self,
@@ -212,26 +404,13 @@ impl<'a> Planner<'a> {
         trace: &'a Trace,
     ) -> (DirectionWork<'a>, Planned) {
         let settings = self.settings;
-        let (direction, weight) = self.sampler.sample(i);
         // At least half the directions, and half the time budget, are left to accumulate.
         let cap = BurnInCap {
             time: self.rule.half_budget_spent(),
             directions: i >= settings.directions / 2,
         };
         let accumulate = burn_in.accumulates(i, cap);
-        let windows = self
-            .plan
-            .windows
-            .iter()
-            .map(|w| {
-                let focus = (w.center, w.radius);
-                let window =
-                    Window::focused(&direction, self.scene_window, focus, settings.bundle_res);
-                (window, w.serves.as_slice())
-            })
-            .collect::<Vec<_>>();
-        let mut push = self.base_push;
-        windows[0].0.apply(&mut push, weight);
+        let (windows, mut push, weight) = self.oriented(i);
         let start = burn_in.start().unwrap_or(u32::MAX);
         push.environment[3] = update::decay_at(settings.lookup_window, i, start);
         let measure = burn_in.measures(i);

@@ -139,6 +139,9 @@ struct Bake<'a> {
     estimated_relative_rmse: Option<f64>,
     estimated_noise: Option<f64>,
     estimated_bounce_bias: Option<f64>,
+    /// The lookups' resolution bias from the probe after the directions.
+    estimated_lookup_bias: Option<f64>,
+    lookup_probe_seconds: f64,
     estimated_direct_noise: Option<f64>,
     /// With `--denoise`: the filter, its time and the denoised maps' self-estimate.
     denoise: Option<Denoised<'a>>,
@@ -243,6 +246,8 @@ fn bake_section<'a>(
         estimated_relative_rmse: s.estimated_rel_rmse,
         estimated_noise: s.estimated_noise,
         estimated_bounce_bias: s.estimated_bias,
+        estimated_lookup_bias: s.estimated_lookup_bias,
+        lookup_probe_seconds: s.lookup_probe_seconds,
         estimated_direct_noise: s.estimated_direct_noise,
         denoise: s.denoise.as_ref().map(|d| Denoised {
             filter: &d.filter,

@@ -29,6 +29,7 @@ mod exchange;
 pub mod interrupt;
 pub mod lights;
 mod lists;
+pub mod lookup_bias;
 pub mod manifest;
 pub mod plan;
 pub mod post;
@@ -129,7 +130,7 @@ pub fn bake(
         stats.denoised_rel_rmse = report.noise.map(|noise| {
             stopping::total_error(
                 noise,
-                stats.estimated_bias.unwrap_or(0.0),
+                stats.bias(),
                 stats.estimated_direct_noise.unwrap_or(0.0),
             )
         });
@@ -290,15 +291,15 @@ fn light_on_gpu(
         }));
     }
     if settings.denoise != Denoise::Off {
-        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-        results.odd_bundles = Some(detail.sums(&odd).into_owned());
+        results.odd_bundles = Some(detail.sums(&sums.odd).into_owned());
     }
     // With one cell per texel the sums are the texels' already (no copy).
     results.bundles = Some(match detail.factor {
-        1 => sums,
-        _ => detail.sums(&sums).into_owned(),
+        1 => sums.all,
+        _ => detail.sums(&sums.all).into_owned(),
     });
-    stats.bundle_seconds = started.elapsed().as_secs_f64();
+    // The loop's time, per direction in `bench`, without the probe after it.
+    stats.bundle_seconds = started.elapsed().as_secs_f64() - stats.lookup_probe_seconds;
     Ok(results)
 }
 
@@ -431,6 +432,11 @@ pub struct BakeStats {
     pub estimated_noise: Option<f64>,
     pub estimated_bias: Option<f64>,
     pub estimated_direct_noise: Option<f64>,
+    /// The lookups' resolution bias ([`lookup_bias`]), which the replicates cannot see, when
+    /// the probe ran; it is in `estimated_rel_rmse` then.
+    pub estimated_lookup_bias: Option<f64>,
+    /// Wall time of the probe (not in `bundle_seconds`).
+    pub lookup_probe_seconds: f64,
     /// With `--denoise`: what the denoiser did, and the self-estimate of the denoised maps:
     /// the noise left in the two half-bakes denoised apart, with the bias and the direct
     /// noise of `estimated_rel_rmse` (undenoised: an upper bound), in quadrature.
@@ -446,6 +452,13 @@ pub struct BakeStats {
 }
 
 impl BakeStats {
+    /// The estimated bias, which the replicates cannot see: of bounces that had not
+    /// arrived, and of the lookups' resolution, in quadrature.
+    pub fn bias(&self) -> f64 {
+        let bounces = self.estimated_bias.unwrap_or(0.0);
+        bounces.hypot(self.estimated_lookup_bias.unwrap_or(0.0))
+    }
+
     /// Why the bake is not converged, when it is not: its burn-in was cut short of the bias
     /// target, or it stopped before the estimated error reached `target_error`.
     pub fn not_converged(&self, target_error: Option<f64>) -> Option<String> {
@@ -465,6 +478,18 @@ impl BakeStats {
             return None;
         }
         let direct = self.estimated_direct_noise.unwrap_or(0.0);
+        let lookups = self.estimated_lookup_bias.unwrap_or(0.0);
+        let lookups_stop_it = lookups >= stopping::bundles_target(target, direct)
+            || (self.stopped_by == StopReason::TargetError && lookups >= direct);
+        if lookups_stop_it {
+            // Directions do not lower it; only finer lookups do.
+            return Some(format!(
+                "not converged: the lookups' resolution bias is an estimated {}, and the whole estimate {} against the target {}; more directions do not lower it: smaller texels (--texel-size) or finer lookup cells (--lookup-detail) do",
+                percent(lookups),
+                self.estimated_rel_rmse.map_or("n/a".into(), percent),
+                percent(target)
+            ));
+        }
         if self.stopped_by == StopReason::TargetError {
             // The bundles reached their share; the direct pass's noise, which directions
             // do not lower, keeps the whole above the target.

@@ -40,6 +40,9 @@ pub struct BakeSettings {
     /// Order short lines in registers (`glsl/lines.comp`); off, every line takes the general
     /// long-line pass, which gives the same light maps, slower (for tests).
     pub register_lines: bool,
+    /// After the direction loop, measure the lookups' resolution bias (which the replicates
+    /// cannot see) by the probe of [`super::lookup_bias`], and count it in the self-estimate.
+    pub probe_lookup_bias: bool,
     /// Light emissive surfaces by light sampling (the direct pass) instead of by bundles.
     pub direct_light: bool,
     /// Points sampled on the emitters by the direct pass.
@@ -109,6 +112,7 @@ impl Default for BakeSettings {
             initial_node_capacity: None,
             max_node_capacity: None,
             register_lines: true,
+            probe_lookup_bias: true,
             direct_light: true,
             light_samples: 256,
             shadow_res: None,

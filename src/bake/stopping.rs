@@ -72,10 +72,16 @@ impl StoppingRule {
         }
     }
 
-    /// After a direction: whether the time budget is spent.
-    pub fn out_of_time(&self) -> bool {
+    /// After a direction: whether the time budget is spent, keeping `reserve` seconds of it
+    /// for what runs after the loop (the lookups' bias probe).
+    pub fn out_of_time_keeping(&self, reserve: f64) -> bool {
         self.time_budget
-            .is_some_and(|b| self.spent_before + self.started.elapsed().as_secs_f64() >= b)
+            .is_some_and(|b| self.spent_before + self.loop_seconds() >= (b - reserve).max(0.5 * b))
+    }
+
+    /// Seconds since the loop started.
+    pub fn loop_seconds(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
     }
 
     /// Whether half the time budget is spent (the burn-in gets no more than that).
@@ -304,7 +310,20 @@ mod tests {
         assert!(StoppingRule::new(None, None, 0.0)
             .error_check_due(127, 128)
             .is_none());
-        assert!(StoppingRule::new(Some(1.0), None, 2.0).out_of_time());
-        assert!(!StoppingRule::new(Some(100.0), None, 0.0).out_of_time());
+        assert!(StoppingRule::new(Some(1.0), None, 2.0).out_of_time_keeping(0.0));
+        assert!(!StoppingRule::new(Some(100.0), None, 0.0).out_of_time_keeping(0.0));
+    }
+
+    /// The loop keeps `reserve` seconds of the budget for the bias probe, but never more
+    /// than half of it.
+    #[test]
+    fn the_budget_keeps_room_for_what_follows_the_loop() {
+        // 60 of 100 seconds spent: out with 45 s kept, not with 30.
+        let rule = StoppingRule::new(Some(100.0), None, 60.0);
+        assert!(!rule.out_of_time_keeping(30.0));
+        assert!(rule.out_of_time_keeping(45.0));
+        // A reserve past half the budget keeps only half: 40 s spent are inside it.
+        assert!(!StoppingRule::new(Some(100.0), None, 40.0).out_of_time_keeping(90.0));
+        assert!(rule.out_of_time_keeping(90.0));
     }
 }

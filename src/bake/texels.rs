@@ -262,22 +262,30 @@ impl TexelBuffers {
         commands: &mut Commands,
         e_over_pi: &[[f32; 4]],
     ) -> Result<()> {
-        let bytes: &[u8] = bytemuck::cast_slice(e_over_pi);
-        anyhow::ensure!(
-            bytes.len() as u64 == self.direct.size,
-            "direct light for {} texels, the buffer holds {}",
-            e_over_pi.len(),
-            self.direct.size / 16
-        );
-        let mut staging = Buffer::new(
-            ctx,
-            "direct light upload",
-            BufferDesc::staging(bytes.len() as u64),
-        )?;
-        staging.write(0, bytes)?;
+        write_whole(ctx, commands, &self.direct, e_over_pi)
+    }
+
+    /// The lookups' state per texel (the estimate's decayed Σ radiance rgb and Σ count).
+    pub fn lookups(&self, ctx: &Arc<Context>, commands: &mut Commands) -> Result<Vec<[f32; 4]>> {
+        read_back(ctx, commands, &self.estimate)
+    }
+
+    /// Replaces the lookups' state (as [`TexelBuffers::lookups`] reads it).
+    pub fn set_lookups(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+        state: &[[f32; 4]],
+    ) -> Result<()> {
+        write_whole(ctx, commands, &self.estimate, state)
+    }
+
+    /// Clears the output accumulators and the odd half's, leaving the directional sums.
+    pub fn clear_output_sums(&self, commands: &mut Commands) -> Result<()> {
         commands.begin()?;
-        commands.copy(&staging, &self.direct, self.direct.size);
-        commands.transfer_to_shaders();
+        for b in [&self.accum_sum, &self.accum_compensation, &self.accum_half] {
+            commands.fill(b, 0);
+        }
         commands.submit_and_wait()
     }
 
@@ -289,6 +297,33 @@ impl TexelBuffers {
     ) -> Result<Vec<[f32; 4]>> {
         read_back(ctx, commands, &self.direct)
     }
+}
+
+/// Writes `values` over the whole of `buffer` (one value per texel) through a staging copy.
+fn write_whole(
+    ctx: &Arc<Context>,
+    commands: &mut Commands,
+    buffer: &Buffer,
+    values: &[[f32; 4]],
+) -> Result<()> {
+    let bytes: &[u8] = bytemuck::cast_slice(values);
+    anyhow::ensure!(
+        bytes.len() as u64 == buffer.size,
+        "{} for {} texels, the buffer holds {}",
+        buffer.name,
+        values.len(),
+        buffer.size / 16
+    );
+    let mut staging = Buffer::new(
+        ctx,
+        &format!("{} upload", buffer.name),
+        BufferDesc::staging(bytes.len() as u64),
+    )?;
+    staging.write(0, bytes)?;
+    commands.begin()?;
+    commands.copy(&staging, buffer, buffer.size);
+    commands.transfer_to_shaders();
+    commands.submit_and_wait()
 }
 
 /// Copies a device-local buffer into a host-visible one and reads it.

@@ -147,13 +147,17 @@ pub struct BakeArgs {
     /// in a vast scene) their own bundle window each direction.
     #[arg(long, value_enum, default_value_t = Switch::from(defaults().focus_windows))]
     focus_windows: Switch,
+    /// After the directions, measure the lookups' resolution bias (light leaking into gaps narrower than a lookup cell, which the two half-bakes cannot see) with 64 more directions against frozen and coarsened lookups, and count it in the self-estimate (README, "Self-estimated error")
+    #[arg(long, value_enum, default_value_t = Switch::from(defaults().probe_lookup_bias))]
+    lookup_bias_probe: Switch,
     /// Offset Lo in p(w) ~ Le(w) + Le(-w) + 2 Lo (default: the map's mean luminance, which
     /// keeps half the directions uniform and every weight <= 2).
     #[arg(long)]
     env_offset: Option<f32>,
     /// Stop once the self-estimated relative error (noise from two half-bakes and the bias of
     /// bounces not yet arrived) is below this fraction, e.g. 0.02; --time-budget (and
-    /// --directions, when given) cap it, and a bake stopped short says "not converged".
+    /// --directions, when given) cap it, and a bake stopped short says "not converged", as
+    /// does one whose lookups' resolution bias (measured after the directions) keeps it above.
     #[arg(long)]
     target_error: Option<f64>,
     /// Stop the direction loop after this many seconds of bake time. Without --directions
@@ -208,6 +212,7 @@ impl BakeArgs {
             shadow_res: self.shadow_res,
             env_importance: self.env_importance == Switch::On,
             focus_windows: self.focus_windows == Switch::On,
+            probe_lookup_bias: self.lookup_bias_probe == Switch::On,
             env_offset: self.env_offset,
             target_error: self.target_error,
             time_budget: self.time_budget,
@@ -393,11 +398,16 @@ fn print_summary(
     );
     let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
-        "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, direct light samples {}; measured transport {})",
+        "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, lookup resolution {}, direct light samples {}; measured transport {})",
         s.stopped_by,
         percent(s.estimated_rel_rmse),
         percent(s.estimated_noise),
         percent(s.estimated_bias),
+        s.estimated_lookup_bias.map_or("n/a".to_string(), |b| format!(
+            "{:.2} % by a probe of {:.1} s",
+            100.0 * b,
+            s.lookup_probe_seconds
+        )),
         percent(s.estimated_direct_noise),
         s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
@@ -418,7 +428,7 @@ fn print_summary(
         .filter(|&share| share >= CELLS_FROM_BORDER_SHARE && s.estimated_rel_rmse.is_some())
     {
         println!(
-            "  note: {:.0} % of the texels lie on chart borders; light that lookups leak into gaps and creases narrower than a texel is a bias this estimate does not see (on the 2CylinderEngine sample the error was 2-3x the estimate); smaller texels (--texel-size) lower it",
+            "  note: {:.0} % of the texels lie on chart borders; the estimate counts the light lookups leak into gaps narrower than a cell (when the probe runs), but not where a border texel's few fragments and its footprint disagree (on the 2CylinderEngine sample the error was about 1.7x the estimate); smaller texels (--texel-size) lower both",
             100.0 * share
         );
     }

@@ -38,7 +38,7 @@ pub use cutout::{
     cutout, cutout_checker, cutout_open_at, CUTOUT_CELLS, CUTOUT_LAMP, CUTOUT_PLANE_HALF,
     CUTOUT_PLANE_Y,
 };
-pub use hard_cases::box_over_ground;
+pub use hard_cases::{box_over_ground, fins};
 pub use tessellated::{bump_heights, displaced_ground, dome_grid, uv_sphere};
 
 /// Gutter between light-map charts, in texels.
