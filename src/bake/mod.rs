@@ -103,17 +103,21 @@ pub fn bake(
         scene,
         gbuffer: &texel_points,
     };
-    let results = match plan.needs_gpu() {
+    let mut results = match plan.needs_gpu() {
         true => light_on_gpu(ctx, texels, &detail, settings, &plan, &mut stats, progress)
             .inspect_err(|_| ctx.wait_idle())?,
         false => TexelResults::default(),
     };
     progress(settings.directions, settings.directions);
-    let (mut lightmaps, filled): (Vec<_>, Vec<_>) = results
+    let far_filled = results.fill_unreached_charts(&detail, &texel_points);
+    let (mut lightmaps, mut filled): (Vec<_>, Vec<_>) = results
         .finish(scene, &coverage)
         .into_iter()
         .map(|f| (f.image, f.filled_texels))
         .unzip();
+    for (map, count) in filled.iter_mut().zip(far_filled) {
+        *map += count;
+    }
     let mut directional = plan
         .runs(Pass::Directional)
         .then(|| results.finish_directional(scene, &coverage));
@@ -320,6 +324,35 @@ struct TexelResults {
 }
 
 impl TexelResults {
+    /// Gives the texels of charts no fragment reached the bundle sums of the nearest reached
+    /// texel in space ([`post::fill_unreached_charts`]); returns how many per light map.
+    fn fill_unreached_charts(&mut self, detail: &Detail, gbuffer: &TexelGbuffer) -> Vec<usize> {
+        let mut per_map = vec![0; detail.maps.len()];
+        let Some(sums) = &mut self.bundles else {
+            return per_map;
+        };
+        let filled = post::fill_unreached_charts(
+            sums,
+            self.odd_bundles.as_deref_mut(),
+            &detail.maps,
+            &detail.covered,
+            &gbuffer.positions,
+            &gbuffer.normals,
+        );
+        let mut ends = detail.maps.iter().scan(0, |end, (w, h)| {
+            *end += w * h;
+            Some(*end)
+        });
+        let (mut map, mut end) = (0, ends.next().unwrap_or(0));
+        for t in filled {
+            while t >= end {
+                (map, end) = (map + 1, ends.next().unwrap_or(usize::MAX));
+            }
+            per_map[map] += 1;
+        }
+        per_map
+    }
+
     /// The finished light maps, one per `scene.lightmaps` entry (`coverage`: their masks).
     fn finish(&self, scene: &Scene, coverage: &[Vec<bool>]) -> Vec<post::Finished> {
         per_map(scene, coverage, |lm, mask, range| {

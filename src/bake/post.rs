@@ -167,6 +167,146 @@ pub fn bundle_values(
     (value, filled)
 }
 
+/// Normals at least this aligned (cosine) make a reached texel a donor for an unreached
+/// chart ([`fill_unreached_charts`]): the same side of the same kind of surface.
+pub const DONOR_MIN_COSINE: f32 = 0.5;
+
+/// Charts that no fragment reached at all (a chart of a texel or two, smaller than a bundle
+/// pixel and seen by no line) have no chart neighbour to fill from, and read black: on the
+/// 2CylinderEngine sample at 512² bundles one such texel, under open sky, held 5.6 % of the
+/// whole map's squared error. Each of their texels takes the sums of the nearest reached
+/// texel in space (over all maps, `maps` in order, the G-buffer's `positions` and `normals`)
+/// whose normal is within 60° of its own, so that it reads the light of the surface beside
+/// it. `halves`: sums of a part of the same directions (the odd half), given the same
+/// donors. Returns the texels filled.
+pub fn fill_unreached_charts(
+    sums: &mut [[f64; 4]],
+    halves: Option<&mut [[f64; 4]]>,
+    maps: &[(usize, usize)],
+    covered: &[bool],
+    positions: &[[f32; 4]],
+    normals: &[[f32; 4]],
+) -> Vec<usize> {
+    let unreached = unreached_charts(sums, maps, covered);
+    if unreached.is_empty() {
+        return unreached;
+    }
+    let donors = DonorGrid::new(sums, covered, positions);
+    let mut filled = Vec::with_capacity(unreached.len());
+    let mut copies = Vec::with_capacity(unreached.len());
+    for &t in &unreached {
+        if let Some(d) = donors.nearest(t, positions, normals) {
+            copies.push((t, d));
+            filled.push(t);
+        }
+    }
+    // Donors are reached texels, never other holes, so the order does not matter.
+    for &(t, d) in &copies {
+        sums[t] = sums[d];
+    }
+    if let Some(halves) = halves {
+        for &(t, d) in &copies {
+            halves[t] = halves[d];
+        }
+    }
+    filled
+}
+
+/// The texels of charts (8-connected covered texels of one map) none of whose texels a
+/// fragment reached.
+fn unreached_charts(sums: &[[f64; 4]], maps: &[(usize, usize)], covered: &[bool]) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut offset = 0;
+    for &(w, h) in maps {
+        let range = offset..offset + w * h;
+        offset = range.end;
+        let (map_sums, map_covered) = (&sums[range.clone()], &covered[range.clone()]);
+        // Charts are labelled only where some covered texel was missed.
+        if !(0..w * h).any(|i| map_covered[i] && map_sums[i][3] <= 0.0) {
+            continue;
+        }
+        for chart in super::denoise::charts(w, h, map_covered) {
+            if chart.texels.iter().all(|&i| map_sums[i][3] <= 0.0) {
+                out.extend(chart.texels.iter().map(|&i| range.start + i));
+            }
+        }
+    }
+    out
+}
+
+/// Reached texels binned on a uniform grid in space, for the nearest-donor search.
+struct DonorGrid {
+    cell: f32,
+    bins: std::collections::HashMap<[i32; 3], Vec<usize>>,
+}
+
+impl DonorGrid {
+    /// Rings of bins searched around a texel: donors farther than about this many bins
+    /// (each 4 median texels) are not the surface beside it.
+    const RINGS: i32 = 4;
+
+    fn new(sums: &[[f64; 4]], covered: &[bool], positions: &[[f32; 4]]) -> Self {
+        let mut sizes: Vec<f32> = (0..sums.len())
+            .filter(|&i| covered[i] && sums[i][3] > 0.0)
+            .map(|i| positions[i][3])
+            .collect();
+        sizes.sort_by(f32::total_cmp);
+        let cell = 4.0
+            * sizes
+                .get(sizes.len() / 2)
+                .copied()
+                .unwrap_or(1.0)
+                .max(1e-30);
+        let mut bins: std::collections::HashMap<[i32; 3], Vec<usize>> = Default::default();
+        for i in (0..sums.len()).filter(|&i| covered[i] && sums[i][3] > 0.0) {
+            bins.entry(Self::bin(cell, positions[i]))
+                .or_default()
+                .push(i);
+        }
+        Self { cell, bins }
+    }
+
+    fn bin(cell: f32, p: [f32; 4]) -> [i32; 3] {
+        [0, 1, 2].map(|k| (p[k] / cell).floor().clamp(-1e9, 1e9) as i32)
+    }
+
+    /// The nearest donor of texel `t` within [`DonorGrid::RINGS`] rings whose normal agrees.
+    fn nearest(&self, t: usize, positions: &[[f32; 4]], normals: &[[f32; 4]]) -> Option<usize> {
+        let centre = Self::bin(self.cell, positions[t]);
+        let (p, n) = (positions[t], normals[t]);
+        let mut best: Option<(f32, usize)> = None;
+        for ring in 0..=Self::RINGS {
+            for dz in -ring..=ring {
+                for dy in -ring..=ring {
+                    for dx in -ring..=ring {
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != ring {
+                            continue;
+                        }
+                        let key = [centre[0] + dx, centre[1] + dy, centre[2] + dz];
+                        for &d in self.bins.get(&key).into_iter().flatten() {
+                            let (q, m) = (positions[d], normals[d]);
+                            if n[0] * m[0] + n[1] * m[1] + n[2] * m[2] < DONOR_MIN_COSINE {
+                                continue;
+                            }
+                            let dist = (0..3).map(|k| (q[k] - p[k]).powi(2)).sum::<f32>();
+                            if best.map_or(true, |(b, _)| dist < b) {
+                                best = Some((dist, d));
+                            }
+                        }
+                    }
+                }
+            }
+            // A donor found within this ring can only be beaten by one at most a ring out.
+            if let Some((dist, d)) = best {
+                if dist.sqrt() <= ring as f32 * self.cell {
+                    return Some(d);
+                }
+            }
+        }
+        best.map(|(_, d)| d)
+    }
+}
+
 /// Relative RMSE of `baked` against `reference` over the reference's covered texels, all
 /// maps and RGB channels together: sqrt(mean (b - r)²) / mean(r).
 pub fn relative_rmse(baked: &[Image], reference: &[Image]) -> f64 {
@@ -223,6 +363,41 @@ pub(crate) fn neighbour_mean(
 
 #[cfg(test)]
 mod tests {
+    /// A one-texel chart that no fragment reached takes the sums of the nearest reached
+    /// texel whose normal agrees, not of a nearer one facing away, nor of anything for a
+    /// texel whose chart was reached elsewhere (its neighbours fill it).
+    #[test]
+    fn charts_no_fragment_reached_take_the_nearest_reached_texel_facing_alike() {
+        // Map 0 (3×1): reached at x = 0 and 2, missed at x = 1 (same chart). Map 1 (1×1):
+        // unreached, beside map 0's last texel. Map 2 (1×1): reached, nearer, facing down.
+        let maps = [(3, 1), (1, 1), (1, 1)];
+        let covered = [true; 5];
+        let mut sums = [
+            [1.0, 1.0, 1.0, 1.0],
+            [0.0; 4],
+            [6.0, 6.0, 6.0, 3.0],
+            [0.0; 4],
+            [9.0, 9.0, 9.0, 1.0],
+        ];
+        let mut odd = sums.map(|s| s.map(|v| v / 2.0));
+        let at = |x: f32| [x, 0.0, 0.0, 0.1];
+        let positions = [at(0.0), at(1.0), at(2.0), at(2.2), at(2.15)];
+        let (up, down) = ([0.0, 1.0, 0.0, 1.0], [0.0, -1.0, 0.0, 1.0]);
+        let normals = [up, up, up, up, down];
+        let filled = fill_unreached_charts(
+            &mut sums,
+            Some(&mut odd),
+            &maps,
+            &covered,
+            &positions,
+            &normals,
+        );
+        assert_eq!(filled, vec![3]);
+        assert_eq!(sums[3], [6.0, 6.0, 6.0, 3.0]);
+        assert_eq!(odd[3], [3.0, 3.0, 3.0, 1.5]);
+        assert_eq!(sums[1], [0.0; 4]);
+    }
+
     use super::*;
 
     fn bundles_only(texels: &[[f64; 4]]) -> TexelResults<'_> {
