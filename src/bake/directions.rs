@@ -474,6 +474,7 @@ fn record_burn_in(stats: &mut BakeStats, burn_in: &BurnIn, noise: Option<NoiseEs
     if burn_in.accumulated() >= 2 {
         let bias = burn_in.bias();
         stats.estimated_noise = noise.map(|n| n.bundles);
+        stats.estimated_sparse_bias = noise.map(|n| n.sparse);
         stats.estimated_direct_noise = noise.and_then(|n| n.direct);
         stats.estimated_bias = Some(bias);
         stats.estimated_rel_rmse = noise.map(|n| n.total(bias));

@@ -141,6 +141,8 @@ struct Bake<'a> {
     estimated_bounce_bias: Option<f64>,
     /// The lookups' resolution bias from the probe after the directions.
     estimated_lookup_bias: Option<f64>,
+    /// The bias of the chart neighbours' prior on sparse texels.
+    estimated_sparse_texel_bias: Option<f64>,
     lookup_probe_seconds: f64,
     estimated_direct_noise: Option<f64>,
     /// With `--denoise`: the filter, its time and the denoised maps' self-estimate.
@@ -247,6 +249,7 @@ fn bake_section<'a>(
         estimated_noise: s.estimated_noise,
         estimated_bounce_bias: s.estimated_bias,
         estimated_lookup_bias: s.estimated_lookup_bias,
+        estimated_sparse_texel_bias: s.estimated_sparse_bias,
         lookup_probe_seconds: s.lookup_probe_seconds,
         estimated_direct_noise: s.estimated_direct_noise,
         denoise: s.denoise.as_ref().map(|d| Denoised {

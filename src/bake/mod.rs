@@ -468,6 +468,9 @@ pub struct BakeStats {
     /// The lookups' resolution bias ([`lookup_bias`]), which the replicates cannot see, when
     /// the probe ran; it is in `estimated_rel_rmse` then.
     pub estimated_lookup_bias: Option<f64>,
+    /// The bias the chart neighbours' prior gives sparse texels ([`stopping::NoiseEstimate::sparse`]);
+    /// in `estimated_rel_rmse`.
+    pub estimated_sparse_bias: Option<f64>,
     /// Wall time of the probe (not in `bundle_seconds`).
     pub lookup_probe_seconds: f64,
     /// With `--denoise`: what the denoiser did, and the self-estimate of the denoised maps:
@@ -486,10 +489,12 @@ pub struct BakeStats {
 
 impl BakeStats {
     /// The estimated bias, which the replicates cannot see: of bounces that had not
-    /// arrived, and of the lookups' resolution, in quadrature.
+    /// arrived, of the lookups' resolution and of the sparse texels' prior, in quadrature.
     pub fn bias(&self) -> f64 {
         let bounces = self.estimated_bias.unwrap_or(0.0);
-        bounces.hypot(self.estimated_lookup_bias.unwrap_or(0.0))
+        bounces
+            .hypot(self.estimated_lookup_bias.unwrap_or(0.0))
+            .hypot(self.estimated_sparse_bias.unwrap_or(0.0))
     }
 
     /// Why the bake is not converged, when it is not: its burn-in was cut short of the bias

@@ -125,25 +125,38 @@ pub struct DirectPart<'a> {
     pub variance: Option<&'a [f32]>,
 }
 
-/// The self-estimate's noise parts, each a relative RMSE over the same texels and mean.
+/// The self-estimate's parts that the sums themselves give, each a relative RMSE over the
+/// same texels and mean.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseEstimate {
-    /// The bundle replicates'.
+    /// The bundle replicates' noise.
     pub bundles: f64,
+    /// The bias that the chart neighbours' prior gives sparse texels ([`post::NEIGHBOUR_PRIOR_FRAGMENTS`]),
+    /// which both halves share: per texel w/(n + w)·(m_neighbours − m), with
+    /// (m_neighbours − m)² estimated by the product of the two halves' deviations from the
+    /// neighbours' mean (their noise is independent, so it does not count).
+    pub sparse: f64,
     /// The direct pass's light samples' (`None` without two halves of samples).
     pub direct: Option<f64>,
 }
 
 impl NoiseEstimate {
-    /// The whole estimate with the bounce bias `bias` ([`total_error`]).
+    /// The whole estimate with the bias `bias` the sums cannot show (bounces, lookups;
+    /// [`total_error`]).
     pub fn total(&self, bias: f64) -> f64 {
-        total_error(self.bundles, bias, self.direct.unwrap_or(0.0))
+        total_error(
+            self.bundles,
+            bias.hypot(self.sparse),
+            self.direct.unwrap_or(0.0),
+        )
     }
 
-    /// Whether `--target-error` `target` may stop the loop: the bundles' part (noise and
-    /// `bias`) is below what the direct part leaves of it ([`bundles_target`]).
+    /// Whether `--target-error` `target` may stop the loop: the bundles' part (noise, the
+    /// sparse texels' bias and `bias`) is below what the direct part leaves of it
+    /// ([`bundles_target`]).
     pub fn meets(&self, target: f64, bias: f64) -> bool {
-        self.bundles.hypot(bias) < bundles_target(target, self.direct.unwrap_or(0.0))
+        let bundles = self.bundles.hypot(self.sparse).hypot(bias);
+        bundles < bundles_target(target, self.direct.unwrap_or(0.0))
     }
 }
 
@@ -164,6 +177,7 @@ pub fn estimate_error(
 ) -> Option<NoiseEstimate> {
     let even = even_half(all, odd);
     let (mut squares, mut direct_squares, mut total, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    let mut sparse_squares = 0.0f64;
     let mut offset = 0;
     for &(width, height) in maps {
         let range = offset..offset + width * height;
@@ -171,10 +185,12 @@ pub fn estimate_error(
         let mask = &covered[range.clone()];
         let (odd_values, _) = post::bundle_values(width, height, &odd[range.clone()], mask);
         let (even_values, _) = post::bundle_values(width, height, &even[range.clone()], mask);
+        let map_all = &all[range.clone()];
         for (t, i) in range.enumerate() {
             let (Some(o), Some(e)) = (odd_values[t], even_values[t]) else {
                 continue;
             };
+            sparse_squares += sparse_bias_square(width, height, map_all, mask, t, odd[i], even[i]);
             let d = direct.map_or([0.0; 4], |d| d.e_over_pi[i]);
             if let Some(variance) = direct.and_then(|d| d.variance) {
                 direct_squares += 3.0 * f64::from(variance[i]);
@@ -198,10 +214,46 @@ pub fn estimate_error(
     let mean = total / n as f64;
     (n > 0 && total > 0.0).then(|| NoiseEstimate {
         bundles: (squares / n as f64).sqrt() / mean,
+        sparse: (sparse_squares.max(0.0) / n as f64).sqrt() / mean,
         direct: direct
             .and_then(|d| d.variance)
             .map(|_| (direct_squares / n as f64).sqrt() / mean),
     })
+}
+
+/// Texel `t`'s part (summed over rgb) of the sparse texels' squared bias ([`NoiseEstimate::sparse`]):
+/// its prior's weight squared times the product of the halves' (`odd`, `even` sums)
+/// deviations from its chart neighbours' pooled mean, over the map's sums `all`. 0 where a
+/// half missed the texel or it has no covered neighbour reached.
+fn sparse_bias_square(
+    width: usize,
+    height: usize,
+    all: &[[f64; 4]],
+    covered: &[bool],
+    t: usize,
+    odd: [f64; 4],
+    even: [f64; 4],
+) -> f64 {
+    if odd[3] <= 0.0 || even[3] <= 0.0 {
+        return 0.0;
+    }
+    let mut pool = [0.0f64; 4];
+    for j in post::neighbours(width, height, t).filter(|&j| covered[j]) {
+        for k in 0..4 {
+            pool[k] += all[j][k];
+        }
+    }
+    if pool[3] <= 0.0 {
+        return 0.0;
+    }
+    let w = post::NEIGHBOUR_PRIOR_FRAGMENTS;
+    let share = w / (all[t][3] + w);
+    (0..3)
+        .map(|k| {
+            let neighbours = pool[k] / pool[3];
+            share * share * (neighbours - odd[k] / odd[3]) * (neighbours - even[k] / even[3])
+        })
+        .sum()
 }
 
 /// The even replicate's sums, from all of them and the odd replicate's (clamped at 0
@@ -231,6 +283,30 @@ pub fn direct_only_error(direct: DirectPart, covered: &[bool]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A texel of two fragments at 0 between two of 1000 at 1: the prior (4 fragments of the
+    /// neighbours' mean) pulls it 4/6 of the way to 1, which both halves share. The sparse
+    /// part is that pull's RMS over the three texels' channels, relative to the mean of the
+    /// halves' finished values ((2 · 500/504 + 4/5) / 3), worked out by hand here.
+    #[test]
+    fn a_sparse_texel_pulled_by_its_neighbours_counts_as_bias() {
+        let lit = |n: f64| [n, n, n, n];
+        let all = vec![lit(1000.0), [0.0, 0.0, 0.0, 2.0], lit(1000.0)];
+        let odd = vec![lit(500.0), [0.0, 0.0, 0.0, 1.0], lit(500.0)];
+        let e = estimate_error(&all, &odd, &[true; 3], &[(3, 1)], None).unwrap();
+        // The dark texel: 3 channels of (4/6)² · (1 − 0)²; the lit ones: 3 of (4/1004)².
+        let squares = 3.0 * (4.0f64 / 6.0).powi(2) + 2.0 * 3.0 * (4.0f64 / 1004.0).powi(2);
+        let mean = (2.0 * 500.0 / 504.0 + 0.8) / 3.0;
+        let expected = (squares / 9.0).sqrt() / mean;
+        assert!(
+            (e.sparse - expected).abs() < 1e-6 * expected,
+            "{e:?} against {expected}"
+        );
+        // Texels of many fragments each, equal halves: no pull, no noise.
+        let flat = vec![lit(1000.0); 3];
+        let e = estimate_error(&flat, &[lit(500.0); 3], &[true; 3], &[(3, 1)], None).unwrap();
+        assert_eq!((e.sparse, e.bundles), (0.0, 0.0));
+    }
 
     /// Two halves of equal weight at m − δ and m + δ: per channel the variance estimate is
     /// (n₁n₂/(n₁+n₂)²)·(2δ)² = δ², so the relative estimate is δ/m.

@@ -398,7 +398,7 @@ fn print_summary(
     );
     let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
-        "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, lookup resolution {}, direct light samples {}; measured transport {})",
+        "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, lookup resolution {}, sparse texels' prior {}, direct light samples {}; measured transport {})",
         s.stopped_by,
         percent(s.estimated_rel_rmse),
         percent(s.estimated_noise),
@@ -408,6 +408,7 @@ fn print_summary(
             100.0 * b,
             s.lookup_probe_seconds
         )),
+        percent(s.estimated_sparse_bias),
         percent(s.estimated_direct_noise),
         s.transport.map_or("n/a".to_string(), |t| format!("{t:.3}")),
     );
