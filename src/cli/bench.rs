@@ -102,6 +102,8 @@ fn bench_row(
         directions,
         bundle_res: res,
         burn_in: Some(0),
+        // Rows time the direction loop; the bias probe after it is not theirs.
+        probe_lookup_bias: false,
         ..Default::default()
     };
     ctx.reset_peak_allocated_bytes();
@@ -163,6 +165,7 @@ fn bench_tessellation(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> R
                 directions,
                 bundle_res,
                 burn_in: Some(0),
+                probe_lookup_bias: false,
                 ..Default::default()
             };
             let out = run_bake(ctx, &scene, &settings)?;
@@ -270,6 +273,7 @@ fn bench_scaling(ctx: &Arc<Context>, bundle_res: u32, directions: u32) -> Result
         directions,
         bundle_res,
         burn_in: Some(0),
+        probe_lookup_bias: false,
         direct_light: false,
         // The rows count texels, so each texel is one lookup cell.
         lookup_detail: Some(1),
