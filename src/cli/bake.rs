@@ -429,7 +429,7 @@ fn print_summary(
         .filter(|&share| share >= CELLS_FROM_BORDER_SHARE && s.estimated_rel_rmse.is_some())
     {
         println!(
-            "  note: {:.0} % of the texels lie on chart borders; the estimate counts the light lookups leak into gaps narrower than a cell (when the probe runs), but not where a border texel's few fragments and its footprint disagree (on the 2CylinderEngine sample the error was about 1.7x the estimate); smaller texels (--texel-size) lower both",
+            "  note: {:.0} % of the texels lie on chart borders; the estimate counts the light lookups leak into gaps narrower than a cell (when the probe runs), but not where a border texel's few fragments and its footprint disagree (on the 2CylinderEngine sample the error was 1.4-1.8x the estimate); smaller texels (--texel-size) lower both",
             100.0 * share
         );
     }
