@@ -201,9 +201,13 @@ pub fn run(
             cells: &accumulated,
             direct,
         };
-        let first = stats.directions;
-        let found =
-            probe_lookup_bias(ctx, gpu, &mut passes, &planner, first, detail, bake, lambda)?;
+        let runs = ProbeRuns {
+            passes: &mut passes,
+            planner: &planner,
+            first: stats.directions,
+            detail,
+        };
+        let found = probe_lookup_bias(ctx, gpu, runs, bake, lambda)?;
         stats.lookup_probe_seconds = started.elapsed().as_secs_f64();
         match found {
             Some(found) => record_lookup_bias(stats, noise, burn_in.bias(), found),
@@ -235,38 +239,35 @@ struct BakeSums<'a> {
     direct: Option<DirectPart<'a>>,
 }
 
-/// Runs the lookups' bias probe ([`super::lookup_bias`]) after the bake: its directions from
-/// `first` on, with frozen lookups, against the bake's lookups and against them pooled over
+/// Runs the lookups' bias probe ([`super::lookup_bias`]) after the bake: its directions
+/// (`runs`), with frozen lookups, against the bake's lookups and against them pooled over
 /// blocks of 2 × 2 cells. Overwrites the lookups, the direct light and the output
 /// accumulators (after they were read). `None` when interrupted.
-#[allow(clippy::too_many_arguments)]
 fn probe_lookup_bias(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
-    passes: &mut DirectionPasses,
-    planner: &Planner,
-    first: u32,
-    detail: &Detail,
+    mut runs: ProbeRuns,
     bake: BakeSums,
     lambda: f64,
 ) -> Result<Option<f64>> {
-    let Some(fine) = probe_run(ctx, gpu, passes, planner, first, detail)? else {
+    let Some(fine) = runs.run(ctx, gpu)? else {
         return Ok(None);
     };
     let state = gpu.texels.lookups(ctx, &mut gpu.commands)?;
-    let direct_cells = match planner.base_push.pass_info[1] & shared::PASS_DIRECT_LIGHT {
+    let direct_cells = match runs.planner.base_push.pass_info[1] & shared::PASS_DIRECT_LIGHT {
         0 => None,
         _ => Some(gpu.texels.direct_light(ctx, &mut gpu.commands)?),
     };
-    let groups = Groups::new(&detail.cell_maps(), &gpu.texels.covered, 1);
+    let groups = Groups::new(&runs.detail.cell_maps(), &gpu.texels.covered, 1);
     let (pooled, pooled_direct) = groups.pool(&state, direct_cells.as_deref());
     gpu.texels.set_lookups(ctx, &mut gpu.commands, &pooled)?;
     if let Some(d) = pooled_direct {
         gpu.texels.set_direct_light(ctx, &mut gpu.commands, &d)?;
     }
-    let Some(pooled) = probe_run(ctx, gpu, passes, planner, first, detail)? else {
+    let Some(pooled) = runs.run(ctx, gpu)? else {
         return Ok(None);
     };
+    let detail = runs.detail;
     let mean = output_mean(&detail.sums(bake.cells), &detail.covered, bake.direct);
     Ok(Some(lookup_bias::estimate(
         &fine,
@@ -277,35 +278,39 @@ fn probe_lookup_bias(
     )))
 }
 
-/// One run of the probe's directions against the lookups as they are, from cleared output
-/// sums; its sums per output texel. `None` when interrupted.
-fn probe_run(
-    ctx: &Arc<Context>,
-    gpu: &mut GpuBake,
-    passes: &mut DirectionPasses,
-    planner: &Planner,
+/// The probe's directions from `first` on, run with the bake's passes.
+struct ProbeRuns<'p, 'a> {
+    passes: &'p mut DirectionPasses,
+    planner: &'p Planner<'a>,
     first: u32,
-    detail: &Detail,
-) -> Result<Option<RunSums>> {
-    gpu.texels.clear_output_sums(&mut gpu.commands)?;
-    let mut i = 0;
-    while i < lookup_bias::PROBE_DIRECTIONS {
-        if interrupt::requested() {
-            return Ok(None);
+    detail: &'p Detail,
+}
+
+impl ProbeRuns<'_, '_> {
+    /// One run of the directions against the lookups as they are, from cleared output
+    /// sums; its sums per output texel. `None` when interrupted.
+    fn run(&mut self, ctx: &Arc<Context>, gpu: &mut GpuBake) -> Result<Option<RunSums>> {
+        gpu.texels.clear_output_sums(&mut gpu.commands)?;
+        let mut i = 0;
+        while i < lookup_bias::PROBE_DIRECTIONS {
+            if interrupt::requested() {
+                return Ok(None);
+            }
+            let room = self.passes.batch_room() as u32;
+            let end = (i + room).min(lookup_bias::PROBE_DIRECTIONS);
+            let works: Vec<_> = (self.first + i..self.first + end)
+                .map(|k| self.planner.probe_direction(k))
+                .collect();
+            self.passes.run_batch(ctx, gpu, &works)?;
+            i = end;
         }
-        let end = (i + passes.batch_room() as u32).min(lookup_bias::PROBE_DIRECTIONS);
-        let works: Vec<_> = (first + i..first + end)
-            .map(|k| planner.probe_direction(k))
-            .collect();
-        passes.run_batch(ctx, gpu, &works)?;
-        i = end;
+        let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
+        let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
+        Ok(Some(RunSums {
+            all: self.detail.sums(&all).into_owned(),
+            odd: self.detail.sums(&odd).into_owned(),
+        }))
     }
-    let all = gpu.texels.accumulated(ctx, &mut gpu.commands)?;
-    let odd = gpu.texels.odd_half(ctx, &mut gpu.commands)?;
-    Ok(Some(RunSums {
-        all: detail.sums(&all).into_owned(),
-        odd: detail.sums(&odd).into_owned(),
-    }))
 }
 
 /// The mean output (bundles + direct, over channels) of the covered texels the bundles
