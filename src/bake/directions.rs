@@ -165,7 +165,10 @@ pub fn run(
         // burn-in is cut, so the next direction does. It keeps room for the bias probe's
         // directions, at what a direction has cost so far.
         let probe_reserve = match settings.probe_lookup_bias {
-            true => probe_directions() as f64 * rule.loop_seconds() / f64::from(index),
+            true => {
+                let probe = 2 * lookup_bias::probe_directions(burn_in.accumulated());
+                f64::from(probe) * rule.loop_seconds() / f64::from(index)
+            }
             false => 0.0,
         };
         if rule.out_of_time_keeping(probe_reserve) && burn_in.accumulated() > 0 {
@@ -205,6 +208,7 @@ pub fn run(
             passes: &mut passes,
             planner: &planner,
             first: stats.directions,
+            count: lookup_bias::probe_directions(burn_in.accumulated()),
             detail,
         };
         let found = probe_lookup_bias(ctx, gpu, runs, bake, lambda)?;
@@ -225,11 +229,6 @@ pub fn run(
 pub struct Accumulated {
     pub all: Vec<[f64; 4]>,
     pub odd: Vec<[f64; 4]>,
-}
-
-/// Directions the lookups' bias probe runs in all (both its runs take the same ones).
-fn probe_directions() -> u32 {
-    2 * lookup_bias::PROBE_DIRECTIONS
 }
 
 /// What the bake accumulated, for the probe's mean: the cells' sums and the direct part.
@@ -278,11 +277,13 @@ fn probe_lookup_bias(
     )))
 }
 
-/// The probe's directions from `first` on, run with the bake's passes.
+/// The probe's `count` directions from `first` on, run with the bake's passes.
 struct ProbeRuns<'p, 'a> {
     passes: &'p mut DirectionPasses,
     planner: &'p Planner<'a>,
     first: u32,
+    /// Directions of each run.
+    count: u32,
     detail: &'p Detail,
 }
 
@@ -292,12 +293,12 @@ impl ProbeRuns<'_, '_> {
     fn run(&mut self, ctx: &Arc<Context>, gpu: &mut GpuBake) -> Result<Option<RunSums>> {
         gpu.texels.clear_output_sums(&mut gpu.commands)?;
         let mut i = 0;
-        while i < lookup_bias::PROBE_DIRECTIONS {
+        while i < self.count {
             if interrupt::requested() {
                 return Ok(None);
             }
             let room = self.passes.batch_room() as u32;
-            let end = (i + room).min(lookup_bias::PROBE_DIRECTIONS);
+            let end = (i + room).min(self.count);
             let works: Vec<_> = (self.first + i..self.first + end)
                 .map(|k| self.planner.probe_direction(k))
                 .collect();

@@ -9,7 +9,7 @@
 //!
 //! The probe measures it by what doubling the cell's side changes. After the loop, with the
 //! lookups frozen ([`shared::PASS_FREEZE_LOOKUPS`](crate::vk::shaders::shared::PASS_FREEZE_LOOKUPS)),
-//! the same [`PROBE_DIRECTIONS`] run twice: against the bake's lookups, and against them
+//! the same [`probe_directions`] run twice: against the bake's lookups, and against them
 //! pooled over blocks of 2 × 2 cells within a chart ([`Groups`]). Both runs rasterize the
 //! same fragments, so per texel their difference D carries only what the pooling changed,
 //! with little noise. A leak reaches about a cell deep, so the bias grows in proportion to
@@ -32,9 +32,17 @@
 
 use crate::bake::denoise;
 
-/// Directions of each probe run (half of them odd, half even). The probe costs twice this
-/// many directions; the bake's time budget keeps room for it.
+/// Most directions of each probe run (half of them odd, half even). The probe costs twice
+/// this many directions; the bake's time budget keeps room for it.
 pub const PROBE_DIRECTIONS: u32 = 32;
+
+/// Directions of each probe run after `accumulated` directions: an eighth of them (even, at
+/// least 8, at most [`PROBE_DIRECTIONS`]), so that the two runs cost a quarter of a bake of
+/// 64 to 256 directions (a preview of 64 would otherwise double) and 64 directions of a
+/// longer one.
+pub fn probe_directions(accumulated: u32) -> u32 {
+    (accumulated / 8).clamp(8, PROBE_DIRECTIONS) & !1
+}
 
 /// Per cell (the lookups' maps one after another), the group its lookup is pooled with at
 /// one level: the covered cells of one chart within the same block of 2ˡ × 2ˡ cells.
@@ -171,6 +179,12 @@ mod tests {
 
     /// A 4×2 map whose cells are all covered except (3, 1): one chart; at level 1 its blocks
     /// are the 2×2 squares, the last one with three cells.
+    #[test]
+    fn the_probe_takes_an_eighth_of_the_directions_within_its_bounds() {
+        let runs: Vec<u32> = [2, 64, 100, 144, 256, 4096].map(probe_directions).into();
+        assert_eq!(runs, [8, 8, 12, 18, 32, 32]);
+    }
+
     #[test]
     fn groups_are_blocks_of_a_chart() {
         let mut covered = vec![true; 8];

@@ -147,7 +147,7 @@ pub struct BakeArgs {
     /// in a vast scene) their own bundle window each direction.
     #[arg(long, value_enum, default_value_t = Switch::from(defaults().focus_windows))]
     focus_windows: Switch,
-    /// After the directions, measure the lookups' resolution bias (light leaking into gaps narrower than a lookup cell, which the two half-bakes cannot see) with 64 more directions against frozen and coarsened lookups, and count it in the self-estimate (README, "Self-estimated error")
+    /// After the directions, measure the lookups' resolution bias (light leaking into gaps narrower than a lookup cell, which the two half-bakes cannot see) with up to 64 more directions (a quarter of the accumulated ones) against frozen and coarsened lookups, and count it in the self-estimate (README, "Self-estimated error")
     #[arg(long, value_enum, default_value_t = Switch::from(defaults().probe_lookup_bias))]
     lookup_bias_probe: Switch,
     /// Offset Lo in p(w) ~ Le(w) + Le(-w) + 2 Lo (default: the map's mean luminance, which
