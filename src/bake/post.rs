@@ -242,8 +242,11 @@ struct DonorGrid {
 
 impl DonorGrid {
     /// Rings of bins searched around a texel: donors farther than about this many bins
-    /// (each 4 median texels) are not the surface beside it.
-    const RINGS: i32 = 4;
+    /// (each 4 median texels) are not the surface beside it. Most charts no fragment
+    /// reached are buried in other parts, and find no donor facing alike: each of those
+    /// scans every donor in reach (on the 2CylinderEngine sample 16,000 such texels took
+    /// 2.6 s with 4 rings).
+    const RINGS: i32 = 2;
 
     fn new(sums: &[[f64; 4]], covered: &[bool], positions: &[[f32; 4]]) -> Self {
         let mut sizes: Vec<f32> = (0..sums.len())
