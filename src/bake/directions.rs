@@ -199,11 +199,6 @@ pub fn run(
         && burn_in.accumulated() >= 2
         && stats.stopped_by != StopReason::Interrupted;
     if probes {
-        let started = std::time::Instant::now();
-        let bake = BakeSums {
-            cells: &accumulated,
-            direct,
-        };
         let runs = ProbeRuns {
             passes: &mut passes,
             planner: &planner,
@@ -211,13 +206,8 @@ pub fn run(
             count: lookup_bias::probe_directions(burn_in.accumulated()),
             detail,
         };
-        let found = probe_lookup_bias(ctx, gpu, runs, bake, lambda)?;
-        stats.lookup_probe_seconds = started.elapsed().as_secs_f64();
-        match found {
-            Some(found) => record_lookup_bias(stats, noise, burn_in.bias(), found),
-            // A signal during the probe stops the bake as one during the loop does.
-            None => stats.stopped_by = StopReason::Interrupted,
-        }
+        let mean = output_mean(&detail.sums(&accumulated), &detail.covered, direct);
+        probe_and_record(ctx, gpu, runs, mean, &burn_in, noise, stats)?;
     }
     Ok(Accumulated {
         all: accumulated,
@@ -231,22 +221,39 @@ pub struct Accumulated {
     pub odd: Vec<[f64; 4]>,
 }
 
-/// What the bake accumulated, for the probe's mean: the cells' sums and the direct part.
-#[derive(Clone, Copy)]
-struct BakeSums<'a> {
-    cells: &'a [[f64; 4]],
-    direct: Option<DirectPart<'a>>,
+/// Runs the lookups' bias probe after the loop and records what it found, and its time,
+/// in `stats` (`mean`: the bake's mean output, which the bias is relative to); a signal
+/// during the probe stops the bake as one during the loop does.
+fn probe_and_record(
+    ctx: &Arc<Context>,
+    gpu: &mut GpuBake,
+    runs: ProbeRuns,
+    mean: f64,
+    burn_in: &BurnIn,
+    noise: Option<NoiseEstimate>,
+    stats: &mut BakeStats,
+) -> Result<()> {
+    let started = std::time::Instant::now();
+    let lambda = burn_in.transport().unwrap_or(0.0);
+    let found = probe_lookup_bias(ctx, gpu, runs, mean, lambda)?;
+    stats.lookup_probe_seconds = started.elapsed().as_secs_f64();
+    match found {
+        Some(found) => record_lookup_bias(stats, noise, burn_in.bias(), found),
+        None => stats.stopped_by = StopReason::Interrupted,
+    }
+    Ok(())
 }
 
 /// Runs the lookups' bias probe ([`super::lookup_bias`]) after the bake: its directions
 /// (`runs`), with frozen lookups, against the bake's lookups and against them pooled over
-/// blocks of 2 × 2 cells. Overwrites the lookups, the direct light and the output
-/// accumulators (after they were read). `None` when interrupted.
+/// blocks of 2 × 2 cells; the bias relative to `mean`, the bake's mean output. Overwrites
+/// the lookups, the direct light and the output accumulators (after they were read).
+/// `None` when interrupted.
 fn probe_lookup_bias(
     ctx: &Arc<Context>,
     gpu: &mut GpuBake,
     mut runs: ProbeRuns,
-    bake: BakeSums,
+    mean: f64,
     lambda: f64,
 ) -> Result<Option<f64>> {
     let Some(fine) = runs.run(ctx, gpu)? else {
@@ -266,12 +273,10 @@ fn probe_lookup_bias(
     let Some(pooled) = runs.run(ctx, gpu)? else {
         return Ok(None);
     };
-    let detail = runs.detail;
-    let mean = output_mean(&detail.sums(bake.cells), &detail.covered, bake.direct);
     Ok(Some(lookup_bias::estimate(
         &fine,
         &pooled,
-        &detail.covered,
+        &runs.detail.covered,
         mean,
         lambda,
     )))
