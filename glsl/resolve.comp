@@ -8,8 +8,11 @@
 // nothing.
 //
 // 1. Folds this direction's sums into the irradiance estimate that later lookups read: an
-//    exponential moving average of radiance sums and fragment counts (decay pc.environment.w),
-//    whose ratio is the cosine-weighted mean of gathered radiance, i.e. E / pi. Forgetting
+//    exponential moving average of radiance sums and fragment counts, whose ratio is the
+//    cosine-weighted mean of gathered radiance, i.e. E / pi. Each direction adds with a
+//    weight (pc.environment.w) that grows by 1/decay a direction and old sums are never
+//    scaled, so a texel forgets per direction, also over the directions that miss it
+//    (src/bake/update.rs, Forgetting; the host rescales between epochs). Forgetting
 //    old directions lets each bounce reach the lookups within a few directions, instead of
 //    the 1/n weight the plain running mean gives it (the bias of the paper's eq. 1). Not
 //    under PASS_FREEZE_LOOKUPS: the lookups' bias probe runs its directions against fixed
@@ -78,7 +81,7 @@ void fold(uint texel, uvec4 low_words, uvec4 high_words) {
     float hidden = float(high_words.w);
     vec4 lookup_sample = vec4(sum, float(count) - hidden) * pc.forward.w;
     if ((pc.pass_info.y & PASS_FREEZE_LOOKUPS) == 0u) {
-        estimate[texel] = estimate[texel] * pc.environment.w + lookup_sample;
+        estimate[texel] += lookup_sample * pc.environment.w;
     }
 
     if ((pc.pass_info.y & PASS_ACCUMULATE) != 0u) {

@@ -54,6 +54,37 @@ fn tiny_very_bright_emitter_stays_finite_and_accurate() {
     cmp.check(worst < 0.05, format!("worst relative error {worst}"));
 }
 
+/// Lookup cells that a direction seldom reaches: a furnace of albedo 0.9 (E/π = 10) with
+/// 64² texels at 64² bundles and 4 × 4 cells a texel, 0.13 fragments a cell a direction.
+/// When lookups forgot only on the directions that reached them, such a cell remembered
+/// eight times its window, back to a field still short of its bounces, and the furnace
+/// read 28 % dark after 1024 directions; forgetting per direction leaves 0.9 %.
+#[test]
+fn lookup_cells_a_direction_seldom_reaches_still_converge() {
+    let scene = common::scene(&library::furnace(0.9, 1.0, 64), "furnace_sparse_cells");
+    let out = common::bake_checked(
+        &scene,
+        &BakeSettings {
+            lookup_detail: Some(4),
+            probe_lookup_bias: false,
+            ..common::small(1024, 64)
+        },
+    );
+    assert_eq!(out.plan.lookup_detail, 4);
+    let cmp = common::Comparison::constant(&out.lightmaps, 10.0);
+    let common::Deviation {
+        mean,
+        worst,
+        texels: n,
+    } = cmp.deviation();
+    eprintln!("furnace 0.9, sparse cells: mean {mean:.4}, worst {worst:.4}, {n} texels");
+    cmp.check(n > 1500, format!("only {n} texels"));
+    cmp.check(
+        (mean / 10.0 - 1.0).abs() < 0.02,
+        format!("mean {mean}, expected 10 within 2 %"),
+    );
+}
+
 /// Furnace of albedo 0.99: E/π = 100. The iterative scheme's bias goes like ρ^i, so this
 /// needs the EMA lookups and a burn-in of about W·ln(ρ/0.005)/(1−ρ) directions, which the
 /// measured transport (0.99) asks for (W = 2: about 1050).

@@ -43,7 +43,7 @@ pub struct DirectionPasses {
 pub struct DirectionWork<'a> {
     pub windows: Vec<(Window, &'a [bool])>,
     /// The compute passes' push constants with this direction's forward, weight, flags and
-    /// decay (tile and slot are filled in per pass).
+    /// lookup weight (tile and slot are filled in per pass).
     pub push: Push,
     /// Copy the traced texels' sums after the resolve (accumulated directions only).
     pub trace: Option<&'a Trace>,

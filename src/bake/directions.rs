@@ -19,7 +19,7 @@ use super::sampling::{directions, LineDistribution};
 use super::settings::BakeSettings;
 use super::stopping::{estimate_error, DirectPart, NoiseEstimate, StopReason, StoppingRule};
 use super::trace::Trace;
-use super::update::{self, BurnIn, BurnInCap, BurnInStep};
+use super::update::{self, BurnIn, BurnInCap, BurnInStep, Forgetting};
 use super::BakeStats;
 use crate::scene::Scene;
 use crate::vk::shaders::shared;
@@ -116,6 +116,7 @@ pub fn run(
         .burn_in
         .map(|b| b.min(settings.directions.saturating_sub(1)));
     let mut burn_in = BurnIn::new(settings.lookup_window, asked);
+    let mut forgetting = Forgetting::new(fixed_point_bits, settings.bundle_res);
     let mut noise = None;
 
     let mut index = 0;
@@ -131,11 +132,16 @@ pub fn run(
             Some(_) => passes.batch_room(),
             None => passes.batch_room().min(BURN_IN_BATCH),
         };
+        if forgetting.room(settings.lookup_window) == 0 {
+            let factor = forgetting.next_epoch();
+            gpu.texels.scale_lookups(ctx, &mut gpu.commands, factor)?;
+        }
+        let room = room.min(forgetting.room(settings.lookup_window)).max(1);
         let end = batch_end(index, room, settings.directions);
         let mut works = Vec::with_capacity((end - index) as usize);
         let mut planned = Vec::with_capacity(works.capacity());
         for i in index..end {
-            let (work, one) = planner.direction(i, &mut burn_in, &trace);
+            let (work, one) = planner.direction(i, &mut burn_in, &mut forgetting, &trace);
             works.push(work);
             planned.push(one);
         }
@@ -412,6 +418,7 @@ impl<'a> Planner<'a> {
         &self,
         i: u32,
         burn_in: &mut BurnIn,
+        forgetting: &mut Forgetting,
         trace: &'a Trace,
     ) -> (DirectionWork<'a>, Planned) {
         let settings = self.settings;
@@ -423,7 +430,7 @@ impl<'a> Planner<'a> {
         let accumulate = burn_in.accumulates(i, cap);
         let (windows, mut push, weight) = self.oriented(i);
         let start = burn_in.start().unwrap_or(u32::MAX);
-        push.environment[3] = update::decay_at(settings.lookup_window, i, start);
+        push.environment[3] = forgetting.weight(settings.lookup_window, i, start);
         let measure = burn_in.measures(i);
         if accumulate {
             push.pass_info[1] |= shared::PASS_ACCUMULATE;
@@ -527,7 +534,7 @@ fn base_push(
     Push {
         // The bits travel as their two's-complement pattern; the shaders read int(z).
         pass_info: [texel_count, flags, fixed_point_bits as u32, max_groups],
-        // w: the lookups' decay, set per direction.
+        // w: the weight of the direction's sums in the lookups, set per direction.
         environment: [e.x, e.y, e.z, 0.0],
         ..Default::default()
     }

@@ -15,7 +15,7 @@ pub struct Push {
     /// Texel count, flags (`shared::PASS_*`), fixed-point bits, the device's workgroup limit
     /// along x (`DeviceInfo::max_compute_work_groups`).
     pub pass_info: [u32; 4],
-    /// Environment radiance (rgb), estimate decay (w).
+    /// Environment radiance (rgb), the weight of the direction's sums in the lookups (w).
     pub environment: [f32; 4],
 }
 

@@ -280,6 +280,23 @@ impl TexelBuffers {
         write_whole(ctx, commands, &self.estimate, state)
     }
 
+    /// Multiplies the lookups' state by `factor` (a new epoch of their weights,
+    /// [`super::update::Forgetting`]); their ratios, what lookups read, stay.
+    pub fn scale_lookups(
+        &self,
+        ctx: &Arc<Context>,
+        commands: &mut Commands,
+        factor: f32,
+    ) -> Result<()> {
+        let mut state = self.lookups(ctx, commands)?;
+        for cell in &mut state {
+            for v in cell.iter_mut() {
+                *v *= factor;
+            }
+        }
+        self.set_lookups(ctx, commands, &state)
+    }
+
     /// Clears the output accumulators and the odd half's, leaving the directional sums.
     pub fn clear_output_sums(&self, commands: &mut Commands) -> Result<()> {
         commands.begin()?;

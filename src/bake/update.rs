@@ -7,7 +7,8 @@
 //! far; in a closed scene its error then decays only like n^-(1-ρ) (half of the answer is
 //! still missing after 1024 directions at ρ = 0.9, the bias of its eq. 1). We instead let
 //! lookups read an exponential moving average over the last ≈ W directions (`lookup_window`;
-//! the decay 1 − 1/W is applied in `glsl/resolve.comp`), which moves each bounce forward
+//! decay 1 − 1/W a direction, whether or not the direction reached the texel:
+//! [`Forgetting`]), which moves each bounce forward
 //! within W directions, and start the output accumulation after a burn-in that follows the
 //! scene: long enough, at the transport each direction measures, for the light gathered to
 //! miss less than 0.5 % of its bounces ([`BurnIn`]). After that the window grows
@@ -328,6 +329,71 @@ pub fn lookup_window_at(window: f32, index: u32, burn_in: u32) -> f32 {
     window.max(index.saturating_sub(burn_in) as f32 * LOOKUP_WINDOW_GROWTH)
 }
 
+/// Smallest decay a direction applies ([`Forgetting`]): a window of 1 (the last direction
+/// alone) would forget everything a texel knew whenever a direction misses it; at 1/16 the
+/// direction before still counts for 1/16 of the last.
+pub const MIN_DECAY: f64 = 1.0 / 16.0;
+
+/// How lookups forget, per direction rather than per visit. The resolve adds each
+/// direction's sums to a texel's estimate with a weight that grows by 1/decay a direction
+/// (the push constant `environment.w`), and never scales the old estimate: a texel's lookup,
+/// the ratio of its weighted sums, then weighs each past direction by the decays since,
+/// also over the directions that missed it. Decaying only on a visit made a texel that a
+/// direction reaches one time in eight remember eight times as many directions as its
+/// window, among them the early ones of a field still short of its bounces: a closed
+/// furnace of albedo 0.9 (64² texels, 4 × 4 lookup cells of 0.13 fragments a direction)
+/// read 28 % dark after 1024 directions, 0.8 % with the decay per direction.
+///
+/// The weights are relative to an epoch: before they outgrow the headroom f32 estimates
+/// leave at the scene's brightness ([`Forgetting::room`]), the host scales every estimate
+/// down by the last weight and a new epoch starts ([`Forgetting::next_epoch`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Forgetting {
+    /// log2 of the weight the last planned direction adds with.
+    log2_weight: f64,
+    /// Largest log2 weight an epoch reaches.
+    limit: f64,
+}
+
+impl Forgetting {
+    /// For sums in `fixed_point_bits` fraction bits at `resolution` ([`fixed_point_bits`],
+    /// whose 2^(63 − bits) / resolution² bounds the radiance a lookup can see). An
+    /// estimate holds that radiance times a texel's fragments over its window, taken here
+    /// as below 2^28, times the weight: the weights stay below 2^(100 − log2 radiance),
+    /// within f32's 2^128, and at most 2^24.
+    pub fn new(fixed_point_bits: i32, resolution: u32) -> Self {
+        let log2_brightest =
+            63.0 - f64::from(fixed_point_bits) - 2.0 * f64::from(resolution.max(1)).log2();
+        Self {
+            log2_weight: 0.0,
+            limit: (100.0 - log2_brightest).clamp(4.0, 24.0),
+        }
+    }
+
+    /// How many more directions at lookup window `window` fit in this epoch (the window
+    /// never falls below `window`, so no direction decays faster).
+    pub fn room(&self, window: f32) -> usize {
+        let per_direction = -(1.0 - 1.0 / f64::from(window.max(1.0)))
+            .max(MIN_DECAY)
+            .log2();
+        ((self.limit - self.log2_weight) / per_direction).max(0.0) as usize
+    }
+
+    /// The weight direction `index` adds its sums with, at the decay [`decay_at`] gives it.
+    pub fn weight(&mut self, window: f32, index: u32, burn_in: u32) -> f32 {
+        let decay = f64::from(decay_at(window, index, burn_in)).max(MIN_DECAY);
+        self.log2_weight -= decay.log2();
+        self.log2_weight.exp2() as f32
+    }
+
+    /// Starts a new epoch: returns the factor every estimate must be multiplied by first.
+    pub fn next_epoch(&mut self) -> f32 {
+        let factor = (-self.log2_weight).exp2() as f32;
+        self.log2_weight = 0.0;
+        factor
+    }
+}
+
 /// The estimate's decay for direction `index`: what the resolve multiplies the old estimate
 /// by before adding the direction's sums.
 pub fn decay_at(window: f32, index: u32, burn_in: u32) -> f32 {
@@ -508,6 +574,49 @@ mod tests {
         let ema_bias = furnace_lookup_error(albedo, 8.0, 1024);
         assert!(paper_bias > 0.4, "running mean bias {paper_bias}");
         assert!(ema_bias < 1e-3, "EMA bias {ema_bias}");
+    }
+
+    /// A texel's estimate under the per-direction weights equals the moving average that
+    /// decays every direction, also for a texel reached only by some directions, across
+    /// epochs; and no epoch's weight passes its limit.
+    #[test]
+    fn weights_forget_per_direction_across_epochs() {
+        let window = 4.0f32;
+        let mut forgetting = Forgetting::new(40, 256);
+        let limit = forgetting.limit;
+        // (sum, count) of a texel reached every third direction, both ways.
+        let (mut lazy, mut direct) = ([0.0f64; 2], [0.0f64; 2]);
+        let mut epochs = 0;
+        for i in 0..400u32 {
+            if forgetting.room(window) == 0 {
+                let factor = f64::from(forgetting.next_epoch());
+                lazy = lazy.map(|v| v * factor);
+                epochs += 1;
+            }
+            let weight = f64::from(forgetting.weight(window, i, 100));
+            assert!(
+                weight.log2() <= limit + 1e-9,
+                "weight {weight} past 2^{limit}"
+            );
+            let decay = f64::from(decay_at(window, i, 100));
+            direct = direct.map(|v| v * decay);
+            if i % 3 == 0 {
+                let sample = [f64::from(i % 7), 1.0];
+                for k in 0..2 {
+                    lazy[k] += weight * sample[k];
+                    direct[k] += sample[k];
+                }
+            }
+            let (a, b) = (lazy[0] / lazy[1], direct[0] / direct[1]);
+            assert!(
+                (a - b).abs() < 1e-4 * b.abs().max(1.0),
+                "direction {i}: {a} against {b}"
+            );
+        }
+        assert!(epochs >= 2, "{epochs} epochs");
+        // A window of 1 decays by MIN_DECAY, still a finite weight.
+        let mut fast = Forgetting::new(40, 256);
+        assert_eq!(fast.weight(1.0, 0, u32::MAX), (1.0 / MIN_DECAY) as f32);
     }
 
     #[test]
