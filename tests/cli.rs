@@ -840,10 +840,12 @@ fn a_bake_whose_texels_are_mostly_chart_borders_says_what_its_estimate_misses() 
             serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
                 .unwrap();
         let share = manifest["bake"]["chart_border_share"].as_f64().unwrap();
+        // The furnace's texels span 9 pixels of the 32² bundles: 4 × 4 cells, the finest,
+        // still get 2.7 fragments a direction.
         let cells = manifest["bake"]["lookup_cells_per_side"].as_u64().unwrap();
         assert_eq!(
             (share >= 0.25, cells),
-            (expect_note, if expect_note { 2 } else { 1 }),
+            (expect_note, if expect_note { 4 } else { 1 }),
             "{share}"
         );
     }

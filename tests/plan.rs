@@ -64,8 +64,9 @@ fn each_bundled_scene_runs_only_the_passes_it_needs() {
 }
 
 /// Lookup cells run where reflected light reads lookups: by default where a quarter or more
-/// of the texels lie on chart borders, else as asked, as many per texel as the cell budget
-/// holds; the plan says why not otherwise.
+/// of the texels lie on chart borders, the finest whose cells still get a fragment a
+/// direction, else as asked, as many per texel as the cell budget holds; the plan says why
+/// not otherwise.
 #[test]
 fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budget() {
     fn cells(
@@ -81,10 +82,22 @@ fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budg
         let why = plan.entry(Pass::LookupCells).unwrap().why.clone();
         (plan.lookup_detail, why)
     }
-    // Six faces of 16² texels' worth each in a 16² map: most texels are on a border.
+    // Six faces of 16² texels' worth each in a 16² map: most texels are on a border. At the
+    // default bundles a 4 × 4 cell still gets thousands of fragments a direction.
     let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", None);
-    assert_eq!(detail, 2, "{why}");
+    assert_eq!(detail, 4, "{why}");
     assert!(why.contains("on chart borders"), "{why}");
+    // At 16² bundles a texel spans 4.6 pixels: 3 × 3 cells get 1.2 fragments a direction
+    // (½ (4.6 / 3)²), 4 × 4 ones 0.67, under a fragment.
+    let settings = BakeSettings {
+        bundle_res: 16,
+        ..BakeSettings::default()
+    };
+    let scene = common::scene(&library::furnace(0.5, 1.0, 16), "cells_finest");
+    let plan = BakePlan::new(&scene, &settings);
+    let why = &plan.entry(Pass::LookupCells).unwrap().why;
+    assert_eq!(plan.lookup_detail, 3, "{why}");
+    assert!(why.contains("still get 1.2 fragments a direction"), "{why}");
     // At 32² texels and 16² bundles a cell would get under a fragment a direction, too few
     // for its lookup.
     let coarse = BakeSettings {

@@ -266,10 +266,19 @@ pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
 
 /// Fewest fragments a direction that a default bake's lookup cell should get on average.
 /// Lookups average over about 8 directions; with fewer fragments than this a cell's lookup
-/// is noise that both replicates share: on the 2CylinderEngine sample at 128² bundles
-/// (0.4 fragments a cell) cells raised the error at 256 directions from 10.8 to 13.1 %,
-/// where at 256² (1.7) they lowered it from 8.7 to 7.1 %.
+/// is noise that both replicates share. (When lookups forgot only on the directions that
+/// reached them, sparse cells also read dark: on the 2CylinderEngine sample at 128² bundles,
+/// 0.4 fragments a cell, cells raised the error from 10.8 to 13.1 %. Forgetting per
+/// direction, they lower it, 10.4 → 10.0 %, and 3 × 3 cells at 256², 0.75 fragments, lower
+/// it from 6.5 to 5.9 %; what their shared noise does to the self-estimate there is not
+/// measured yet, so the default keeps this bound.)
 pub const MIN_CELL_FRAGMENTS: f64 = 1.0;
+
+/// Finest lookup cells per texel side a bake takes (`--lookup-detail` allows as many). On
+/// the 2CylinderEngine sample at 512² bundles the error fell from 5.86 % at 2 × 2 cells (6.8
+/// fragments a direction each) to 4.92 % at 3 × 3 (3.0; 8 % more time), as far as
+/// [`LOOKUP_CELL_BUDGET`] let it go.
+pub const MAX_LOOKUP_DETAIL: u32 = 4;
 
 /// Fragments a direction that a cell of `factor × factor` per texel gets on average at the
 /// scene window's pixels: (cell / pixel)² · ½, the mean |cos θ| over the sphere being ½.
@@ -280,8 +289,9 @@ fn cell_fragments(scene: &Scene, bundle_res: u32, factor: u32) -> Option<f64> {
 }
 
 /// How many lookup cells per texel side: `--lookup-detail` where reflected light reads
-/// lookups at all (`border_share` is then `Some`), by default 2 where most texels lie on
-/// chart borders, as many as [`LOOKUP_CELL_BUDGET`] allows.
+/// lookups at all (`border_share` is then `Some`), by default where most texels lie on chart
+/// borders the finest (up to [`MAX_LOOKUP_DETAIL`]) whose cells still get
+/// [`MIN_CELL_FRAGMENTS`] a direction, as many as [`LOOKUP_CELL_BUDGET`] allows.
 fn lookup_cells_pass(
     scene: &Scene,
     settings: &BakeSettings,
@@ -293,12 +303,26 @@ fn lookup_cells_pass(
         (_, Some(1)) => Err("lookups are the texels (--lookup-detail 1)".to_string()),
         (_, Some(asked)) => Ok((asked, "--lookup-detail".to_string())),
         (Some(share), None) if share >= CELLS_FROM_BORDER_SHARE => {
-            match cell_fragments(scene, settings.bundle_res, 2) {
-                Some(f) if f < MIN_CELL_FRAGMENTS => Err(format!(
+            // The finest cells whose lookups still get their fragments: the leak's bias
+            // falls with the cell's side, and the bundles' pixels bound how fine that pays.
+            let finest = (2..=MAX_LOOKUP_DETAIL).rev().find_map(|factor| {
+                cell_fragments(scene, settings.bundle_res, factor)
+                    .filter(|&f| f >= MIN_CELL_FRAGMENTS)
+                    .map(|f| (factor, f))
+            });
+            match (finest, cell_fragments(scene, settings.bundle_res, 2)) {
+                (Some((factor, fragments)), _) => Ok((
+                    factor,
+                    format!(
+                        "{:.0} % of the texels lie on chart borders, and cells this fine still get {fragments:.1} fragments a direction",
+                        100.0 * share
+                    ),
+                )),
+                (None, Some(f)) => Err(format!(
                     "{:.0} % of the texels lie on chart borders, but 2 × 2 cells would get {f:.2} fragments a direction, under the {MIN_CELL_FRAGMENTS} their lookups need",
                     100.0 * share
                 )),
-                _ => Ok((
+                (None, None) => Ok((
                     2,
                     format!("{:.0} % of the texels lie on chart borders", 100.0 * share),
                 )),

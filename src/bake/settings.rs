@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Result};
 
+use super::plan::MAX_LOOKUP_DETAIL;
 use super::resolve::ResolveScope;
 use super::sampling::Sampler;
 use crate::gpu::surface;
@@ -147,8 +148,11 @@ impl BakeSettings {
         if self.directions == 0 {
             bail!("--directions must be at least 1");
         }
-        if let Some(n) = self.lookup_detail.filter(|n| !(1..=4).contains(n)) {
-            bail!("--lookup-detail must be 1 to 4 cells per texel side, got {n}");
+        if let Some(n) = self
+            .lookup_detail
+            .filter(|n| !(1..=MAX_LOOKUP_DETAIL).contains(n))
+        {
+            bail!("--lookup-detail must be 1 to {MAX_LOOKUP_DETAIL} cells per texel side, got {n}");
         }
         if self.bundle_res < 16 {
             bail!("--bundle-res must be at least 16, got {}", self.bundle_res);
