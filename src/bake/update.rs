@@ -342,7 +342,7 @@ pub const MIN_DECAY: f64 = 1.0 / 16.0;
 /// direction reaches one time in eight remember eight times as many directions as its
 /// window, among them the early ones of a field still short of its bounces: a closed
 /// furnace of albedo 0.9 (64² texels, 4 × 4 lookup cells of 0.13 fragments a direction)
-/// read 28 % dark after 1024 directions, 0.8 % with the decay per direction.
+/// read 28 % dark after 1024 directions, 0.9 % with the decay per direction.
 ///
 /// The weights are relative to an epoch: before they outgrow the headroom f32 estimates
 /// leave at the scene's brightness ([`Forgetting::room`]), the host scales every estimate
