@@ -177,14 +177,14 @@ pub fn estimate(fine: &RunSums, pooled: &RunSums, covered: &[bool], mean: f64, l
 mod tests {
     use super::*;
 
-    /// A 4×2 map whose cells are all covered except (3, 1): one chart; at level 1 its blocks
-    /// are the 2×2 squares, the last one with three cells.
     #[test]
     fn the_probe_takes_an_eighth_of_the_directions_within_its_bounds() {
         let runs: Vec<u32> = [2, 64, 100, 144, 256, 4096].map(probe_directions).into();
         assert_eq!(runs, [8, 8, 12, 18, 32, 32]);
     }
 
+    /// A 4×2 map whose cells are all covered except (3, 1): one chart; at level 1 its blocks
+    /// are the 2×2 squares, the last one with three cells.
     #[test]
     fn groups_are_blocks_of_a_chart() {
         let mut covered = vec![true; 8];
