@@ -25,6 +25,9 @@ struct Cli {
 enum Command {
     /// Bake the light maps of a glTF scene.
     Bake(cli::bake::BakeCommand),
+    /// Merge the shards of a bake (`bake --shard i/N`) into the light maps, previews,
+    /// manifest and baked glTF one bake of all their directions writes.
+    Merge(cli::merge::MergeCommand),
     /// Measure time per direction, throughput and memory at several bundle resolutions.
     Bench(cli::bench::BenchCommand),
     /// Draw the scene with its baked light maps through a perspective camera (the runtime's
@@ -40,6 +43,7 @@ enum Command {
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Bake(command) => command.run(),
+        Command::Merge(command) => command.run(),
         Command::Bench(command) => command.run(),
         Command::Render(command) => command.run(),
         Command::Sweep(command) => command.run(),

@@ -31,6 +31,8 @@ use crate::vk::Context;
 struct DirectionSampler<'a> {
     settings: &'a BakeSettings,
     importance: Option<LineDistribution>,
+    /// Index in the sequence of the loop's direction 0: where a shard's range starts.
+    first: u32,
 }
 
 impl<'a> DirectionSampler<'a> {
@@ -47,12 +49,16 @@ impl<'a> DirectionSampler<'a> {
         Self {
             settings,
             importance,
+            first: settings.shard.directions(settings.directions).start,
         }
     }
 
-    /// Direction `index` and its weight.
+    /// The loop's direction `index` and its weight: direction `first + index` of the
+    /// sequence. A shard's range starts at an even index, so the loop's index parity is the
+    /// sequence's and its halves are the replicates'.
     fn sample(&self, index: u32) -> (directions::Direction, f32) {
         let (sampler, seed) = (self.settings.sampler, self.settings.seed);
+        let index = self.first + index;
         let mut direction = directions::direction_with(sampler, seed, index as u64);
         let Some(distribution) = &self.importance else {
             return (direction, 1.0);
@@ -85,6 +91,8 @@ pub fn run(
     if !(radius > 0.0 && radius.is_finite()) {
         bail!("the scene's geometry has no extent (all vertices coincide)");
     }
+    // A shard runs its own range of the sequence; the whole bake, all of it.
+    let count = settings.shard.directions(settings.directions).len() as u32;
     let rule = StoppingRule::new(
         settings.time_budget,
         settings.target_error,
@@ -97,6 +105,7 @@ pub fn run(
         settings,
         plan,
         rule: &rule,
+        directions: count,
         sampler: DirectionSampler::new(scene, settings, plan),
         base_push: base_push(
             scene,
@@ -112,15 +121,13 @@ pub fn run(
         scene_window: (center, radius),
     };
     // An asked burn-in still leaves one direction to accumulate.
-    let asked = settings
-        .burn_in
-        .map(|b| b.min(settings.directions.saturating_sub(1)));
+    let asked = settings.burn_in.map(|b| b.min(count.saturating_sub(1)));
     let mut burn_in = BurnIn::new(settings.lookup_window, asked);
     let mut forgetting = Forgetting::new(fixed_point_bits, settings.bundle_res);
     let mut noise = None;
 
     let mut index = 0;
-    while index < settings.directions {
+    while index < count {
         // Between submissions, so a signal stops the loop where no work is half-done.
         if interrupt::requested() {
             stats.stopped_by = StopReason::Interrupted;
@@ -137,7 +144,7 @@ pub fn run(
             gpu.texels.scale_lookups(ctx, &mut gpu.commands, factor)?;
         }
         let room = room.min(forgetting.room(settings.lookup_window)).max(1);
-        let end = batch_end(index, room, settings.directions);
+        let end = batch_end(index, room, count);
         let mut works = Vec::with_capacity((end - index) as usize);
         let mut planned = Vec::with_capacity(works.capacity());
         for i in index..end {
@@ -154,17 +161,17 @@ pub fn run(
             if one.accumulate {
                 trace.add(fixed_point_bits, one.weight)?;
             }
-            let last = i + 1 == settings.directions;
+            let last = i + 1 == count;
             let sample = one.measure.then_some(counts.transport);
             if burn_in.after(i, sample, one.accumulate, !last) == BurnInStep::Restart {
                 gpu.texels.clear_accumulation(&mut gpu.commands)?;
                 trace.restart();
             }
-            progress(i + 1, settings.directions);
+            progress(i + 1, count);
             stats.directions = i + 1;
         }
         index = end;
-        if index == settings.directions {
+        if index == count {
             break;
         }
         // A budget never ends the loop before something accumulated: past half of it the
@@ -369,6 +376,8 @@ struct Planner<'a> {
     settings: &'a BakeSettings,
     plan: &'a BakePlan,
     rule: &'a StoppingRule,
+    /// Directions the loop runs (a shard's range).
+    directions: u32,
     sampler: DirectionSampler<'a>,
     base_push: Push,
     scene_window: (glam::Vec3, f32),
@@ -425,7 +434,7 @@ impl<'a> Planner<'a> {
         // At least half the directions, and half the time budget, are left to accumulate.
         let cap = BurnInCap {
             time: self.rule.half_budget_spent(),
-            directions: i >= settings.directions / 2,
+            directions: i >= self.directions / 2,
         };
         let accumulate = burn_in.accumulates(i, cap);
         let (windows, mut push, weight) = self.oriented(i);

@@ -14,7 +14,7 @@ use super::{BakeOutput, BakeSettings};
 use crate::scene::gltf::baked::{BakedGltf, MANIFEST};
 use crate::scene::Scene;
 
-const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
+pub const GENERATOR: &str = concat!("bundlebake ", env!("CARGO_PKG_VERSION"));
 const CONTENTS: &str = "RGB = irradiance / pi (linear), A = 1 where geometry covers the texel";
 const DIRECTIONAL_CONTENTS: &str = "L1 spherical harmonics of incident radiance, world axes: layers L0 (Y00), L1x, L1y, L1z (Y1 times the direction's x, y, z towards the light), RGB each; A as in the irradiance map; E/pi at normal n = max(0, 0.282095 L0 + 0.325735 (L1x nx + L1y ny + L1z nz))";
 

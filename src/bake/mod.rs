@@ -39,6 +39,7 @@ pub mod resolve;
 mod resources;
 pub mod sampling;
 pub mod settings;
+pub mod shard;
 pub mod stopping;
 mod texels;
 pub mod trace;
@@ -74,57 +75,158 @@ pub fn bake(
     settings: &BakeSettings,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<BakeOutput> {
-    settings.validate(ctx)?;
-    let mut settings = settings.for_device(ctx);
     let started = Instant::now();
     // Made first, so that a build or machine without the denoiser fails before any work.
-    let mut denoisers = denoise::Denoisers::for_settings(&settings)?;
-    check_radiance(scene)?;
-    // The plan weighs lookup cells by the coverage, which the output needs too: computed
-    // once, its error reported after the plan's own.
-    let coverage = lightmap::coverage(scene);
-    let plan = BakePlan::with_coverage(scene, &settings, coverage.as_deref().ok());
-    plan.check_unmapped_emitters(scene)?;
-    let coverage = coverage?;
-    // The plan, the shadow maps and the output follow the light maps' texels; the per-texel
-    // state lives on the finer grid of lookup cells.
-    let detail = Detail::new(scene, &coverage, plan.lookup_detail);
-    let texel_points = texels::gbuffer(scene, settings.tessellation_cap);
-    if settings.shadow_res.is_none() && plan.runs_direct() {
-        settings.shadow_res = Some(direct::default_shadow_res(scene, &texel_points));
+    let mut denoisers = denoise::Denoisers::for_settings(settings)?;
+    let (prepared, gathered) = bake_gathered(ctx, scene, settings, progress)?;
+    let mut output = finish(scene, &prepared, gathered, denoisers.as_mut())?;
+    output.stats.seconds = started.elapsed().as_secs_f64();
+    Ok(output)
+}
+
+/// The part of [`bake`] before the maps are finished: what a shard writes ([`shard`]).
+pub fn bake_gathered(
+    ctx: &Arc<Context>,
+    scene: &Scene,
+    settings: &BakeSettings,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Result<(Prepared, Gathered)> {
+    settings.validate(ctx)?;
+    let started = Instant::now();
+    let prepared = Prepared::new(scene, &settings.for_device(ctx))?;
+    let mut gathered = gather(ctx, scene, &prepared, progress)?;
+    gathered.stats.seconds = started.elapsed().as_secs_f64();
+    gathered.stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
+    Ok((prepared, gathered))
+}
+
+/// What a bake knows of `scene` before any GPU work, and what both its halves need (the
+/// light gathered on the device, and the maps finished from it): the plan, the light maps'
+/// coverage, the lookup cells and the texels' surface points. From the scene and the
+/// settings alone, so a merge of shards ([`shard`]) computes the same.
+pub struct Prepared {
+    /// The settings as the bake runs them (the device's limits applied, and the shadow-map
+    /// resolution chosen).
+    pub settings: BakeSettings,
+    pub plan: BakePlan,
+    coverage: Vec<Vec<bool>>,
+    detail: Detail,
+    texel_points: TexelGbuffer,
+}
+
+impl Prepared {
+    /// For `settings` already fitted to the device ([`BakeSettings::for_device`]).
+    pub fn new(scene: &Scene, settings: &BakeSettings) -> Result<Self> {
+        let mut settings = settings.clone();
+        check_radiance(scene)?;
+        // The plan weighs lookup cells by the coverage, which the output needs too: computed
+        // once, its error reported after the plan's own.
+        let coverage = lightmap::coverage(scene);
+        let plan = BakePlan::with_coverage(scene, &settings, coverage.as_deref().ok());
+        plan.check_unmapped_emitters(scene)?;
+        let coverage = coverage?;
+        // The plan, the shadow maps and the output follow the light maps' texels; the
+        // per-texel state lives on the finer grid of lookup cells.
+        let detail = Detail::new(scene, &coverage, plan.lookup_detail);
+        let texel_points = texels::gbuffer(scene, settings.tessellation_cap);
+        if settings.shadow_res.is_none() && plan.runs_direct() {
+            settings.shadow_res = Some(direct::default_shadow_res(scene, &texel_points));
+        }
+        Ok(Self {
+            settings,
+            plan,
+            coverage,
+            detail,
+            texel_points,
+        })
     }
-    let settings = &settings;
+
+    /// The light maps' texels' surface points (what a shard's scene hash covers).
+    pub fn texel_points(&self) -> &TexelGbuffer {
+        &self.texel_points
+    }
+
+    /// Per texel of all light maps in order, whether a chart covers it; and each map's
+    /// (width, height).
+    pub fn texels(&self) -> (&[bool], &[(usize, usize)]) {
+        (&self.detail.covered, &self.detail.maps)
+    }
+}
+
+/// The light a bake gathered on the device, per texel, before the maps are finished from
+/// it: what a shard writes and a merge adds up ([`shard`]).
+pub struct Gathered {
+    pub results: TexelResults,
+    pub stats: BakeStats,
+}
+
+/// The device's part of the bake: direct light, then the bundle directions (a shard's range
+/// of them, [`BakeSettings::shard`]), as `prepared` plans them.
+pub fn gather(
+    ctx: &Arc<Context>,
+    scene: &Scene,
+    prepared: &Prepared,
+    progress: &mut dyn FnMut(u32, u32),
+) -> Result<Gathered> {
+    let (settings, plan) = (&prepared.settings, &prepared.plan);
+    let count = settings.shard.directions(settings.directions).len() as u32;
     let mut stats = BakeStats {
-        directions: settings.directions,
+        directions: count,
         tiles_per_side: 1,
         ..Default::default()
     };
     let texels = Grid {
         scene,
-        gbuffer: &texel_points,
+        gbuffer: &prepared.texel_points,
     };
-    let mut results = match plan.needs_gpu() {
-        true => light_on_gpu(ctx, texels, &detail, settings, &plan, &mut stats, progress)
-            .inspect_err(|_| ctx.wait_idle())?,
+    let results = match plan.needs_gpu() {
+        true => light_on_gpu(
+            ctx,
+            texels,
+            &prepared.detail,
+            settings,
+            plan,
+            &mut stats,
+            progress,
+        )
+        .inspect_err(|_| ctx.wait_idle())?,
         false => TexelResults::default(),
     };
-    progress(settings.directions, settings.directions);
-    let far_filled = results.fill_unreached_charts(&detail, &texel_points);
+    progress(count, count);
+    Ok(Gathered { results, stats })
+}
+
+/// The light maps from what was gathered (one bake's, or the sum of shards'): charts no
+/// fragment reached filled, sums into finished maps, directional maps, and the denoiser
+/// where one is given.
+pub fn finish(
+    scene: &Scene,
+    prepared: &Prepared,
+    gathered: Gathered,
+    denoisers: Option<&mut denoise::Denoisers>,
+) -> Result<BakeOutput> {
+    let Gathered {
+        mut results,
+        mut stats,
+    } = gathered;
+    let coverage = &prepared.coverage;
+    let far_filled = results.fill_unreached_charts(&prepared.detail, &prepared.texel_points);
     let (mut lightmaps, mut filled): (Vec<_>, Vec<_>) = results
-        .finish(scene, &coverage)
+        .finish(scene, coverage)
         .into_iter()
         .map(|f| (f.image, f.filled_texels))
         .unzip();
     for (map, count) in filled.iter_mut().zip(far_filled) {
         *map += count;
     }
-    let mut directional = plan
+    let mut directional = prepared
+        .plan
         .runs(Pass::Directional)
-        .then(|| results.finish_directional(scene, &coverage));
+        .then(|| results.finish_directional(scene, coverage));
     let mut raw_lightmaps = None;
-    if let Some(denoisers) = &mut denoisers {
+    if let Some(denoisers) = denoisers {
         raw_lightmaps = Some(lightmaps.clone());
-        let halves = results.finish_halves(scene, &coverage);
+        let halves = results.finish_halves(scene, coverage);
         let report = denoisers.denoise(
             &mut lightmaps,
             directional.as_deref_mut(),
@@ -141,13 +243,11 @@ pub fn bake(
         stats.denoise = Some(report);
     }
     stats.filled_texels = filled;
-    stats.seconds = started.elapsed().as_secs_f64();
-    stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
     Ok(BakeOutput {
         lightmaps,
         raw_lightmaps,
         directional,
-        plan,
+        plan: prepared.plan.clone(),
         stats,
     })
 }
@@ -216,7 +316,6 @@ fn light_on_gpu(
     };
     let directional = plan.runs(Pass::Directional);
     let mut results = TexelResults::default();
-    let mut direct_variance = None;
     // With cells, the direct pass runs on a bake of the texels of its own, which goes
     // before the cells' is made (one set of per-texel buffers at a time).
     let mut gpu = None;
@@ -232,7 +331,7 @@ fn light_on_gpu(
             plan,
         )?;
         (results.direct, stats.direct) = (Some(direct.e_over_pi), direct_stats);
-        direct_variance = direct.variance;
+        results.direct_variance = direct.variance;
         if directional {
             // The light samples' part, complete; the bundles' starts from zero.
             let sums = on_texels
@@ -247,7 +346,7 @@ fn light_on_gpu(
     }
     let direct = results.direct.as_deref().map(|e_over_pi| DirectPart {
         e_over_pi,
-        variance: direct_variance.as_deref(),
+        variance: results.direct_variance.as_deref(),
     });
     if !plan.runs(Pass::Bundles) {
         // Direct light alone: its noise is the whole estimate.
@@ -294,9 +393,9 @@ fn light_on_gpu(
             detail.sums(&cells).into_owned()
         }));
     }
-    if settings.denoise != Denoise::Off {
-        results.odd_bundles = Some(detail.sums(&sums.odd).into_owned());
-    }
+    // The odd half is kept whatever the settings: a merge of shards estimates the noise
+    // from it, and the denoiser's self-estimate denoises the halves.
+    results.odd_bundles = Some(detail.sums(&sums.odd).into_owned());
     // With one cell per texel the sums are the texels' already (no copy).
     results.bundles = Some(match detail.factor {
         1 => sums.all,
@@ -308,19 +407,21 @@ fn light_on_gpu(
 }
 
 /// Per-texel results read back from the GPU, over all light maps in order.
-#[derive(Default)]
-struct TexelResults {
+#[derive(Clone, Debug, Default)]
+pub struct TexelResults {
     /// Accumulated (Σ radiance, Σ count) when bundles ran.
-    bundles: Option<Vec<[f64; 4]>>,
-    /// The odd replicate's part of `bundles`, when the denoiser's self-estimate needs the
-    /// two half-bakes.
-    odd_bundles: Option<Vec<[f64; 4]>>,
-    /// Direct E/π when the direct pass ran.
-    direct: Option<Vec<[f32; 4]>>,
+    pub(crate) bundles: Option<Vec<[f64; 4]>>,
+    /// The odd replicate's part of `bundles` (when bundles ran): the noise estimate and
+    /// the denoiser's half-bakes.
+    pub(crate) odd_bundles: Option<Vec<[f64; 4]>>,
+    /// Direct E/π when the direct pass ran, and per texel the variance of its light
+    /// samples' estimate.
+    pub(crate) direct: Option<Vec<[f32; 4]>>,
+    pub(crate) direct_variance: Option<Vec<f32>>,
     /// Directional maps: per basis function (Y00, Y1 along x, y, z) the bundles' sums
     /// (rgb; their counts are `bundles`') and the direct pass's finished part.
-    directional_bundles: Option<[Vec<[f64; 4]>; 4]>,
-    directional_direct: Option<[Vec<[f32; 4]>; 4]>,
+    pub(crate) directional_bundles: Option<[Vec<[f64; 4]>; 4]>,
+    pub(crate) directional_direct: Option<[Vec<[f32; 4]>; 4]>,
 }
 
 impl TexelResults {

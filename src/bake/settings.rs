@@ -6,6 +6,7 @@ use anyhow::{bail, Result};
 use super::plan::MAX_LOOKUP_DETAIL;
 use super::resolve::ResolveScope;
 use super::sampling::Sampler;
+use super::shard::Shard;
 use crate::gpu::surface;
 use crate::vk::Context;
 
@@ -77,6 +78,9 @@ pub struct BakeSettings {
     pub directional: Directional,
     /// Whether the finished light maps are denoised (`--denoise`).
     pub denoise: Denoise,
+    /// Which part of the direction sequence this bake runs (`--shard i/N`): its own range of
+    /// `directions`, with its own burn-in ([`super::shard`]). [`Shard::WHOLE`] by default.
+    pub shard: Shard,
 }
 
 /// Whether and how the finished light maps are denoised ([`crate::denoise`]).
@@ -128,6 +132,7 @@ impl Default for BakeSettings {
             resolve_scope: None,
             directional: Directional::Off,
             denoise: Denoise::Off,
+            shard: Shard::WHOLE,
         }
     }
 }
@@ -148,6 +153,7 @@ impl BakeSettings {
         if self.directions == 0 {
             bail!("--directions must be at least 1");
         }
+        self.shard.check(self.directions)?;
         if let Some(n) = self
             .lookup_detail
             .filter(|n| !(1..=MAX_LOOKUP_DETAIL).contains(n))

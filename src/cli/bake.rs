@@ -14,6 +14,7 @@ use super::{
 };
 use bundlebake::bake::plan::CELLS_FROM_BORDER_SHARE;
 use bundlebake::bake::resolution::{self, ResolutionChoice};
+use bundlebake::bake::shard::Shard;
 use bundlebake::bake::{
     directional, interrupt, manifest, BakePlan, BakeSettings, Denoise, Directional, Pass, Sampler,
 };
@@ -82,14 +83,14 @@ impl Switch {
 #[derive(clap::Args, Clone)]
 pub struct BakeCommand {
     /// Scene file (.gltf or .glb).
-    scene: PathBuf,
+    pub(super) scene: PathBuf,
     /// Output directory for <lightmap>.exr, <lightmap>.png, manifest.json and the baked
     /// glTF (<scene>.gltf and <scene>.bin: the input with its light-map layout). Replaced
     /// as a whole: afterwards it holds this bake's files and files not ours, or is as it was.
     #[arg(short, long)]
     output: PathBuf,
     #[command(flatten)]
-    args: BakeArgs,
+    pub(super) args: BakeArgs,
 }
 
 #[derive(clap::Args, Clone)]
@@ -103,7 +104,7 @@ pub struct BakeArgs {
     #[arg(long)]
     bundle_res: Option<u32>,
     #[command(flatten)]
-    lightmap: LightmapArgs,
+    pub(super) lightmap: LightmapArgs,
     /// Seed of the direction sequence; the same seed gives the same light maps.
     #[arg(long, default_value_t = defaults().seed)]
     seed: u64,
@@ -118,7 +119,7 @@ pub struct BakeArgs {
     lookup_detail: Option<u32>,
     /// Directional light maps beside the irradiance maps: sh-l1 writes <lightmap>.sh.exr, per texel the L1 spherical harmonics of incident radiance (layers L0, L1x, L1y, L1z, RGB each, world axes; README, "Directional light maps"), from the same directions and light samples
     #[arg(long, value_enum, default_value_t = DirectionalArg::Off)]
-    directional: DirectionalArg,
+    pub(super) directional: DirectionalArg,
     /// Denoise the finished light maps: oidn runs Open Image Denoise's RTLightmap filter on each chart apart (no light crosses a gutter), and the two half-bakes apart for the self-estimate of the denoised maps; needs a build with the `oidn` feature (README, "Denoising")
     #[arg(long, value_enum, default_value_t = DenoiseArg::Off)]
     denoise: DenoiseArg,
@@ -167,8 +168,15 @@ pub struct BakeArgs {
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
+    /// Bake the i-th of N ranges of the directions (0 <= i < N), with a burn-in of its own, and write what it gathered (OUT/shards.bin and a manifest) instead of light maps; `bundlebake merge` adds the N shards into the maps one bake of all the directions writes (README, "Shards")
+    #[arg(long, value_name = "i/N", value_parser = parse_shard)]
+    pub(super) shard: Option<Shard>,
     #[command(flatten)]
-    lighting: LightingArgs,
+    pub(super) lighting: LightingArgs,
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    Shard::parse(text).map_err(|e| e.to_string())
 }
 
 /// Directions a bake with `--target-error` or `--time-budget` runs at most when
@@ -180,7 +188,7 @@ const OPEN_ENDED_MAX_DIRECTIONS: u32 = 1 << 20;
 impl BakeArgs {
     /// The bake's settings for `scene`, and the chosen bundle resolution when
     /// `--bundle-res` was not given.
-    fn settings(&self, scene: &Scene) -> (BakeSettings, Option<ResolutionChoice>) {
+    pub(super) fn settings(&self, scene: &Scene) -> (BakeSettings, Option<ResolutionChoice>) {
         let (bundle_res, chosen) = match self.bundle_res {
             Some(asked) => (asked, None),
             None => {
@@ -221,6 +229,7 @@ impl BakeArgs {
                 DirectionalArg::ShL1 => Directional::ShL1,
             },
             denoise: self.denoise.into(),
+            shard: self.shard.unwrap_or(Shard::WHOLE),
             ..defaults()
         };
         (settings, chosen)
@@ -254,9 +263,12 @@ impl BakeCommand {
         // writer before its next file, and the staging folder goes with the error.
         ctrlc::set_handler(interrupt::request).context("installing the SIGINT/SIGTERM handler")?;
         let staging = io::Staging::new(out_dir)?;
+        if args.shard.is_some() {
+            return super::merge::bake_shard(staging, scene_path, out_dir, &scene, &settings, &ctx);
+        }
         let output = run_bake(&ctx, &scene, &settings)?;
         stop_if_interrupted(out_dir)?;
-        require_accumulated(&output, &settings)?;
+        require_accumulated(&output.stats, &output.plan, &settings)?;
         if let Some(why) = output.stats.not_converged(settings.target_error) {
             eprintln!("warning: {why}; raise --time-budget or --directions");
         }
@@ -271,7 +283,7 @@ impl BakeCommand {
             baked_gltf: Some(&baked_gltf),
             bundle_resolution_chosen: chosen.as_ref().map(|c| c.why.as_str()),
         };
-        write_outputs(staging, out_dir, &scene, &settings, &output, &run)?;
+        write_outputs(staging, out_dir, &scene, &settings, &output, &run, None)?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
         let r = baked_gltf.rewritten;
         println!(
@@ -288,14 +300,16 @@ impl BakeCommand {
 }
 
 /// Every file of the bake, into the staging folder, then into `out_dir` in one swap
-/// (`io::staging`): `out_dir` ends with this bake's complete set or as it was.
-fn write_outputs(
+/// (`io::staging`): `out_dir` ends with this bake's complete set or as it was. `merged`:
+/// a merge's account of its shards, and their records when it keeps them.
+pub(super) fn write_outputs(
     mut staging: io::Staging,
     out_dir: &Path,
     scene: &bundlebake::scene::Scene,
     settings: &BakeSettings,
     output: &bundlebake::bake::BakeOutput,
     run: &manifest::Run,
+    merged: Option<&super::merge::Merged>,
 ) -> Result<()> {
     for (desc, image) in scene.lightmaps.iter().zip(&output.lightmaps) {
         stop_if_interrupted(out_dir)?;
@@ -320,7 +334,10 @@ fn write_outputs(
             std::fs::write(p, &file.bytes).with_context(|| format!("writing '{}'", p.display()))
         })?;
     }
-    let manifest = manifest::manifest(scene, settings, output, run);
+    let mut manifest = manifest::manifest(scene, settings, output, run);
+    if let Some(merged) = merged {
+        merged.write(&mut staging, &mut manifest)?;
+    }
     staging.write(baked::MANIFEST, |p| io::write_json(p, &manifest))?;
     stop_if_interrupted(out_dir)?;
     // Past this point a signal waits: the swap is a few renames, and undone on failure.
@@ -333,7 +350,7 @@ fn write_outputs(
 }
 
 /// Fails, and so drops the staging folder, once SIGINT or SIGTERM has been received.
-fn stop_if_interrupted(out_dir: &Path) -> Result<()> {
+pub(super) fn stop_if_interrupted(out_dir: &Path) -> Result<()> {
     if interrupt::requested() {
         bail!(
             "interrupted (SIGINT/SIGTERM): nothing written, '{}' is as it was",
@@ -346,24 +363,24 @@ fn stop_if_interrupted(out_dir: &Path) -> Result<()> {
 /// A bake whose direction loop ended before any direction was accumulated (all burn-in)
 /// has no bundle estimate: its maps would be black or direct light alone, so it is not
 /// written as if it were a bake.
-fn require_accumulated(
-    output: &bundlebake::bake::BakeOutput,
+pub(super) fn require_accumulated(
+    s: &bundlebake::bake::BakeStats,
+    plan: &BakePlan,
     settings: &BakeSettings,
 ) -> Result<()> {
-    let s = &output.stats;
-    if !output.plan.runs(Pass::Bundles) || s.directions > s.burn_in {
+    if !plan.runs(Pass::Bundles) || s.directions > s.burn_in {
         return Ok(());
     }
     bail!(
         "no direction was accumulated: the loop stopped by {} after {} of {} directions, all of them burn-in; nothing written — raise --time-budget or --directions, or lower --burn-in",
         s.stopped_by,
         s.directions,
-        settings.directions,
+        settings.shard.directions(settings.directions).len(),
     )
 }
 
 /// Says which maps took another name than they asked for (the manifest records it too).
-fn report_renamed_maps(scene: &bundlebake::scene::Scene) {
+pub(super) fn report_renamed_maps(scene: &bundlebake::scene::Scene) {
     for lm in &scene.lightmaps {
         if let Some(wanted) = &lm.wanted_name {
             eprintln!(
@@ -375,7 +392,7 @@ fn report_renamed_maps(scene: &bundlebake::scene::Scene) {
     }
 }
 
-fn print_summary(
+pub(super) fn print_summary(
     scene_path: &Path,
     out_dir: &Path,
     scene: &bundlebake::scene::Scene,

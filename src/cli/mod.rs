@@ -4,6 +4,7 @@
 
 pub mod bake;
 pub mod bench;
+pub mod merge;
 mod progress;
 pub mod render;
 pub mod sweep;
@@ -14,7 +15,7 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use glam::Vec3;
 
-use bundlebake::bake::{BakeOutput, BakePlan, BakeSettings};
+use bundlebake::bake::{BakeOutput, BakePlan, BakeSettings, Gathered, Prepared};
 use bundlebake::scene::{self, EnvironmentOverride, LightUnits, LoadOptions, Scene, UvMode};
 use bundlebake::vk::{Context, ContextDesc};
 
@@ -162,6 +163,20 @@ impl LightingArgs {
         }))
     }
 
+    /// A relative `--environment` map path resolved against `dir`, the folder the command
+    /// line ran in (a merge replays a shard's command line from elsewhere).
+    fn rebase(&mut self, dir: &Path) {
+        let Some(value) = &self.environment else {
+            return;
+        };
+        let numbers: Vec<&str> = value.split(',').collect();
+        let constant =
+            numbers.len() == 3 && numbers.iter().all(|n| n.trim().parse::<f32>().is_ok());
+        if !constant && Path::new(value).is_relative() {
+            self.environment = Some(dir.join(value).display().to_string());
+        }
+    }
+
     fn light_units(&self) -> LightUnits {
         match self.light_units {
             Some(LightUnitsArg::Blender) => LightUnits::Blender,
@@ -267,6 +282,24 @@ pub fn check_validation(ctx: &Context) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// A shard's part of a bake ([`bundlebake::bake::bake_gathered`]) with progress on stderr;
+/// fails if the validation layer spoke.
+pub fn run_gathered(
+    ctx: &Arc<Context>,
+    scene: &Scene,
+    settings: &BakeSettings,
+) -> Result<(Prepared, Gathered)> {
+    let count = settings.shard.directions(settings.directions).len() as u32;
+    let mut progress = progress::Progress::new(count, settings.time_budget);
+    let gathered = bundlebake::bake::bake_gathered(ctx, scene, settings, &mut |done, total| {
+        progress.update(done, total)
+    });
+    progress.finish();
+    let gathered = gathered?;
+    check_validation(ctx)?;
+    Ok(gathered)
 }
 
 /// Bakes with progress on stderr (a bar, or lines where stderr is no terminal) and fails if
