@@ -22,6 +22,7 @@ fn capped_context(caps: LimitCaps) -> Arc<Context> {
         validation: true,
         device_filter: std::env::var("BUNDLEBAKE_TEST_DEVICE").ok(),
         limit_caps: caps,
+        ..Default::default()
     })
     .expect("creating a Vulkan context");
     assert!(ctx.validation_enabled(), "validation layer did not load");

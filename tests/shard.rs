@@ -331,3 +331,58 @@ fn a_merge_refuses_strangers_twins_gaps_and_damage_and_writes_nothing() {
     );
     assert!(!out.exists());
 }
+
+/// `--devices`: one shard per device, side by side in one process and merged in memory,
+/// gives the maps a merge of the same shards' files gives, bit for bit (here the one
+/// lavapipe device, named twice, takes both shards). Devices that are not there are named.
+#[test]
+fn several_devices_bake_what_a_merge_of_their_shards_gives() {
+    let dir = common::temp_dir("shard_devices");
+    let scene = dir.path().join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    let args = ["--directions", "64", "--bundle-res", "32"];
+    let shards = bake_shards(&scene, dir.path(), 2, &args);
+    let from_files = dir.path().join("from_files");
+    merged(&[&shards[0], &shards[1]], &from_files, &[]);
+    let in_memory = dir.path().join("in_memory");
+    let text = bake(
+        &scene,
+        &in_memory,
+        &[&args[..], &["--devices", "0,0"]].concat(),
+    );
+    assert_eq!(text.matches("device for shard").count(), 2, "{text}");
+    assert_eq!(maps(&from_files), maps(&in_memory));
+    let m = manifest(&in_memory);
+    assert_eq!(m["bake"]["shards"]["merged"], serde_json::json!([0, 1]));
+    assert_eq!(m["bake"]["directions"], 64);
+
+    let out = dir.path().join("refused");
+    for (devices, words) in [
+        ("7", "no usable Vulkan device 7"),
+        ("0,,0", "--devices '0,,0'"),
+    ] {
+        let (ok, text) = bundlebake(&[
+            "bake",
+            s(&scene),
+            "-o",
+            s(&out),
+            "--directions",
+            "8",
+            "--devices",
+            devices,
+        ]);
+        assert!(!ok && text.contains(words), "--devices {devices}: {text}");
+        assert!(!out.exists());
+    }
+    let (ok, text) = bundlebake(&[
+        "bake",
+        s(&scene),
+        "-o",
+        s(&out),
+        "--devices",
+        "all",
+        "--shard",
+        "0/2",
+    ]);
+    assert!(!ok && text.contains("cannot be used with"), "{text}");
+}

@@ -168,6 +168,9 @@ pub struct BakeArgs {
     /// Use the first Vulkan device whose name contains this.
     #[arg(long)]
     device: Option<String>,
+    /// Bake on several Vulkan devices at once: one shard of the directions per device, run side by side in this process and merged in memory (README, "Shards"). all: every usable device; or a comma-separated list of device numbers (0 = the first usable device) or name parts, a device given twice taking two shards
+    #[arg(long, value_name = "all|LIST", conflicts_with_all = ["device", "shard"])]
+    devices: Option<String>,
     /// Bake the i-th of N ranges of the directions (0 <= i < N), with a burn-in of its own, and write what it gathered (OUT/shards.bin and a manifest) instead of light maps; `bundlebake merge` adds the N shards into the maps one bake of all the directions writes (README, "Shards")
     #[arg(long, value_name = "i/N", value_parser = parse_shard)]
     pub(super) shard: Option<Shard>,
@@ -246,9 +249,16 @@ impl BakeCommand {
         let directional = args.directional == DirectionalArg::ShL1;
         let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(scene_path), directional)?;
         let baked_seconds = started.elapsed().as_secs_f64();
-        let ctx = open_context(args.device.clone())?;
+        let contexts = match &args.devices {
+            Some(list) => super::merge::open_contexts(list)?,
+            None => vec![open_context(args.device.clone())?],
+        };
+        let ctx = contexts[0].clone();
         let (settings, chosen) = args.settings(&scene);
-        let settings = settings.for_device(&ctx);
+        // Every device's limits: shards on several devices run the same settings.
+        let settings = contexts
+            .iter()
+            .fold(settings, |settings, ctx| settings.for_device(ctx));
         if let Some(choice) = &chosen {
             eprintln!("  bundle resolution {}²: {}", choice.resolution, choice.why);
         }
@@ -266,13 +276,20 @@ impl BakeCommand {
         if args.shard.is_some() {
             return super::merge::bake_shard(staging, scene_path, out_dir, &scene, &settings, &ctx);
         }
-        let output = run_bake(&ctx, &scene, &settings)?;
+        let output = match args.devices {
+            Some(_) => super::merge::bake_on_devices(&contexts, &scene, &settings)?,
+            None => run_bake(&ctx, &scene, &settings)?,
+        };
         stop_if_interrupted(out_dir)?;
         require_accumulated(&output.stats, &output.plan, &settings)?;
         if let Some(why) = output.stats.not_converged(settings.target_error) {
             eprintln!("warning: {why}; raise --time-budget or --directions");
         }
-        let device = ctx.describe();
+        let device = contexts
+            .iter()
+            .map(|c| c.describe())
+            .collect::<Vec<_>>()
+            .join("; ");
         let run = manifest::Run {
             device: &device,
             default_lightmap_res: args.lightmap.resolution(),
@@ -283,7 +300,19 @@ impl BakeCommand {
             baked_gltf: Some(&baked_gltf),
             bundle_resolution_chosen: chosen.as_ref().map(|c| c.why.as_str()),
         };
-        write_outputs(staging, out_dir, &scene, &settings, &output, &run, None)?;
+        let merged = args
+            .devices
+            .as_ref()
+            .map(|_| super::merge::Merged::all(contexts.len() as u32));
+        write_outputs(
+            staging,
+            out_dir,
+            &scene,
+            &settings,
+            &output,
+            &run,
+            merged.as_ref(),
+        )?;
         print_summary(scene_path, out_dir, &scene, &settings, &output);
         let r = baked_gltf.rewritten;
         println!(

@@ -19,7 +19,7 @@ use bundlebake::bake::{denoise, interrupt, manifest, BakeSettings, Prepared};
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
 use bundlebake::scene::Scene;
-use bundlebake::vk::Context;
+use bundlebake::vk::{Context, ContextDesc};
 
 /// Writes a shard's bake into `staging`: its record (`shards.bin`) and a manifest that says
 /// which shard of which bake it is, then swaps them into `out_dir`.
@@ -158,6 +158,16 @@ pub struct Merged {
 }
 
 impl Merged {
+    /// Every one of `count` shards, none kept: a bake on several devices.
+    pub fn all(count: u32) -> Self {
+        Self {
+            count,
+            merged: (0..count).collect(),
+            missing: Vec::new(),
+            kept: None,
+        }
+    }
+
     /// `bake.shards` in the manifest, and `shards.bin` with `--keep-shards`.
     pub fn write(&self, staging: &mut io::Staging, manifest: &mut serde_json::Value) -> Result<()> {
         manifest["bake"]["shards"] = serde_json::json!({
@@ -312,4 +322,155 @@ fn records_bytes(dirs: &[PathBuf]) -> u64 {
         .filter_map(|d| std::fs::metadata(d.join(SHARDS_FILE)).ok())
         .map(|m| m.len())
         .sum()
+}
+
+/// The devices `--devices` names: `all` usable ones, or a comma-separated list of device
+/// numbers (in the order [`Context::usable_devices`] gives) and name parts; each is opened
+/// and said, as `bake` says its device.
+pub(super) fn open_contexts(list: &str) -> Result<Vec<Arc<Context>>> {
+    let usable = Context::usable_devices()?;
+    let picks: Vec<ContextDesc> = match list.trim() {
+        "all" => (0..usable.len())
+            .map(|i| ContextDesc {
+                device_index: Some(i),
+                ..ContextDesc::from_env(None)
+            })
+            .collect(),
+        list => list
+            .split(',')
+            .map(str::trim)
+            .map(|entry| match entry.parse::<usize>() {
+                Ok(i) => ContextDesc {
+                    device_index: Some(i),
+                    ..ContextDesc::from_env(None)
+                },
+                Err(_) => ContextDesc::from_env(Some(entry.to_string())),
+            })
+            .collect(),
+    };
+    if picks.is_empty() || list.split(',').any(|e| e.trim().is_empty()) {
+        bail!(
+            "--devices '{list}': give all, or device numbers or name parts separated by commas (usable devices: {})",
+            usable
+                .iter()
+                .enumerate()
+                .map(|(i, n)| format!("{i} {n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    picks
+        .iter()
+        .enumerate()
+        .map(|(shard, desc)| {
+            let ctx = Context::new(desc)
+                .with_context(|| format!("--devices '{list}', device {}", shard + 1))?;
+            eprintln!(
+                "device for shard {shard}/{}: {}{}",
+                picks.len(),
+                ctx.describe(),
+                if ctx.validation_enabled() {
+                    " [validation on]"
+                } else {
+                    ""
+                }
+            );
+            Ok(ctx)
+        })
+        .collect()
+}
+
+/// Bakes on every one of `contexts` at once, device k taking shard k of as many as there
+/// are devices, each in a thread of its own; merges their sums in memory as `merge` merges
+/// shard files, and finishes the maps.
+pub(super) fn bake_on_devices(
+    contexts: &[Arc<Context>],
+    scene: &Scene,
+    settings: &BakeSettings,
+) -> Result<bundlebake::bake::BakeOutput> {
+    let count = contexts.len() as u32;
+    Shard { index: 0, count }
+        .check(settings.directions)
+        .context("--devices")?;
+    let mut denoisers = denoise::Denoisers::for_settings(settings)?;
+    let started = std::time::Instant::now();
+    let total: u32 = settings.directions;
+    let progress = std::sync::Mutex::new((
+        super::progress::Progress::new(total, settings.time_budget),
+        vec![0u32; contexts.len()],
+    ));
+    let results: Vec<Result<(Prepared, bundlebake::bake::Gathered)>> =
+        std::thread::scope(|scope| {
+            let runs: Vec<_> = contexts
+                .iter()
+                .enumerate()
+                .map(|(k, ctx)| {
+                    let settings = BakeSettings {
+                        shard: Shard {
+                            index: k as u32,
+                            count,
+                        },
+                        ..settings.clone()
+                    };
+                    let progress = &progress;
+                    scope.spawn(move || {
+                        let gathered = bundlebake::bake::bake_gathered(
+                            ctx,
+                            scene,
+                            &settings,
+                            &mut |done, _| {
+                                if let Ok(mut p) = progress.lock() {
+                                    p.1[k] = done;
+                                    let sum = p.1.iter().sum();
+                                    p.0.update(sum, total);
+                                }
+                            },
+                        );
+                        super::check_validation(ctx)?;
+                        gathered
+                    })
+                })
+                .collect();
+            runs.into_iter()
+                .map(|run| {
+                    run.join()
+                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a device's shard panicked")))
+                })
+                .collect()
+        });
+    if let Ok((bar, _)) = progress.into_inner() {
+        bar.finish();
+    }
+    let mut prepared = None;
+    let mut records = Vec::new();
+    for (k, result) in results.into_iter().enumerate() {
+        let (p, gathered) =
+            result.with_context(|| format!("shard {k}/{count} on {}", contexts[k].describe()))?;
+        records.push(ShardRecord {
+            header: ShardHeader {
+                shard: Shard {
+                    index: k as u32,
+                    count,
+                },
+                directions: settings.directions,
+                settings: shard::settings_fingerprint(settings),
+                scene_hash: String::new(),
+                texels: p.texels().0.len(),
+                tessellation_cap: settings.tessellation_cap,
+                arguments: Vec::new(),
+                working_dir: String::new(),
+                scene: scene.source.display().to_string(),
+                device: contexts[k].describe(),
+                stats: ShardStats::of(&gathered.stats),
+            },
+            results: gathered.results,
+        });
+        prepared.get_or_insert(p);
+    }
+    let prepared = prepared.context("no device to bake on")?;
+    let refs: Vec<&ShardRecord> = records.iter().collect();
+    let gathered = shard::merge(&prepared, &refs);
+    let mut output = bundlebake::bake::finish(scene, &prepared, gathered, denoisers.as_mut())?;
+    output.stats.seconds = started.elapsed().as_secs_f64();
+    Ok(output)
 }

@@ -73,6 +73,12 @@ fn device_name(props: &vk::PhysicalDeviceProperties) -> String {
         .unwrap_or_default()
 }
 
+/// The names of the devices that can run the baker, in the order `--devices` counts them.
+pub(crate) fn usable_names(instance: &ash::Instance) -> Result<Vec<String>> {
+    let (usable, _) = Adapter::usable_devices(instance)?;
+    Ok(usable.iter().map(|a| device_name(&a.props)).collect())
+}
+
 impl Adapter {
     /// The device as an adapter if it can run the baker: Vulkan 1.2, fragment stores and
     /// atomics, and a queue family with graphics and compute.
@@ -116,25 +122,33 @@ impl Adapter {
     }
 
     /// Picks the best usable device: discrete > integrated > virtual > CPU, first of equals,
-    /// among those whose name contains `filter` (case-insensitive) when one is given.
-    pub(crate) fn choose(instance: &ash::Instance, filter: Option<&str>) -> Result<Self> {
-        // SAFETY: plain query on a valid instance.
-        let devices = unsafe { instance.enumerate_physical_devices()? };
-        let mut candidates = Vec::new();
-        let mut names = Vec::new();
-        for pd in devices {
-            // SAFETY: plain query on a physical device enumerated from this instance.
-            let name = device_name(&unsafe { instance.get_physical_device_properties(pd) });
-            names.push(name.clone());
-            if let Some(filter) = filter {
-                if !name.to_lowercase().contains(&filter.to_lowercase()) {
-                    continue;
-                }
-            }
-            if let Some(adapter) = Self::usable(instance, pd) {
-                candidates.push(adapter);
-            }
+    /// among those whose name contains `filter` (case-insensitive) when one is given; with
+    /// `index`, the index-th usable device instead, in the order [`usable_names`] lists them.
+    pub(crate) fn choose(
+        instance: &ash::Instance,
+        filter: Option<&str>,
+        index: Option<usize>,
+    ) -> Result<Self> {
+        let (usable, names) = Self::usable_devices(instance)?;
+        if let Some(i) = index {
+            let count = usable.len();
+            return usable.into_iter().nth(i).ok_or_else(|| {
+                anyhow!(
+                    "no usable Vulkan device {i}: {count} usable of the devices present [{}]",
+                    names.join(", ")
+                )
+            });
         }
+        let mut candidates: Vec<Self> = usable
+            .into_iter()
+            .filter(|a| {
+                filter.map_or(true, |f| {
+                    device_name(&a.props)
+                        .to_lowercase()
+                        .contains(&f.to_lowercase())
+                })
+            })
+            .collect();
         candidates.sort_by_key(|a| device_kind_rank(a.props.device_type).0);
         candidates.into_iter().next().ok_or_else(|| {
             anyhow!(
@@ -145,6 +159,22 @@ impl Adapter {
                 names.join(", ")
             )
         })
+    }
+
+    /// The usable devices in the instance's order, and the names of all present.
+    fn usable_devices(instance: &ash::Instance) -> Result<(Vec<Self>, Vec<String>)> {
+        // SAFETY: plain query on a valid instance.
+        let devices = unsafe { instance.enumerate_physical_devices()? };
+        let mut usable = Vec::new();
+        let mut names = Vec::new();
+        for pd in devices {
+            // SAFETY: plain query on a physical device enumerated from this instance.
+            names.push(device_name(&unsafe {
+                instance.get_physical_device_properties(pd)
+            }));
+            usable.extend(Self::usable(instance, pd));
+        }
+        Ok((usable, names))
     }
 
     pub(crate) fn tessellation(&self) -> bool {

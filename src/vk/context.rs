@@ -28,6 +28,8 @@ pub struct ContextDesc {
     pub validation: bool,
     /// Pick the first device whose name contains this (case-insensitive).
     pub device_filter: Option<String>,
+    /// Pick the index-th usable device ([`Context::usable_devices`]'s order) instead.
+    pub device_index: Option<usize>,
     /// Limits to take in place of the device's own where they are lower.
     pub limit_caps: LimitCaps,
 }
@@ -67,6 +69,7 @@ impl ContextDesc {
         Self {
             validation,
             device_filter,
+            device_index: None,
             limit_caps: LimitCaps::default(),
         }
     }
@@ -90,11 +93,22 @@ pub struct Context {
 }
 
 impl Context {
+    /// The names of the devices that can run the baker, in the order
+    /// [`ContextDesc::device_index`] counts them.
+    pub fn usable_devices() -> Result<Vec<String>> {
+        let instance = Instance::new(false)?;
+        super::adapter::usable_names(instance.raw())
+    }
+
     /// Creates a headless instance and device. Devices are ranked discrete > integrated >
     /// virtual > CPU; `desc.device_filter` restricts the choice by name.
     pub fn new(desc: &ContextDesc) -> Result<Arc<Self>> {
         let instance = Instance::new(desc.validation)?;
-        let adapter = Adapter::choose(instance.raw(), desc.device_filter.as_deref())?;
+        let adapter = Adapter::choose(
+            instance.raw(),
+            desc.device_filter.as_deref(),
+            desc.device_index,
+        )?;
         let (device, queue) = Device::new(instance.raw(), &adapter)?;
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.raw().clone(),
