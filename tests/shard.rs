@@ -80,6 +80,22 @@ fn manifest(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap()
 }
 
+/// The bake's self-estimated relative RMSE, from its manifest.
+fn estimate(dir: &Path) -> f64 {
+    manifest(dir)["bake"]["estimated_relative_rmse"]
+        .as_f64()
+        .unwrap()
+}
+
+/// `a / b` within `range`; `what` names the two on failure.
+fn assert_ratio(a: f64, b: f64, range: std::ops::RangeInclusive<f64>, what: &str) {
+    let ratio = a / b;
+    assert!(
+        range.contains(&ratio),
+        "{what}: {a} against {b}, ratio {ratio} outside {range:?}"
+    );
+}
+
 /// One shard of one is the plain bake: the same directions, burn-in and sums, so the same
 /// maps bit for bit. On a scene with a direct pass (a small emitter) and directional maps,
 /// so every array a shard carries goes through the file.
@@ -169,22 +185,15 @@ fn shards_merge_bit_identically_in_any_order_and_grouping() {
         let image = bundlebake::io::read_exr(&dir.join("furnace.exr")).unwrap();
         common::Comparison::constant(std::slice::from_ref(&image), 2.0).relative_rmse()
     };
-    let (sharded, one) = (error(&forward), error(&shard_long));
-    let estimate = manifest(&forward)["bake"]["estimated_relative_rmse"]
-        .as_f64()
-        .unwrap();
-    eprintln!(
-        "furnace 0.5: 4 shards of 128 merged {sharded:.2e} (estimate {estimate:.2e}, ratio {:.2}); one bake of 128 {one:.2e}",
-        estimate / sharded
+    let (sharded, one, estimate) = (error(&forward), error(&shard_long), estimate(&forward));
+    eprintln!("furnace 0.5: 4 shards of 128 merged {sharded:.2e} (estimate {estimate:.2e}); one bake of 128 {one:.2e}");
+    assert_ratio(
+        sharded,
+        one,
+        0.5..=2.0,
+        "merged against one bake of a shard's length",
     );
-    assert!(
-        (0.5..=2.0).contains(&(sharded / one)),
-        "merged {sharded}, one bake of a shard's length {one}"
-    );
-    assert!(
-        (0.5..=2.0).contains(&(estimate / sharded)),
-        "estimate {estimate}, measured {sharded}"
-    );
+    assert_ratio(estimate, sharded, 0.5..=2.0, "estimate against measured");
 }
 
 /// Where noise is the error, shards add up to the whole: the Cornell box at 64² bundles (its
@@ -220,22 +229,10 @@ fn merged_shards_are_as_accurate_as_one_bake_where_noise_is_the_error() {
         let e = common::Comparison::reference(&actual, &[read(&reference)]).relative_rmse();
         (e * e - reference_noise * reference_noise).max(0.0).sqrt()
     };
-    let (e_whole, e_sharded) = (error(&whole), error(&sharded));
-    let estimate = manifest(&sharded)["bake"]["estimated_relative_rmse"]
-        .as_f64()
-        .unwrap();
-    eprintln!(
-        "Cornell box at 64², 512 directions (reference noise {reference_noise:.4}): one bake {e_whole:.4}, two shards merged {e_sharded:.4} (estimate {estimate:.4}, ratio {:.2})",
-        estimate / e_sharded
-    );
-    assert!(
-        (0.8..=1.3).contains(&(e_sharded / e_whole)),
-        "merged {e_sharded}, whole {e_whole}"
-    );
-    assert!(
-        (0.67..=1.5).contains(&(estimate / e_sharded)),
-        "estimate {estimate}, measured {e_sharded}"
-    );
+    let (e_whole, e_sharded, estimate) = (error(&whole), error(&sharded), estimate(&sharded));
+    eprintln!("Cornell box at 64², 512 directions (reference noise {reference_noise:.4}): one bake {e_whole:.4}, two shards merged {e_sharded:.4} (estimate {estimate:.4})");
+    assert_ratio(e_sharded, e_whole, 0.8..=1.3, "merged against one bake");
+    assert_ratio(estimate, e_sharded, 0.67..=1.5, "estimate against measured");
 }
 
 /// Shards of other bakes (another seed, another scene), a shard given twice, a missing one

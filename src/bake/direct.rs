@@ -160,7 +160,7 @@ pub struct DirectPass {
 }
 
 /// Figures of the direct pass.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DirectStats {
     pub lights: u32,
     pub batches: u32,

@@ -527,8 +527,9 @@ fn per_map<T>(
         .collect()
 }
 
-/// Figures of one bake.
-#[derive(Clone, Debug, Default)]
+/// Figures of one bake. A shard's record keeps them ([`shard`]), but for what only the
+/// finished maps have (denoising, filled texels) and the traced texels' check.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct BakeStats {
     pub directions: u32,
     /// Directions run before accumulation started (all of them when none accumulated).
@@ -577,14 +578,18 @@ pub struct BakeStats {
     /// With `--denoise`: what the denoiser did, and the self-estimate of the denoised maps:
     /// the noise left in the two half-bakes denoised apart, with the bias and the direct
     /// noise of `estimated_rel_rmse` (undenoised: an upper bound), in quadrature.
+    #[serde(skip)]
     pub denoise: Option<denoise::DenoiseReport>,
+    #[serde(skip)]
     pub denoised_rel_rmse: Option<f64>,
     pub direct: DirectStats,
     /// Per light map: covered texels no fragment reached, filled from their neighbours.
+    #[serde(skip)]
     pub filled_texels: Vec<usize>,
     pub peak_device_bytes: u64,
     /// Per traced texel ([`BakeSettings::trace_texels`]): its accumulated (radiance sum,
     /// count) as the GPU summed them, and as the host summed the same samples in f64.
+    #[serde(skip)]
     pub traced: Vec<TracedTexel>,
 }
 

@@ -100,7 +100,7 @@ impl std::fmt::Display for Shard {
 
 /// What a shard says of itself: enough to check that shards belong to one bake, and for
 /// the merge to load the scene and settings they were baked from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ShardHeader {
     pub shard: Shard,
     /// `--directions` of the whole bake.
@@ -121,131 +121,13 @@ pub struct ShardHeader {
     /// The scene file, as the shard's command line resolved it.
     pub scene: String,
     pub device: String,
-    pub stats: ShardStats,
+    /// The shard's own figures (its estimate is the shard's alone).
+    pub stats: BakeStats,
 }
 
-/// The figures of one shard's bake that a merge adds up or weighs.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ShardStats {
-    pub directions: u32,
-    pub burn_in: u32,
-    pub burn_in_cut: bool,
-    pub burn_in_wanted: Option<u32>,
-    pub transport: Option<f64>,
-    pub fragments: u64,
-    pub fragment_pairs: u64,
-    pub seconds: f64,
-    pub overflow_retries: u32,
-    pub tiles_per_side: u32,
-    pub node_capacity: u64,
-    pub raster_ns: f64,
-    pub exchange_ns: f64,
-    pub resolve_ns: f64,
-    pub direct_seconds: f64,
-    pub bundle_seconds: f64,
-    pub stopped_by: String,
-    pub estimated_rel_rmse: Option<f64>,
-    pub estimated_noise: Option<f64>,
-    pub estimated_bias: Option<f64>,
-    pub estimated_direct_noise: Option<f64>,
-    pub estimated_lookup_bias: Option<f64>,
-    pub estimated_sparse_bias: Option<f64>,
-    pub lookup_probe_seconds: f64,
-    pub direct_lights: u32,
-    pub direct_batches: u32,
-    pub direct_shadow_faces: u32,
-    pub direct_resolution: u32,
-    pub peak_device_bytes: u64,
-}
-
-impl ShardStats {
-    pub fn of(s: &BakeStats) -> Self {
-        Self {
-            directions: s.directions,
-            burn_in: s.burn_in,
-            burn_in_cut: s.burn_in_cut,
-            burn_in_wanted: s.burn_in_wanted,
-            transport: s.transport,
-            fragments: s.fragments,
-            fragment_pairs: s.fragment_pairs,
-            seconds: s.seconds,
-            overflow_retries: s.overflow_retries,
-            tiles_per_side: s.tiles_per_side,
-            node_capacity: s.node_capacity,
-            raster_ns: s.raster_ns,
-            exchange_ns: s.exchange_ns,
-            resolve_ns: s.resolve_ns,
-            direct_seconds: s.direct_seconds,
-            bundle_seconds: s.bundle_seconds,
-            stopped_by: s.stopped_by.name().to_string(),
-            estimated_rel_rmse: s.estimated_rel_rmse,
-            estimated_noise: s.estimated_noise,
-            estimated_bias: s.estimated_bias,
-            estimated_direct_noise: s.estimated_direct_noise,
-            estimated_lookup_bias: s.estimated_lookup_bias,
-            estimated_sparse_bias: s.estimated_sparse_bias,
-            lookup_probe_seconds: s.lookup_probe_seconds,
-            direct_lights: s.direct.lights,
-            direct_batches: s.direct.batches,
-            direct_shadow_faces: s.direct.shadow_faces,
-            direct_resolution: s.direct.resolution,
-            peak_device_bytes: s.peak_device_bytes,
-        }
-    }
-
-    fn to_stats(&self) -> BakeStats {
-        BakeStats {
-            directions: self.directions,
-            burn_in: self.burn_in,
-            burn_in_cut: self.burn_in_cut,
-            burn_in_wanted: self.burn_in_wanted,
-            transport: self.transport,
-            fragments: self.fragments,
-            fragment_pairs: self.fragment_pairs,
-            seconds: self.seconds,
-            overflow_retries: self.overflow_retries,
-            tiles_per_side: self.tiles_per_side,
-            node_capacity: self.node_capacity,
-            raster_ns: self.raster_ns,
-            exchange_ns: self.exchange_ns,
-            resolve_ns: self.resolve_ns,
-            direct_seconds: self.direct_seconds,
-            bundle_seconds: self.bundle_seconds,
-            stopped_by: stop_reason(&self.stopped_by),
-            estimated_rel_rmse: self.estimated_rel_rmse,
-            estimated_noise: self.estimated_noise,
-            estimated_bias: self.estimated_bias,
-            estimated_direct_noise: self.estimated_direct_noise,
-            estimated_lookup_bias: self.estimated_lookup_bias,
-            estimated_sparse_bias: self.estimated_sparse_bias,
-            lookup_probe_seconds: self.lookup_probe_seconds,
-            direct: super::direct::DirectStats {
-                lights: self.direct_lights,
-                batches: self.direct_batches,
-                shadow_faces: self.direct_shadow_faces,
-                resolution: self.direct_resolution,
-            },
-            peak_device_bytes: self.peak_device_bytes,
-            ..Default::default()
-        }
-    }
-
-    /// Directions whose light the shard's output holds.
-    fn accumulated(&self) -> u32 {
-        self.directions.saturating_sub(self.burn_in)
-    }
-}
-
-fn stop_reason(name: &str) -> StopReason {
-    [
-        StopReason::DirectionCount,
-        StopReason::TargetError,
-        StopReason::TimeBudget,
-        StopReason::Interrupted,
-    ]
-    .into_iter()
-    .find(|r| r.name() == name)
-    .unwrap_or_default()
+/// Directions whose light a bake's output holds.
+fn accumulated(s: &BakeStats) -> u32 {
+    s.directions.saturating_sub(s.burn_in)
 }
 
 /// The settings a shard's bake ran with, the shard left out: shards of one bake share it.
@@ -598,7 +480,7 @@ pub fn merge(prepared: &Prepared, records: &[&ShardRecord]) -> Gathered {
     if let [only] = records[..] {
         return Gathered {
             results: only.results.clone(),
-            stats: only.header.stats.to_stats(),
+            stats: only.header.stats.clone(),
         };
     }
     let first = &records[0].results;
@@ -652,8 +534,8 @@ fn merged_stats(
     records: &[&ShardRecord],
     results: &TexelResults,
 ) -> BakeStats {
-    let shards: Vec<&ShardStats> = records.iter().map(|r| &r.header.stats).collect();
-    let mut stats = shards[0].to_stats();
+    let shards: Vec<&BakeStats> = records.iter().map(|r| &r.header.stats).collect();
+    let mut stats = shards[0].clone();
     for s in &shards[1..] {
         stats.directions += s.directions;
         stats.burn_in += s.burn_in;
@@ -676,15 +558,15 @@ fn merged_stats(
     // A shard that stopped short says why for the whole.
     stats.stopped_by = shards
         .iter()
-        .map(|s| stop_reason(&s.stopped_by))
+        .map(|s| s.stopped_by)
         .find(|r| *r != StopReason::DirectionCount)
         .unwrap_or_default();
-    let weighted = |value: fn(&ShardStats) -> Option<f64>| -> Option<f64> {
+    let weighted = |value: fn(&BakeStats) -> Option<f64>| -> Option<f64> {
         let (mut sum, mut weight) = (0.0, 0.0);
         for s in &shards {
             if let Some(v) = value(s) {
-                sum += v * f64::from(s.accumulated());
-                weight += f64::from(s.accumulated());
+                sum += v * f64::from(accumulated(s));
+                weight += f64::from(accumulated(s));
             }
         }
         (weight > 0.0).then(|| sum / weight)
@@ -773,11 +655,10 @@ mod tests {
                 working_dir: "/".into(),
                 scene: "/scene.gltf".into(),
                 device: "test".into(),
-                stats: ShardStats {
+                stats: BakeStats {
                     directions: 16,
                     burn_in: 4,
                     transport: Some(0.5 + index as f64 * 1e-3),
-                    stopped_by: "direction count".into(),
                     ..Default::default()
                 },
             },
@@ -794,12 +675,13 @@ mod tests {
 
     #[test]
     fn records_read_back_exactly_and_damage_is_named() {
-        let records = [record(0, 2, 5), record(1, 2, 5)];
+        let records = [record(0, 2, 3), record(1, 2, 3)];
         let bytes = encode(&records.iter().collect::<Vec<_>>()).unwrap();
         let back = decode(&bytes, "s/shards.bin").unwrap();
         assert_eq!(back.len(), 2);
         for (a, b) in records.iter().zip(&back) {
-            assert_eq!(a.header, b.header);
+            let json = |h: &ShardHeader| serde_json::to_string(h).unwrap();
+            assert_eq!(json(&a.header), json(&b.header));
             assert_eq!(a.results.bundles, b.results.bundles);
             assert_eq!(a.results.odd_bundles, b.results.odd_bundles);
             assert_eq!(a.results.direct, b.results.direct);
@@ -819,6 +701,15 @@ mod tests {
         damaged[at] ^= 0x10;
         let err = format!("{:#}", decode(&damaged, "s/shards.bin").unwrap_err());
         assert!(err.contains("checksum") || err.contains("header"), "{err}");
+        // Any one byte changed anywhere is refused, never read as numbers or a panic.
+        for at in 0..bytes.len() {
+            let mut changed = bytes.clone();
+            changed[at] = changed[at].wrapping_add(0x5b);
+            assert!(
+                decode(&changed, "f").is_err(),
+                "byte {at} changed went unnoticed"
+            );
+        }
         let mut extra = bytes.clone();
         extra.push(0);
         assert!(decode(&extra, "f")

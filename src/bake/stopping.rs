@@ -19,7 +19,7 @@ use std::time::Instant;
 use super::post;
 
 /// What ended the direction loop.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum StopReason {
     /// All `--directions` ran.
     #[default]

@@ -239,6 +239,28 @@ impl BakeArgs {
     }
 }
 
+impl BakeArgs {
+    /// What the manifest says of this command line's bake on `device`.
+    pub(super) fn manifest_run<'a>(
+        &'a self,
+        device: &'a str,
+        output: &bundlebake::bake::BakeOutput,
+        baked_gltf: &'a baked::BakedGltf,
+        chosen: Option<&'a ResolutionChoice>,
+    ) -> manifest::Run<'a> {
+        manifest::Run {
+            device,
+            default_lightmap_res: self.lightmap.resolution(),
+            texel_size: self.lightmap.texel_size,
+            uv: self.lightmap.uv.unwrap_or(super::UvArg::Auto).name(),
+            preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
+            light_units: self.lighting.light_units().describe(),
+            baked_gltf: Some(baked_gltf),
+            bundle_resolution_chosen: chosen.map(|c| c.why.as_str()),
+        }
+    }
+}
+
 impl BakeCommand {
     pub fn run(&self) -> Result<()> {
         let (scene_path, out_dir, args) = (&self.scene, &self.output, &self.args);
@@ -290,16 +312,7 @@ impl BakeCommand {
             .map(|c| c.describe())
             .collect::<Vec<_>>()
             .join("; ");
-        let run = manifest::Run {
-            device: &device,
-            default_lightmap_res: args.lightmap.resolution(),
-            texel_size: args.lightmap.texel_size,
-            uv: args.lightmap.uv.unwrap_or(super::UvArg::Auto).name(),
-            preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
-            light_units: args.lighting.light_units().describe(),
-            baked_gltf: Some(&baked_gltf),
-            bundle_resolution_chosen: chosen.as_ref().map(|c| c.why.as_str()),
-        };
+        let run = args.manifest_run(&device, &output, &baked_gltf, chosen.as_ref());
         let merged = args
             .devices
             .as_ref()

@@ -14,7 +14,7 @@ use super::bake::{
     BakeCommand, DirectionalArg,
 };
 use super::{load_scene, report_light_units, run_gathered};
-use bundlebake::bake::shard::{self, Shard, ShardHeader, ShardRecord, ShardStats, SHARDS_FILE};
+use bundlebake::bake::shard::{self, Shard, ShardHeader, ShardRecord, SHARDS_FILE};
 use bundlebake::bake::{denoise, interrupt, manifest, BakeSettings, Prepared};
 use bundlebake::io;
 use bundlebake::scene::gltf::baked;
@@ -62,7 +62,7 @@ pub(super) fn bake_shard(
             .display()
             .to_string(),
         device: ctx.describe(),
-        stats: ShardStats::of(s),
+        stats: s.clone(),
     };
     let record = ShardRecord {
         header,
@@ -207,7 +207,12 @@ impl MergeCommand {
         let header = records[0].1.header.clone();
         let (scene_path, replay) = self.replay(&header)?;
         let args = &replay.args;
-        let scene = load_scene(&scene_path, &args.lightmap, &args.lighting)?;
+        let scene = load_scene(&scene_path, &args.lightmap, &args.lighting).with_context(|| {
+            format!(
+                "loading the scene the shards were baked from ('{}'; --scene gives where it is on this machine)",
+                scene_path.display()
+            )
+        })?;
         report_light_units(&scene_path, &scene, &args.lighting)?;
         let directional = args.directional == DirectionalArg::ShL1;
         let baked_gltf = baked::baked_gltf(&scene, &baked::stem_of(&scene_path), directional)?;
@@ -257,16 +262,7 @@ impl MergeCommand {
         devices.sort_unstable();
         devices.dedup();
         let device = devices.join("; ");
-        let run = manifest::Run {
-            device: &device,
-            default_lightmap_res: args.lightmap.resolution(),
-            texel_size: args.lightmap.texel_size,
-            uv: args.lightmap.uv.unwrap_or(super::UvArg::Auto).name(),
-            preview_exposure: io::preview_exposure(&output.lightmaps.iter().collect::<Vec<_>>()),
-            light_units: args.lighting.light_units().describe(),
-            baked_gltf: Some(&baked_gltf),
-            bundle_resolution_chosen: chosen.as_ref().map(|c| c.why.as_str()),
-        };
+        let run = args.manifest_run(&device, &output, &baked_gltf, chosen.as_ref());
         let mut merged: Vec<u32> = refs.iter().map(|r| r.header.shard.index).collect();
         merged.sort_unstable();
         let merged = Merged {
@@ -461,7 +457,7 @@ pub(super) fn bake_on_devices(
                 working_dir: String::new(),
                 scene: scene.source.display().to_string(),
                 device: contexts[k].describe(),
-                stats: ShardStats::of(&gathered.stats),
+                stats: gathered.stats,
             },
             results: gathered.results,
         });
