@@ -10,6 +10,9 @@
 //!   iterative [`update`] (bounces, burn-in, fixed point) and the [`stopping`] rules (and
 //!   an [`interrupt`] by signal).
 //! - [`post`]: from accumulated sums to finished light maps.
+//! - [`bake`] is [`Prepared::new`] (all a bake knows before the GPU), [`gather`] (the
+//!   device's part) and [`finish`] (the maps); a [`shard`] writes what it gathered, and a
+//!   merge adds shards up before it finishes them.
 //!
 //! Estimator. For a bundle direction, a texel receives one fragment per bundle pixel that
 //! lands on it, so its fragment count is proportional to |cos θ| times its area. Summing the

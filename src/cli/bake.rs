@@ -237,9 +237,7 @@ impl BakeArgs {
         };
         (settings, chosen)
     }
-}
 
-impl BakeArgs {
     /// What the manifest says of this command line's bake on `device`.
     pub(super) fn manifest_run<'a>(
         &'a self,
