@@ -79,6 +79,7 @@ pub(super) fn bake_shard(
         "shard": settings.shard.to_string(),
         "scene": record.header.scene,
         "scene_hash": record.header.scene_hash,
+        "settings": record.header.settings,
         "directions": settings.directions,
         "shard_directions": [range.start, range.end],
         "directions_run": s.directions,
