@@ -34,6 +34,10 @@ use serde::{Deserialize, Serialize};
 use super::stopping::{self, DirectPart, StopReason};
 use super::{BakeStats, Gathered, Pass, Prepared, TexelResults};
 
+/// Most shards a bake splits into: a farm of thousands of machines, and a merge's account of
+/// them stays small.
+pub const MAX_SHARDS: u32 = 1 << 16;
+
 /// The file a shard's record (or a kept merge's records) is written to.
 pub const SHARDS_FILE: &str = "shards.bin";
 
@@ -76,10 +80,14 @@ impl Shard {
         start(self.index)..end
     }
 
-    /// Refuses shards of fewer than two directions (a shard needs both halves).
+    /// Refuses shards of fewer than two directions (a shard needs both halves), and more
+    /// than [`MAX_SHARDS`].
     pub fn check(&self, total: u32) -> Result<()> {
         if self.count == 0 || self.index >= self.count {
             bail!("--shard {self}: i must be from 0 to N - 1");
+        }
+        if self.count > MAX_SHARDS {
+            bail!("--shard {self}: at most {MAX_SHARDS} shards");
         }
         if self.count > 1 && total / 2 < self.count {
             bail!(
@@ -243,6 +251,16 @@ fn arrays_of(r: &TexelResults) -> [Option<&[u8]>; 12] {
     ]
 }
 
+/// The names of the arrays a record holds.
+fn present(r: &TexelResults) -> Vec<&'static str> {
+    ARRAYS
+        .iter()
+        .zip(arrays_of(r))
+        .filter(|(_, a)| a.is_some())
+        .map(|((name, ..), _)| *name)
+        .collect()
+}
+
 /// The bytes of a shards file holding `records` (little-endian, as every device we run on).
 pub fn encode(records: &[&ShardRecord]) -> Result<Vec<u8>> {
     let mut out = Vec::new();
@@ -251,12 +269,7 @@ pub fn encode(records: &[&ShardRecord]) -> Result<Vec<u8>> {
     out.extend_from_slice(&(records.len() as u32).to_le_bytes());
     for record in records {
         let arrays = arrays_of(&record.results);
-        let names: Vec<&str> = ARRAYS
-            .iter()
-            .zip(&arrays)
-            .filter(|(_, a)| a.is_some())
-            .map(|((name, ..), _)| *name)
-            .collect();
+        let names = present(&record.results);
         let header = serde_json::to_vec(&(&record.header, &names))?;
         let start = out.len();
         out.extend_from_slice(&(header.len() as u64).to_le_bytes());
@@ -402,6 +415,9 @@ pub fn check_set(records: &[(String, ShardRecord)], allow_missing: bool) -> Resu
         bail!("no shard to merge");
     };
     let h = &first.header;
+    h.shard
+        .check(h.directions)
+        .with_context(|| format!("'{first_file}' holds an impossible shard"))?;
     for (file, record) in &records[1..] {
         let o = &record.header;
         let differs = |what: &str, a: &str, b: &str| -> Result<()> {
@@ -433,6 +449,10 @@ pub fn check_set(records: &[(String, ShardRecord)], allow_missing: bool) -> Resu
         }
         if o.settings != h.settings {
             differs("settings", &h.settings, &o.settings)?;
+        }
+        let (mine, theirs) = (present(&first.results), present(&record.results));
+        if mine != theirs {
+            differs("set of arrays", &mine.join(", "), &theirs.join(", "))?;
         }
     }
     let mut seen: Vec<Option<&str>> = vec![None; h.shard.count as usize];
@@ -630,6 +650,14 @@ mod tests {
             let err = Shard::parse(bad).unwrap_err().to_string();
             assert!(err.contains("--shard"), "{bad}: {err}");
         }
+        let err = Shard {
+            index: 0,
+            count: MAX_SHARDS + 1,
+        }
+        .check(u32::MAX)
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("at most 65536 shards"), "{err}");
         let err = Shard { index: 0, count: 8 }
             .check(10)
             .unwrap_err()
@@ -737,6 +765,12 @@ mod tests {
             err.contains("shard 1/2 in 'dir1'") && err.contains("settings"),
             "{err}"
         );
+        let mut fewer = record(1, 2, 2);
+        fewer.results.direct_variance = None;
+        let err = check_set(&[named(record(0, 2, 2)), named(fewer)], false)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("set of arrays"), "{err}");
         let mut other_scene = record(1, 2, 2);
         other_scene.header.scene_hash = "fedc".into();
         let err = check_set(&[named(record(0, 2, 2)), named(other_scene)], false)

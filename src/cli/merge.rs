@@ -239,6 +239,14 @@ impl MergeCommand {
                 header.scene_hash
             );
         }
+        let texels = prepared.texels().0.len();
+        if header.texels != texels {
+            bail!(
+                "the shards hold {} texels, and '{}' lays out {texels}: they were baked with another light-map layout",
+                header.texels,
+                scene_path.display()
+            );
+        }
         report_renamed_maps(&scene);
         ctrlc::set_handler(interrupt::request).context("installing the SIGINT/SIGTERM handler")?;
         let staging = io::Staging::new(&self.output)?;
