@@ -46,6 +46,9 @@ pub(super) fn bake_shard(
     let (prepared, gathered) = run_gathered(ctx, scene, settings)?;
     stop_if_interrupted(out_dir)?;
     require_accumulated(&gathered.stats, &prepared.plan, settings)?;
+    if let Some(why) = gathered.stats.not_converged(settings.target_error) {
+        eprintln!("warning: shard {}: {why}; the merge adds it as it is (a longer shard, more --directions, burns in further)", settings.shard);
+    }
     let s = &gathered.stats;
     let range = settings.shard.directions(settings.directions);
     let header = ShardHeader {
