@@ -52,10 +52,29 @@ fn merge(shards: &[&Path], out: &Path, more: &[&str]) -> (bool, String) {
     bundlebake(&all)
 }
 
+/// `bundlebake args` fails with every one of `words` in its message, without a panic, and
+/// `out` is not created.
+fn assert_refused(args: &[&str], words: &[&str], out: &Path) {
+    let (ok, text) = bundlebake(args);
+    assert!(!ok, "{args:?} succeeded:\n{text}");
+    assert!(!text.contains("panicked"), "{args:?}:\n{text}");
+    for w in words {
+        assert!(text.contains(w), "{args:?}: message lacks '{w}':\n{text}");
+    }
+    assert!(!out.exists(), "{args:?} wrote {}", out.display());
+}
+
 fn merged(shards: &[&Path], out: &Path, more: &[&str]) -> String {
     let (ok, text) = merge(shards, out, more);
     assert!(ok, "merge failed:\n{text}");
     text
+}
+
+/// A closed furnace of albedo 0.5 and emission 1 (E/π = 2), 16² texels, in `dir`.
+fn furnace(dir: &Path) -> PathBuf {
+    let scene = dir.join("furnace.gltf");
+    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    scene
 }
 
 /// Every light map, preview and directional map of a bake folder, by name, as bytes.
@@ -147,8 +166,7 @@ fn one_shard_of_one_is_the_plain_bake_bit_for_bit() {
 #[test]
 fn shards_merge_bit_identically_in_any_order_and_grouping() {
     let dir = common::temp_dir("shard_orders");
-    let scene = dir.path().join("furnace.gltf");
-    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    let scene = furnace(dir.path());
     let args = ["--directions", "512", "--bundle-res", "64"];
     let shards = bake_shards(&scene, dir.path(), 4, &args);
     let [s0, s1, s2, s3] = [&shards[0], &shards[1], &shards[2], &shards[3]].map(PathBuf::as_path);
@@ -240,8 +258,7 @@ fn merged_shards_are_as_accurate_as_one_bake_where_noise_is_the_error() {
 #[test]
 fn a_merge_refuses_strangers_twins_gaps_and_damage_and_writes_nothing() {
     let dir = common::temp_dir("shard_refusals");
-    let scene = dir.path().join("furnace.gltf");
-    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    let scene = furnace(dir.path());
     let other_scene = dir.path().join("other.gltf");
     library::furnace(0.6, 1.0, 16)
         .write_gltf(&other_scene)
@@ -291,28 +308,31 @@ fn a_merge_refuses_strangers_twins_gaps_and_damage_and_writes_nothing() {
         (&[s0, &truncated], &[], &["truncated", "ends early"]),
         (&[s0, &empty], &[], &["empty", "no readable shards.bin"]),
     ];
+    let merge_args = |inputs: &[&Path], out: &Path, more: &[&str]| -> Vec<String> {
+        let mut all = vec!["merge".to_string()];
+        all.extend(inputs.iter().map(|p| s(p).to_string()));
+        all.extend(["-o".to_string(), s(out).to_string()]);
+        all.extend(more.iter().map(|m| m.to_string()));
+        all
+    };
+    let refused = |args: Vec<String>, words: &[&str], out: &Path| {
+        assert_refused(
+            &args.iter().map(String::as_str).collect::<Vec<_>>(),
+            words,
+            out,
+        )
+    };
     for (k, (inputs, more, words)) in cases.iter().enumerate() {
         let out = dir.path().join(format!("out{k}"));
-        let (ok, text) = merge(inputs, &out, more);
-        assert!(!ok, "case {k} merged:\n{text}");
-        assert!(!text.contains("panicked"), "case {k}:\n{text}");
-        for w in *words {
-            assert!(text.contains(w), "case {k}: message lacks '{w}':\n{text}");
-        }
-        assert!(!out.exists(), "case {k} wrote {}", out.display());
+        refused(merge_args(inputs, &out, more), words, &out);
     }
     // The scene changed since the shards were baked: named, with the way out.
     std::fs::copy(&other_scene, &scene).unwrap();
     let out = dir.path().join("changed");
-    let (ok, text) = merge(&[s0, s1], &out, &[]);
-    assert!(
-        !ok && text.contains("is not the scene the shards were baked from")
-            && text.contains("--scene"),
-        "{text}"
-    );
-    assert!(!out.exists());
+    let words = ["is not the scene the shards were baked from", "--scene"];
+    refused(merge_args(&[s0, s1], &out, &[]), &words, &out);
     // Too many shards for the directions, before any work.
-    let (ok, text) = bundlebake(&[
+    let args = [
         "bake",
         s(&scene),
         "-o",
@@ -321,12 +341,8 @@ fn a_merge_refuses_strangers_twins_gaps_and_damage_and_writes_nothing() {
         "6",
         "--shard",
         "0/4",
-    ]);
-    assert!(
-        !ok && text.contains("4 shards need at least 8 directions"),
-        "{text}"
-    );
-    assert!(!out.exists());
+    ];
+    assert_refused(&args, &["4 shards need at least 8 directions"], &out);
 }
 
 /// `--devices`: one shard per device, side by side in one process and merged in memory,
@@ -335,8 +351,7 @@ fn a_merge_refuses_strangers_twins_gaps_and_damage_and_writes_nothing() {
 #[test]
 fn several_devices_bake_what_a_merge_of_their_shards_gives() {
     let dir = common::temp_dir("shard_devices");
-    let scene = dir.path().join("furnace.gltf");
-    library::furnace(0.5, 1.0, 16).write_gltf(&scene).unwrap();
+    let scene = furnace(dir.path());
     let args = ["--directions", "64", "--bundle-res", "32"];
     let shards = bake_shards(&scene, dir.path(), 2, &args);
     let from_files = dir.path().join("from_files");
@@ -358,7 +373,7 @@ fn several_devices_bake_what_a_merge_of_their_shards_gives() {
         ("7", "no usable Vulkan device 7"),
         ("0,,0", "--devices '0,,0'"),
     ] {
-        let (ok, text) = bundlebake(&[
+        let args = [
             "bake",
             s(&scene),
             "-o",
@@ -367,11 +382,10 @@ fn several_devices_bake_what_a_merge_of_their_shards_gives() {
             "8",
             "--devices",
             devices,
-        ]);
-        assert!(!ok && text.contains(words), "--devices {devices}: {text}");
-        assert!(!out.exists());
+        ];
+        assert_refused(&args, &[words], &out);
     }
-    let (ok, text) = bundlebake(&[
+    let args = [
         "bake",
         s(&scene),
         "-o",
@@ -380,6 +394,6 @@ fn several_devices_bake_what_a_merge_of_their_shards_gives() {
         "all",
         "--shard",
         "0/2",
-    ]);
-    assert!(!ok && text.contains("cannot be used with"), "{text}");
+    ];
+    assert_refused(&args, &["cannot be used with"], &out);
 }

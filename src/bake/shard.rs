@@ -746,6 +746,45 @@ mod tests {
             .contains("after its last record"));
     }
 
+    /// The merge adds in shard order, whatever order it is given the records in: with sums
+    /// whose f64 total depends on the order of the additions (1e16 + 1 rounds to 1e16), both
+    /// orders give the same bits, the ones of adding shard 0, 1, 2, 3.
+    #[test]
+    fn the_merge_adds_in_shard_order_whatever_order_it_is_given() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("furnace.gltf");
+        crate::scene::library::furnace(0.5, 1.0, 16)
+            .write_gltf(&path)
+            .unwrap();
+        let scene = crate::scene::load(&path, &Default::default()).unwrap();
+        let prepared = Prepared::new(&scene, &super::super::BakeSettings::default()).unwrap();
+        let texels = prepared.texels().0.len();
+        let parts = [1e16, 1.0, -1e16, 1.0];
+        let records: Vec<ShardRecord> = (0..4)
+            .map(|i| {
+                let mut r = record(i, 4, texels);
+                r.results.bundles = Some(vec![[parts[i as usize]; 4]; texels]);
+                r
+            })
+            .collect();
+        let bits = |order: &[usize]| {
+            let refs: Vec<&ShardRecord> = order.iter().map(|&k| &records[k]).collect();
+            let sums = merge(&prepared, &refs).results.bundles.unwrap();
+            sums.iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        let in_order = ((1e16 + 1.0) + -1e16) + 1.0;
+        assert_eq!(bits(&[0, 1, 2, 3])[0], f64::to_bits(in_order));
+        assert_eq!(bits(&[3, 1, 0, 2]), bits(&[0, 1, 2, 3]));
+        assert_ne!(
+            in_order,
+            ((1.0 + 1.0) + 1e16) + -1e16,
+            "the parts must depend on the order"
+        );
+    }
+
     #[test]
     fn sets_are_checked_for_strangers_twins_and_gaps() {
         let named = |r: ShardRecord| (format!("dir{}", r.header.shard.index), r);
