@@ -95,11 +95,8 @@ pub fn bake_gathered(
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<(Prepared, Gathered)> {
     settings.validate(ctx)?;
-    let started = Instant::now();
     let prepared = Prepared::new(scene, &settings.for_device(ctx))?;
-    let mut gathered = gather(ctx, scene, &prepared, progress)?;
-    gathered.stats.seconds = started.elapsed().as_secs_f64();
-    gathered.stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
+    let gathered = gather(ctx, scene, &prepared, settings.shard, progress)?;
     Ok((prepared, gathered))
 }
 
@@ -163,15 +160,22 @@ pub struct Gathered {
     pub stats: BakeStats,
 }
 
-/// The device's part of the bake: direct light, then the bundle directions (a shard's range
-/// of them, [`BakeSettings::shard`]), as `prepared` plans them.
+/// The device's part of the bake: direct light, then `shard`'s range of the bundle
+/// directions, as `prepared` plans them. Devices baking shards of one bake side by side
+/// share one `prepared` (it does not depend on the shard).
 pub fn gather(
     ctx: &Arc<Context>,
     scene: &Scene,
     prepared: &Prepared,
+    shard: shard::Shard,
     progress: &mut dyn FnMut(u32, u32),
 ) -> Result<Gathered> {
-    let (settings, plan) = (&prepared.settings, &prepared.plan);
+    let started = Instant::now();
+    let settings = &BakeSettings {
+        shard,
+        ..prepared.settings.clone()
+    };
+    let plan = &prepared.plan;
     let count = settings.shard.directions(settings.directions).len() as u32;
     let mut stats = BakeStats {
         directions: count,
@@ -196,6 +200,8 @@ pub fn gather(
         false => TexelResults::default(),
     };
     progress(count, count);
+    stats.seconds = started.elapsed().as_secs_f64();
+    stats.peak_device_bytes = ctx.peak_allocated_bytes() as u64;
     Ok(Gathered { results, stats })
 }
 

@@ -187,6 +187,26 @@ pub struct ShardRecord {
     pub results: TexelResults,
 }
 
+impl ShardRecord {
+    /// What the merge adds of it.
+    pub fn part(&self) -> Part<'_> {
+        Part {
+            index: self.header.shard.index,
+            stats: &self.header.stats,
+            results: &self.results,
+        }
+    }
+}
+
+/// One shard's part of a merge, from a file's record or from a device in this process:
+/// its index, its figures and its sums.
+#[derive(Clone, Copy)]
+pub struct Part<'a> {
+    pub index: u32,
+    pub stats: &'a BakeStats,
+    pub results: &'a TexelResults,
+}
+
 /// The file's first bytes and its format; a later format is refused by name.
 const MAGIC: &[u8; 8] = b"BBSHARDS";
 const FORMAT: u32 = 1;
@@ -491,23 +511,23 @@ pub fn check_set(records: &[(String, ShardRecord)], allow_missing: bool) -> Resu
     Ok(missing)
 }
 
-/// Adds up `records` (shards of one bake, [`check_set`]) in shard order: the light maps'
+/// Adds up `parts` (shards of one bake, [`check_set`]) in shard order: the light maps'
 /// sums, and the figures of the bake ([`BakeStats`]) with the self-estimate made from the
-/// merged sums. One record is returned as it is.
-pub fn merge(prepared: &Prepared, records: &[&ShardRecord]) -> Gathered {
-    let mut records = records.to_vec();
-    records.sort_by_key(|r| r.header.shard.index);
-    if let [only] = records[..] {
+/// merged sums. One part is returned as it is.
+pub fn merge(prepared: &Prepared, parts: &[Part]) -> Gathered {
+    let mut parts = parts.to_vec();
+    parts.sort_by_key(|r| r.index);
+    if let [only] = parts[..] {
         return Gathered {
             results: only.results.clone(),
-            stats: only.header.stats.clone(),
+            stats: only.stats.clone(),
         };
     }
-    let first = &records[0].results;
+    let first = &parts[0].results;
     let directional_bundles = (0..4)
         .map(|k| {
             sum_of(
-                records
+                parts
                     .iter()
                     .map(|r| r.results.directional_bundles.as_ref().map(|d| &d[k])),
             )
@@ -515,15 +535,15 @@ pub fn merge(prepared: &Prepared, records: &[&ShardRecord]) -> Gathered {
         .collect::<Option<Vec<_>>>()
         .and_then(|v| <[_; 4]>::try_from(v).ok());
     let results = TexelResults {
-        bundles: sum_of(records.iter().map(|r| r.results.bundles.as_ref())),
-        odd_bundles: sum_of(records.iter().map(|r| r.results.odd_bundles.as_ref())),
+        bundles: sum_of(parts.iter().map(|r| r.results.bundles.as_ref())),
+        odd_bundles: sum_of(parts.iter().map(|r| r.results.odd_bundles.as_ref())),
         // Every shard ran the same direct pass (its light samples follow the seed).
         direct: first.direct.clone(),
         direct_variance: first.direct_variance.clone(),
         directional_bundles,
         directional_direct: first.directional_direct.clone(),
     };
-    let stats = merged_stats(prepared, &records, &results);
+    let stats = merged_stats(prepared, &parts, &results);
     Gathered { results, stats }
 }
 
@@ -549,12 +569,8 @@ fn sum_of<'a>(parts: impl Iterator<Item = Option<&'a Vec<[f64; 4]>>>) -> Option<
 /// The merged bake's figures: counts and times added, the transport and the biases the
 /// sums cannot show weighted by the directions each shard accumulated, and the noise
 /// estimated from the merged halves.
-fn merged_stats(
-    prepared: &Prepared,
-    records: &[&ShardRecord],
-    results: &TexelResults,
-) -> BakeStats {
-    let shards: Vec<&BakeStats> = records.iter().map(|r| &r.header.stats).collect();
+fn merged_stats(prepared: &Prepared, parts: &[Part], results: &TexelResults) -> BakeStats {
+    let shards: Vec<&BakeStats> = parts.iter().map(|p| p.stats).collect();
     let mut stats = shards[0].clone();
     for s in &shards[1..] {
         stats.directions += s.directions;
@@ -768,8 +784,8 @@ mod tests {
             })
             .collect();
         let bits = |order: &[usize]| {
-            let refs: Vec<&ShardRecord> = order.iter().map(|&k| &records[k]).collect();
-            let sums = merge(&prepared, &refs).results.bundles.unwrap();
+            let parts: Vec<Part> = order.iter().map(|&k| records[k].part()).collect();
+            let sums = merge(&prepared, &parts).results.bundles.unwrap();
             sums.iter()
                 .flatten()
                 .map(|v| v.to_bits())

@@ -370,9 +370,7 @@ pub(super) fn write_outputs(
     }
     // The .bin before the .gltf that refers to it, the manifest last.
     for file in run.baked_gltf.iter().flat_map(|b| &b.files) {
-        staging.write(&file.name, |p| {
-            std::fs::write(p, &file.bytes).with_context(|| format!("writing '{}'", p.display()))
-        })?;
+        staging.write(&file.name, |p| io::write_bytes(p, &file.bytes))?;
     }
     let mut manifest = manifest::manifest(scene, settings, output, run);
     if let Some(merged) = merged {
@@ -432,6 +430,11 @@ pub(super) fn report_renamed_maps(scene: &bundlebake::scene::Scene) {
     }
 }
 
+/// A relative error as the summaries print it: "1.23 %", or "n/a".
+pub(super) fn percent(e: Option<f64>) -> String {
+    e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e))
+}
+
 pub(super) fn print_summary(
     scene_path: &Path,
     out_dir: &Path,
@@ -453,7 +456,6 @@ pub(super) fn print_summary(
         s.seconds,
         out_dir.display()
     );
-    let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
         "  stopped by {}; self-estimated relative RMSE: {} (bundle noise {}, unconverged bounces {}, lookup resolution {}, sparse texels' prior {}, direct light samples {}; measured transport {})",
         s.stopped_by,

@@ -10,8 +10,8 @@ use anyhow::{bail, Context as _, Result};
 use clap::Parser;
 
 use super::bake::{
-    print_summary, report_renamed_maps, require_accumulated, stop_if_interrupted, write_outputs,
-    BakeCommand, DirectionalArg,
+    percent, print_summary, report_renamed_maps, require_accumulated, stop_if_interrupted,
+    write_outputs, BakeCommand, DirectionalArg,
 };
 use super::{load_scene, report_light_units, run_gathered};
 use bundlebake::bake::shard::{self, Shard, ShardHeader, ShardRecord, SHARDS_FILE};
@@ -72,9 +72,7 @@ pub(super) fn bake_shard(
         results: gathered.results,
     };
     let bytes = shard::encode(&[&record])?;
-    staging.write(SHARDS_FILE, |p| {
-        std::fs::write(p, &bytes).with_context(|| format!("writing '{}'", p.display()))
-    })?;
+    staging.write(SHARDS_FILE, |p| io::write_bytes(p, &bytes))?;
     let s = &record.header.stats;
     let summary = serde_json::json!({
         "generator": manifest::GENERATOR,
@@ -102,7 +100,6 @@ pub(super) fn bake_shard(
             out_dir.display()
         )
     })?;
-    let percent = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{:.2} %", 100.0 * e));
     println!(
         "baked shard {} of '{}': directions {}..{} of {} ({} run, {} burn-in) at {}², {:.2} s, self-estimated relative RMSE of the shard alone {}; {} bytes -> {}",
         settings.shard,
@@ -180,9 +177,7 @@ impl Merged {
             "missing": self.missing,
         });
         if let Some(bytes) = &self.kept {
-            staging.write(SHARDS_FILE, |p| {
-                std::fs::write(p, bytes).with_context(|| format!("writing '{}'", p.display()))
-            })?;
+            staging.write(SHARDS_FILE, |p| io::write_bytes(p, bytes))?;
             if let Some(files) = manifest["files"].as_array_mut() {
                 files.insert(0, SHARDS_FILE.into());
             }
@@ -193,7 +188,7 @@ impl Merged {
 
 impl MergeCommand {
     pub fn run(&self) -> Result<()> {
-        let mut records = Vec::new();
+        let (mut records, mut record_bytes) = (Vec::new(), 0);
         for dir in &self.shards {
             let file = dir.join(SHARDS_FILE);
             let bytes = std::fs::read(&file).with_context(|| {
@@ -202,6 +197,7 @@ impl MergeCommand {
                     dir.display()
                 )
             })?;
+            record_bytes += bytes.len();
             let name = file.display().to_string();
             for record in shard::decode(&bytes, &name)? {
                 records.push((name.clone(), record));
@@ -255,7 +251,8 @@ impl MergeCommand {
         let staging = io::Staging::new(&self.output)?;
         let started = std::time::Instant::now();
         let refs: Vec<&ShardRecord> = records.iter().map(|(_, r)| r).collect();
-        let gathered = shard::merge(&prepared, &refs);
+        let parts: Vec<_> = refs.iter().map(|r| r.part()).collect();
+        let gathered = shard::merge(&prepared, &parts);
         require_accumulated(&gathered.stats, &prepared.plan, &settings)?;
         let output = bundlebake::bake::finish(&scene, &prepared, gathered, denoisers.as_mut())?;
         if !missing.is_empty() {
@@ -298,7 +295,7 @@ impl MergeCommand {
             "  merged {} of {} shards ({} bytes of records) in {merge_seconds:.2} s; the time above is the shards' together",
             merged.merged.len(),
             merged.count,
-            records_bytes(&self.shards),
+            record_bytes,
         );
         Ok(())
     }
@@ -323,13 +320,6 @@ impl MergeCommand {
         };
         Ok((scene, replay))
     }
-}
-
-fn records_bytes(dirs: &[PathBuf]) -> u64 {
-    dirs.iter()
-        .filter_map(|d| std::fs::metadata(d.join(SHARDS_FILE)).ok())
-        .map(|m| m.len())
-        .sum()
 }
 
 /// The devices `--devices` names: `all` usable ones, or a comma-separated list of device
@@ -400,85 +390,70 @@ pub(super) fn bake_on_devices(
     Shard { index: 0, count }
         .check(settings.directions)
         .context("--devices")?;
+    for ctx in contexts {
+        settings.validate(ctx)?;
+    }
     let mut denoisers = denoise::Denoisers::for_settings(settings)?;
     let started = std::time::Instant::now();
+    // One preparation for all: it depends on the scene and settings, not on the shard.
+    let prepared = Prepared::new(scene, settings)?;
     let total: u32 = settings.directions;
     let progress = std::sync::Mutex::new((
         super::progress::Progress::new(total, settings.time_budget),
         vec![0u32; contexts.len()],
     ));
-    let results: Vec<Result<(Prepared, bundlebake::bake::Gathered)>> =
-        std::thread::scope(|scope| {
-            let runs: Vec<_> = contexts
-                .iter()
-                .enumerate()
-                .map(|(k, ctx)| {
-                    let settings = BakeSettings {
-                        shard: Shard {
-                            index: k as u32,
-                            count,
-                        },
-                        ..settings.clone()
-                    };
-                    let progress = &progress;
-                    scope.spawn(move || {
-                        let gathered = bundlebake::bake::bake_gathered(
-                            ctx,
-                            scene,
-                            &settings,
-                            &mut |done, _| {
-                                if let Ok(mut p) = progress.lock() {
-                                    p.1[k] = done;
-                                    let sum = p.1.iter().sum();
-                                    p.0.update(sum, total);
-                                }
-                            },
-                        );
-                        super::check_validation(ctx)?;
-                        gathered
-                    })
+    let results: Vec<Result<bundlebake::bake::Gathered>> = std::thread::scope(|scope| {
+        let runs: Vec<_> = contexts
+            .iter()
+            .enumerate()
+            .map(|(k, ctx)| {
+                let (prepared, progress) = (&prepared, &progress);
+                let shard = Shard {
+                    index: k as u32,
+                    count,
+                };
+                scope.spawn(move || {
+                    let gathered =
+                        bundlebake::bake::gather(ctx, scene, prepared, shard, &mut |done, _| {
+                            if let Ok(mut p) = progress.lock() {
+                                p.1[k] = done;
+                                let sum = p.1.iter().sum();
+                                p.0.update(sum, total);
+                            }
+                        });
+                    super::check_validation(ctx)?;
+                    gathered
                 })
-                .collect();
-            runs.into_iter()
-                .map(|run| {
-                    run.join()
-                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a device's shard panicked")))
-                })
-                .collect()
-        });
+            })
+            .collect();
+        runs.into_iter()
+            .map(|run| {
+                run.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a device's shard panicked")))
+            })
+            .collect()
+    });
     if let Ok((bar, _)) = progress.into_inner() {
         bar.finish();
     }
-    let mut prepared = None;
-    let mut records = Vec::new();
-    for (k, result) in results.into_iter().enumerate() {
-        let (p, gathered) =
-            result.with_context(|| format!("shard {k}/{count} on {}", contexts[k].describe()))?;
-        records.push(ShardRecord {
-            header: ShardHeader {
-                shard: Shard {
-                    index: k as u32,
-                    count,
-                },
-                directions: settings.directions,
-                settings: shard::settings_fingerprint(settings),
-                scene_hash: String::new(),
-                texels: p.texels().0.len(),
-                tessellation_cap: settings.tessellation_cap,
-                arguments: Vec::new(),
-                working_dir: String::new(),
-                scene: scene.source.display().to_string(),
-                device: contexts[k].describe(),
-                stats: gathered.stats,
-            },
-            results: gathered.results,
-        });
-        prepared.get_or_insert(p);
-    }
-    let prepared = prepared.context("no device to bake on")?;
-    let refs: Vec<&ShardRecord> = records.iter().collect();
-    let gathered = shard::merge(&prepared, &refs);
-    let mut output = bundlebake::bake::finish(scene, &prepared, gathered, denoisers.as_mut())?;
+    let gathered = results
+        .into_iter()
+        .enumerate()
+        .map(|(k, result)| {
+            result.with_context(|| format!("shard {k}/{count} on {}", contexts[k].describe()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let parts: Vec<shard::Part> = gathered
+        .iter()
+        .enumerate()
+        .map(|(k, g)| shard::Part {
+            index: k as u32,
+            stats: &g.stats,
+            results: &g.results,
+        })
+        .collect();
+    let merged = shard::merge(&prepared, &parts);
+    let mut output = bundlebake::bake::finish(scene, &prepared, merged, denoisers.as_mut())?;
     output.stats.seconds = started.elapsed().as_secs_f64();
     Ok(output)
 }

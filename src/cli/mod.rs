@@ -291,26 +291,31 @@ pub fn run_gathered(
     scene: &Scene,
     settings: &BakeSettings,
 ) -> Result<(Prepared, Gathered)> {
-    let count = settings.shard.directions(settings.directions).len() as u32;
-    let mut progress = progress::Progress::new(count, settings.time_budget);
-    let gathered = bundlebake::bake::bake_gathered(ctx, scene, settings, &mut |done, total| {
-        progress.update(done, total)
-    });
-    progress.finish();
-    let gathered = gathered?;
-    check_validation(ctx)?;
-    Ok(gathered)
+    with_progress(ctx, settings, |progress| {
+        bundlebake::bake::bake_gathered(ctx, scene, settings, progress)
+    })
 }
 
 /// Bakes with progress on stderr (a bar, or lines where stderr is no terminal) and fails if
 /// the validation layer spoke.
 pub fn run_bake(ctx: &Arc<Context>, scene: &Scene, settings: &BakeSettings) -> Result<BakeOutput> {
-    let mut progress = progress::Progress::new(settings.directions, settings.time_budget);
-    let output = bundlebake::bake::bake(ctx, scene, settings, &mut |done, total| {
-        progress.update(done, total)
-    });
+    with_progress(ctx, settings, |progress| {
+        bundlebake::bake::bake(ctx, scene, settings, progress)
+    })
+}
+
+/// Runs `bake` with progress on stderr over the directions `settings` runs (a shard's
+/// range), then fails if the validation layer spoke.
+fn with_progress<T>(
+    ctx: &Context,
+    settings: &BakeSettings,
+    bake: impl FnOnce(&mut dyn FnMut(u32, u32)) -> Result<T>,
+) -> Result<T> {
+    let count = settings.shard.directions(settings.directions).len() as u32;
+    let mut progress = progress::Progress::new(count, settings.time_budget);
+    let result = bake(&mut |done, total| progress.update(done, total));
     progress.finish();
-    let output = output?;
+    let result = result?;
     check_validation(ctx)?;
-    Ok(output)
+    Ok(result)
 }

@@ -30,6 +30,11 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
     result
 }
 
+/// `bytes` as the file `path` (a staged file: [`Staging::write`] gives its path).
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).with_context(|| format!("writing '{}'", path.display()))
+}
+
 /// RGBA float32 EXR; RGB = E/π (linear), A = coverage. Row y = 0 is the top of the image,
 /// as it is the top row of the light map (glTF v = 0).
 ///
