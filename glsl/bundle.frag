@@ -33,12 +33,14 @@ layout(location = 2) in vec2 line_depth;
 // twice as large, where f32 depths of vertices 50 km away cannot tell it from a wall.
 const float DEPTH_TIE_ULPS = 4.0;
 
-// The tolerance as FRAGMENT_TOLERANCE_BITS: quarter powers of two from 2^-64, rounded up
-// (exchange.comp decodes them), so the stored tolerance is never smaller than computed and
-// at most 19 % larger. Smaller ones clamp up to 2^-64, far below any depth's own ulp.
-uint tolerance_code(float tolerance) {
-    float code = ceil(4.0 * (log2(max(tolerance, 1e-30)) + 64.0));
-    return uint(clamp(code, 0.0, float((1u << FRAGMENT_TOLERANCE_BITS) - 1u)));
+// A positive magnitude (the tolerance, the slope) in FRAGMENT_CODE_BITS: quarter powers of
+// two from 2^-64, rounded up (fragment.glsl decodes them), so the stored value is never
+// smaller than computed and at most 19 % larger. Smaller ones clamp up to 2^-64, far below
+// any depth's own ulp; above 2^-0.25 (a slope of most of the depth range per pixel: a
+// surface seen edge-on, a vanishing share of any texel's lines) they clamp down to it.
+uint magnitude_code(float value) {
+    float code = ceil(4.0 * (log2(max(value, 1e-30)) + 64.0));
+    return uint(clamp(code, 0.0, float((1u << FRAGMENT_CODE_BITS) - 1u)));
 }
 
 void main() {
@@ -69,6 +71,7 @@ void main() {
     // Depth along the bundle: the varying, linear in world depth for an orthographic view.
     uint flags = (material << FRAGMENT_MATERIAL_SHIFT) | (gl_FrontFacing ? FRAGMENT_FACES_CAMERA : 0u)
         | ((sp.draw.w & DRAW_DEPOSITS) != 0u ? FRAGMENT_DEPOSITS : 0u)
-        | (tolerance_code(tolerance) << FRAGMENT_TOLERANCE_SHIFT);
+        | (magnitude_code(tolerance) << FRAGMENT_TOLERANCE_SHIFT)
+        | (magnitude_code(slope.x + slope.y) << FRAGMENT_SLOPE_SHIFT);
     nodes[slot] = uvec4(floatBitsToUint(depth), texel_index, flags, next);
 }

@@ -221,6 +221,9 @@ void main() {
     }
     Fragment receiver = unpack(nodes[index]);
     uint source_node = line_work[LINE_WORK_HEADER_WORDS + index];
+    if (source_node == SOURCE_UNSURE) {
+        return; // the line pass could not place it in its line (fragment.glsl, order_unsure)
+    }
     bool has_source = source_node != LIST_END;
     Fragment source = unpack(nodes[has_source ? source_node : index]);
     gather(receiver, has_source, source, sky_of_bundle());

@@ -9,7 +9,10 @@
 // of the bundle. Each fragment gathers from its neighbour on the side its front face looks
 // at, passing over copies of its own surface (`twins`); one with nothing there takes the
 // sky. Zero-thickness walls are ordered so that each side gathers from its own side (see
-// `order_long_line`).
+// the zero-thickness pass below). A fragment whose order against a neighbour the raster
+// cannot vouch for (fragment.glsl, `order_unsure`: two faces at an angle, closer than the
+// rasterizer's vertex snapping could move their depths) gets SOURCE_UNSURE and deposits
+// nothing.
 //
 // Why two passes. Most lines hold a few fragments (2.1 on average on the Cornell box at 512²,
 // counting only lines that hold any), and half the pixels none. Walking them per pixel
@@ -139,12 +142,19 @@ bool pair_short_line(uint pixel) {
     if (coinciding) {
         return false;
     }
+    // A fragment whose order against either neighbour the raster cannot vouch for
+    // (`order_unsure`) deposits nothing.
+    bool unsure_in_front = false;
     [[unroll]] for (uint i = 0u; i < SHORT_LINE; ++i) {
         if (i < n) {
+            uint next = min(i + 1u, SHORT_LINE - 1u);
+            bool unsure_behind = i + 1u < n && order_unsure(s[i], s[next]);
             bool toward_camera = faces_camera(s[i]);
             uint in_front = i == 0u ? LIST_END : id[i - 1u];
-            uint behind = i + 1u < n ? id[min(i + 1u, SHORT_LINE - 1u)] : LIST_END;
-            pair(id[i], toward_camera ? in_front : behind);
+            uint behind = i + 1u < n ? id[next] : LIST_END;
+            uint source = toward_camera ? in_front : behind;
+            pair(id[i], unsure_in_front || unsure_behind ? SOURCE_UNSURE : source);
+            unsure_in_front = unsure_behind;
         }
     }
     count_pairs(n);
@@ -230,7 +240,9 @@ void pair_long_line(uint pixel) {
                 k = toward_camera ? k - 1u : k + 1u;
             }
             bool has_source = k > 0u && k <= n;
-            pair(sorted_node[i], has_source ? sorted_node[k - 1u] : LIST_END);
+            bool unsure = (i > 0u && order_unsure(sorted[i - 1u], f))
+                || (i + 1u < n && order_unsure(f, sorted[i + 1u]));
+            pair(sorted_node[i], unsure ? SOURCE_UNSURE : has_source ? sorted_node[k - 1u] : LIST_END);
         }
         count_pairs(n);
         return;
@@ -245,9 +257,23 @@ void pair_long_line(uint pixel) {
         bool toward_camera = faces_camera(f);
         uint best_node = LIST_END;
         Fragment best = f;
+        // The fragment's neighbours in the sorted order, for `order_unsure`.
+        uint front_node = LIST_END;
+        uint back_node = LIST_END;
+        Fragment front = f;
+        Fragment back = f;
         for (uint b = heads[pixel]; b != LIST_END; b = nodes[b].w) {
             if (b == a) continue;
             Fragment g = unpack(nodes[b]);
+            if (before(g, f)) {
+                if (front_node == LIST_END || before(front, g)) {
+                    front = g;
+                    front_node = b;
+                }
+            } else if (back_node == LIST_END || before(g, back)) {
+                back = g;
+                back_node = b;
+            }
             bool candidate = toward_camera ? before(g, f) : before(f, g);
             if (!candidate || twins(f, g)) continue;
             bool closer = toward_camera ? before(best, g) : before(g, best);
@@ -256,7 +282,9 @@ void pair_long_line(uint pixel) {
                 best_node = b;
             }
         }
-        pair(a, best_node);
+        bool unsure = (front_node != LIST_END && order_unsure(front, f))
+            || (back_node != LIST_END && order_unsure(f, back));
+        pair(a, unsure ? SOURCE_UNSURE : best_node);
         count++;
     }
     count_pairs(count);

@@ -3,7 +3,7 @@
 mod common;
 
 use bundlebake::bake::BakeSettings;
-use bundlebake::scene::library;
+use bundlebake::scene::{library, load, LoadOptions, UvMode};
 
 /// A 1 cm² light of radiance 1e5 half a metre above a dim floor (albedo 0.2): no NaN or Inf
 /// anywhere, and the floor below within 5 % of the analytic small-source value.
@@ -83,6 +83,75 @@ fn lookup_cells_a_direction_seldom_reaches_still_converge() {
         (mean / 10.0 - 1.0).abs() < 0.02,
         format!("mean {mean}, expected 10 within 2 %"),
     );
+}
+
+/// Texels at chart borders of a closed furnace read what its interior does (E/π = 2 at albedo
+/// 0.5). Generated UVs cut each face's last row and column of texels to slivers, which get
+/// a fragment only every few directions, on lines that mostly graze a face's edge. Where two
+/// faces meet, the rasterizer decides coverage from snapped vertices and interpolates depth
+/// from the exact ones, so lines up to 1/256 pixel past a corner got a fragment of both
+/// faces in back-to-back order, and both gathered the (black) sky: 48 of 926,280
+/// fragments, but a sliver texel's few. The line pass now drops such pairs
+/// (`order_unsure`, glsl/include/fragment.glsl).
+///
+/// Measured (256 directions, 64² bundles, lavapipe, 59² map, 384 border and 1,350 interior
+/// texels): border texels 1.26e-3 short of 2 on average (interior 5.5e-4, the burn-in's
+/// residual), worst 6.3 % (a sliver whose lookup some early direction left low); before,
+/// 6.2e-3 and 14.4 %. Bounds: border texels' mean within 2e-3 of the interior's, worst 10 %.
+#[test]
+fn furnace_texels_at_chart_borders_match_its_interior() {
+    let dir = common::temp_dir("furnace_generated_uvs");
+    let path = dir.path().join("furnace.gltf");
+    let mut builder = library::furnace(0.5, 1.0, 16);
+    for node in builder.nodes_mut() {
+        node.lightmap_res = None;
+    }
+    builder.write_gltf(&path).unwrap();
+    let options = LoadOptions {
+        uv: UvMode::Regenerate,
+        texel_size: Some(0.0625),
+        ..LoadOptions::default()
+    };
+    let scene = load(&path, &options).unwrap();
+    let out = common::bake_checked(&scene, &common::small(256, 64));
+    let map = &out.lightmaps[0];
+    let covered = |x: i64, y: i64| {
+        (0..map.width as i64).contains(&x)
+            && (0..map.height as i64).contains(&y)
+            && map.texel(x as u32, y as u32)[3] > 0.0
+    };
+    let on_border = |x: u32, y: u32| {
+        let (x, y) = (i64::from(x), i64::from(y));
+        ![(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)]
+            .iter()
+            .all(|&(x, y)| covered(x, y))
+    };
+    let part = |border: bool| {
+        common::Comparison::per_texel(&out.lightmaps, move |_, x, y| {
+            (on_border(x, y) == border).then_some([2.0; 3])
+        })
+    };
+    let (border, interior) = (part(true), part(false));
+    let (b, i) = (border.deviation(), interior.deviation());
+    eprintln!(
+        "furnace 0.5, generated UVs: border texels {} short by {:.2e} (worst {:.4}), \
+         interior {} by {:.2e} (worst {:.4})",
+        b.texels,
+        1.0 - b.mean / 2.0,
+        b.worst,
+        i.texels,
+        1.0 - i.mean / 2.0,
+        i.worst
+    );
+    border.check(
+        b.texels > 300 && i.texels > 1000,
+        format!("{} border and {} interior texels", b.texels, i.texels),
+    );
+    border.check(
+        (b.mean - i.mean).abs() / 2.0 < 2e-3,
+        format!("border mean {} against the interior's {}", b.mean, i.mean),
+    );
+    border.check(b.worst < 0.10, format!("a border texel is {} off", b.worst));
 }
 
 /// Furnace of albedo 0.99: E/π = 100. The iterative scheme's bias goes like ρ^i, so this

@@ -130,6 +130,10 @@
 #define TEXEL_SLOT_COUNT 17
 
 #define LIST_END 0xffffffffu
+// The source the line pass gives a fragment whose place in its line the raster cannot vouch
+// for (lines.comp, `order_unsure`): it deposits nothing and counts for nothing. No node has
+// this index (capacities stay far below it).
+#define SOURCE_UNSURE 0xfffffffeu
 // The texel of fragments of surfaces without a light map (a draw's first texel, with a 1x1
 // map): they occlude and emit, but deposit nothing and keep no irradiance to reflect.
 #define NO_TEXEL 0xffffffffu
@@ -156,13 +160,15 @@
 // the draw's fragments deposit in the window being rasterized (see src/bake/windows.rs).
 #define DRAW_DEPOSITS 0x80000000u
 // Fragment flags of the bundle lists: faces the camera, deposits, the depth's tie tolerance
-// (FRAGMENT_TOLERANCE_BITS wide; glsl/bundle.frag encodes it, exchange.comp decodes it),
-// material above: at most 2^(32 - FRAGMENT_MATERIAL_SHIFT) materials (checked on upload).
+// and the depth's slope across the bundle (each FRAGMENT_CODE_BITS wide, as quarter powers
+// of two; glsl/bundle.frag encodes them, fragment.glsl decodes them), material above: at
+// most 2^(32 - FRAGMENT_MATERIAL_SHIFT) materials (checked on upload).
 #define FRAGMENT_FACES_CAMERA 1u
 #define FRAGMENT_DEPOSITS 2u
+#define FRAGMENT_CODE_BITS 8
 #define FRAGMENT_TOLERANCE_SHIFT 2
-#define FRAGMENT_TOLERANCE_BITS 8
-#define FRAGMENT_MATERIAL_SHIFT 10
+#define FRAGMENT_SLOPE_SHIFT 10
+#define FRAGMENT_MATERIAL_SHIFT 18
 // Flags of the exchange and resolve passes (Push.pass_info.y, bake.glsl; set per direction
 // by src/bake/direction.rs). Add this direction to the output accumulators (after the
 // burn-in):

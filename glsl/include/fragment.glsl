@@ -18,10 +18,20 @@ Fragment unpack(uvec4 node) {
     return Fragment(uintBitsToFloat(node.x), node.y, node.z);
 }
 
+// A magnitude glsl/bundle.frag stored in the FRAGMENT_CODE_BITS at `shift` of the flags.
+float decode_magnitude(Fragment f, uint shift) {
+    uint code = (f.flags >> shift) & ((1u << FRAGMENT_CODE_BITS) - 1u);
+    return exp2(float(code) * 0.25 - 64.0);
+}
+
 // How far `depth` may be from the surface's (glsl/bundle.frag encodes it).
 float tolerance(Fragment f) {
-    uint code = (f.flags >> FRAGMENT_TOLERANCE_SHIFT) & ((1u << FRAGMENT_TOLERANCE_BITS) - 1u);
-    return exp2(float(code) * 0.25 - 64.0);
+    return decode_magnitude(f, FRAGMENT_TOLERANCE_SHIFT);
+}
+
+// How much the depth changes from one bundle pixel to the next: |d/dx| + |d/dy|.
+float depth_slope(Fragment f) {
+    return decode_magnitude(f, FRAGMENT_SLOPE_SHIFT);
 }
 
 bool faces_camera(Fragment f) {
@@ -58,6 +68,29 @@ bool back_to_back(Fragment a, Fragment b) {
         return true;
     }
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
+}
+
+// Whether the raster can vouch for the order of `a` and `b`, successive fragments of a line
+// that face opposite ways on surfaces at an angle (two faces meeting at an edge). The
+// rasterizer decides coverage from vertices snapped to 2^-pc.raster.x of a pixel, but
+// interpolates depth from the exact ones, so a pixel centre up to about that far outside
+// both faces' true edges still gets a fragment of each, at depths extrapolated past the edge,
+// which are in the other order: where a room's corner really has a wall and the floor face
+// to face, the line gathers from the sky on both; past a box's corner it has them back to
+// back, and each gathers the other's light instead of the sky's. Depths apart by more than
+// each fragment's slope times that distance (their tolerances added) are in their true order.
+// Within it the order may be either, so neither fragment deposits: measured on a closed
+// furnace of albedo 0.5 with generated UVs at 64² bundles (48 of 926,280 fragments), they
+// had cost the texels that a face's edge cuts a sliver of up to 14 % of their light, where
+// the nearest texel that counts the line's other fragments as its own is hundreds of them.
+// (Pairs of opposite normals are thin walls, `back_to_back`, ordered by their own rule.)
+bool order_unsure(Fragment a, Fragment b) {
+    if (faces_camera(a) == faces_camera(b)) {
+        return false;
+    }
+    float snap = exp2(-float(pc.raster.x));
+    float reach = (depth_slope(a) + depth_slope(b)) * snap + tolerance(a) + tolerance(b);
+    return abs(a.depth - b.depth) <= reach && !back_to_back(a, b);
 }
 
 // `neighbour` is a copy of `receiver`'s surface along the line (a duplicated face, a decal):

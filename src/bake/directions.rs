@@ -23,7 +23,7 @@ use super::update::{self, BurnIn, BurnInCap, BurnInStep, Forgetting};
 use super::BakeStats;
 use crate::scene::Scene;
 use crate::vk::shaders::shared;
-use crate::vk::Context;
+use crate::vk::{Context, DeviceInfo};
 
 /// How bundle directions are drawn: the stratified or random line sequence, or, with a
 /// varying environment map, its importance distribution (with the weight that makes a
@@ -111,7 +111,7 @@ pub fn run(
             scene,
             gpu.scene.texel_count,
             fixed_point_bits,
-            ctx.info.max_compute_work_groups,
+            &ctx.info,
             PushFlags {
                 directional: plan.runs(Pass::Directional),
                 direct_light: plan.runs(Pass::DirectEmitters) || plan.runs(Pass::Punctual),
@@ -518,12 +518,12 @@ struct PushFlags {
 
 /// The push constants every direction starts from: texel count, flags (the environment map,
 /// [`PushFlags`]), fixed-point bits, the device's workgroup limit (the touched list's
-/// dispatch stays within it) and the constant environment.
+/// dispatch stays within it) and sub-pixel bits, and the constant environment.
 fn base_push(
     scene: &Scene,
     texel_count: u32,
     fixed_point_bits: i32,
-    max_groups: u32,
+    device: &DeviceInfo,
     passes: PushFlags,
 ) -> Push {
     let mut flags = match scene.environment_map {
@@ -542,9 +542,15 @@ fn base_push(
     let e = scene.environment;
     Push {
         // The bits travel as their two's-complement pattern; the shaders read int(z).
-        pass_info: [texel_count, flags, fixed_point_bits as u32, max_groups],
+        pass_info: [
+            texel_count,
+            flags,
+            fixed_point_bits as u32,
+            device.max_compute_work_groups,
+        ],
         // w: the weight of the direction's sums in the lookups, set per direction.
         environment: [e.x, e.y, e.z, 0.0],
+        raster: [device.sub_pixel_precision_bits, 0, 0, 0],
         ..Default::default()
     }
 }

@@ -4,7 +4,7 @@
 use bytemuck::{Pod, Zeroable};
 
 /// Push constants of the exchange and resolve passes, laid out exactly like `Push` in
-/// `glsl/include/bake.glsl` (64 bytes).
+/// `glsl/include/bake.glsl` (80 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct Push {
@@ -17,6 +17,10 @@ pub struct Push {
     pub pass_info: [u32; 4],
     /// Environment radiance (rgb), the weight of the direction's sums in the lookups (w).
     pub environment: [f32; 4],
+    /// The rasterizer's sub-pixel precision bits (`DeviceInfo::sub_pixel_precision_bits`,
+    /// x): within how much of a pixel the line pass cannot trust the order of fragments on
+    /// two faces at an angle (`order_unsure` in `glsl/include/fragment.glsl`); y, z, w unused.
+    pub raster: [u32; 4],
 }
 
 const _: () = assert!(std::mem::size_of::<Push>() <= crate::vk::PUSH_CONSTANT_BYTES as usize);

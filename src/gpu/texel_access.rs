@@ -194,6 +194,7 @@ mod tests {
             max_framebuffer_size: 0,
             max_viewport_size: 0,
             max_tessellation_level: 0,
+            sub_pixel_precision_bits: 8,
             tessellation: false,
             timestamp_period_ns: None,
             device_local_bytes: 0,

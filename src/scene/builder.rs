@@ -375,6 +375,12 @@ impl SceneBuilder {
         &self.nodes
     }
 
+    /// The nodes to change after a library scene built them (a test that drops their
+    /// `lightmap_res`, say, to have the loader size generated maps by texel size).
+    pub fn nodes_mut(&mut self) -> &mut [NodeDesc] {
+        &mut self.nodes
+    }
+
     pub fn meshes(&self) -> &[MeshDesc] {
         &self.meshes
     }

@@ -30,6 +30,9 @@ pub struct DeviceInfo {
     pub max_framebuffer_size: u32,
     pub max_viewport_size: u32,
     pub max_tessellation_level: u32,
+    /// Sub-pixel bits of the vertex positions the rasterizer decides coverage from
+    /// (`subPixelPrecisionBits`): how far a fragment may lie outside its triangle.
+    pub sub_pixel_precision_bits: u32,
     pub tessellation: bool,
     /// Nanoseconds per timestamp tick, when the queue supports timestamps.
     pub timestamp_period_ns: Option<f64>,
@@ -243,6 +246,7 @@ impl Adapter {
             max_viewport_size: limits.max_viewport_dimensions[0]
                 .min(limits.max_viewport_dimensions[1]),
             max_tessellation_level: limits.max_tessellation_generation_level,
+            sub_pixel_precision_bits: limits.sub_pixel_precision_bits,
             tessellation: self.tessellation(),
             timestamp_period_ns: self.timestamp_period_ns(instance),
             device_local_bytes: self.device_local_bytes(instance),
