@@ -70,20 +70,18 @@ bool back_to_back(Fragment a, Fragment b) {
     return dot(texel_normal[a.texel].xyz, texel_normal[b.texel].xyz) < -0.9;
 }
 
-// Whether the raster can vouch for the order of `a` and `b`, successive fragments of a line
-// that face opposite ways on surfaces at an angle (two faces meeting at an edge). The
-// rasterizer decides coverage from vertices snapped to 2^-pc.raster.x of a pixel, but
-// interpolates depth from the exact ones, so a pixel centre up to about that far outside
-// both faces' true edges still gets a fragment of each, at depths extrapolated past the edge,
-// which are in the other order: where a room's corner really has a wall and the floor face
-// to face, the line gathers from the sky on both; past a box's corner it has them back to
-// back, and each gathers the other's light instead of the sky's. Depths apart by more than
-// each fragment's slope times that distance (their tolerances added) are in their true order.
-// Within it the order may be either, so neither fragment deposits: measured on a closed
-// furnace of albedo 0.5 with generated UVs at 64² bundles (48 of 926,280 fragments), they
-// had cost the texels that a face's edge cuts a sliver of up to 14 % of their light, where
-// the nearest texel that counts the line's other fragments as its own is hundreds of them.
-// (Pairs of opposite normals are thin walls, `back_to_back`, ordered by their own rule.)
+// Whether the raster may have swapped `a` and `b`, successive fragments of a line that face
+// opposite ways on surfaces at an angle (two faces meeting at an edge). Rasterizers decide
+// coverage from vertices snapped to 2^-pc.raster.x of a pixel but interpolate depth from the
+// exact ones, so a pixel centre just outside a corner can still get a fragment of both
+// faces, at depths extrapolated past the edge and so in the wrong order: inside a room's
+// corner (wall and floor face to face) both then gathered the sky; past a box's corner (back
+// to back) each gathered the other's light instead. Depths further apart than the
+// fragments' slopes times the snap distance, plus their tolerances, are in their true order;
+// closer ones may be in either, and neither fragment deposits. They are few (48 of 926,280
+// in a closed furnace at 64² bundles) but fall on the sliver texels a face's edge cuts from
+// a chart, which get few fragments: those read up to 14 % dark. (Opposite normals make a
+// thin wall, which `back_to_back` orders.)
 bool order_unsure(Fragment a, Fragment b) {
     if (faces_camera(a) == faces_camera(b)) {
         return false;
