@@ -366,15 +366,13 @@ pub fn reference_images(maps: &[bundlebake::reference::ReferenceMap]) -> Vec<Ima
 }
 
 /// Checks that the covered texels of `maps` (a convex scene under a white sky of radiance 1)
-/// read 1: the mean within 1 %, 99.9 % of texels within 1 %, and every texel within 10 %;
-/// returns the number of covered texels. The last allowance is for one bad pair of deposits
-/// on a texel: a line grazing a crease or a faceted rim can put the far face's fragment
-/// first in depth (beyond the tie tolerance, which does not cover the rasterizer's subpixel
-/// snapping of so steep a plane), and the two then gather each other's reflection (0.5)
-/// instead of the sky. On a texel with n fragments that costs 1/n. Measured at 64 directions
-/// with the burn-in of one direction these scenes now run (32 accumulated under the old
-/// largest-albedo rule): the box 15 of 49 686 texels off by > 1 %, worst 5.6 %; the sphere 3
-/// of 34 980, its tiny pole texels with 11, 18 and 21 fragments at 1/11, 1/18, 1/21 low.
+/// read 1: the mean within 1e-4 and every texel within 1e-3 (every line gathers exactly the
+/// sky; the allowance is for other devices' rounding); returns the number of covered texels.
+/// Until the line pass dropped fragments whose order vertex snapping may have swapped
+/// (`order_unsure`, glsl/include/fragment.glsl), a line just past a crease or a faceted rim
+/// got both faces' fragments face to face, and the two gathered each other's reflection
+/// (0.5) instead of the sky: at 64 directions the box had 15 of 49,686 texels off by more
+/// than 1 %, worst 5.6 %, the sphere 3 of 34,980. Now none is off at all.
 pub fn check_reads_one(maps: &[Image]) -> usize {
     let cmp = Comparison::constant(maps, 1.0);
     let Deviation {
@@ -382,18 +380,11 @@ pub fn check_reads_one(maps: &[Image]) -> usize {
         worst,
         texels,
     } = cmp.deviation();
-    let off: usize = maps
-        .iter()
-        .flat_map(|img| img.rgba.chunks_exact(4))
-        .filter(|t| t[3] > 0.0 && (0..3).any(|c| (t[c] - 1.0).abs() > 0.01))
-        .count();
-    eprintln!(
-        "white sky: mean {mean:.5}, worst {worst:.2e} over {texels} texels, {off} off by > 1 %"
-    );
+    eprintln!("white sky: mean {mean:.6}, worst {worst:.2e} over {texels} texels");
     cmp.check(texels > 100, format!("only {texels} covered texels"));
     cmp.check(
-        (mean - 1.0).abs() < 0.01 && worst < 0.1 && off * 1000 <= texels,
-        format!("mean {mean}, worst texel off by {worst}, {off} of {texels} texels off by > 1 %"),
+        (mean - 1.0).abs() < 1e-4 && worst < 1e-3,
+        format!("mean {mean}, worst texel off by {worst}"),
     );
     texels
 }
