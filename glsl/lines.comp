@@ -31,6 +31,7 @@
 // Both write one source per fragment, from the sorted (total) order, so the pairs do not
 // depend on the order the raster appended the fragments in; the gather pass sums them in
 // fixed point, so a seed gives bit-identical light maps.
+// variant: TEXEL_ADDRESSES
 // variant: LONG_LINES
 // variant: LONG_LINES+TEXEL_ADDRESSES
 #include "bake.glsl"

@@ -39,8 +39,12 @@ impl ExchangePass {
             ComputePipeline::new(ctx, layout, access.stage(bound, addressed), name)
         };
         Ok(Self {
-            // Short lines read no per-texel buffer: one stage serves both accesses.
-            short_lines: ComputePipeline::new(ctx, layout, shaders::LINES_COMP, "line pass")?,
+            // Short lines read the texels' normals (`order_unsure`), as bound or by address.
+            short_lines: pipeline(
+                shaders::LINES_COMP,
+                shaders::LINES_COMP_TEXEL_ADDRESSES,
+                "line pass",
+            )?,
             long_lines: pipeline(
                 shaders::LINES_COMP_LONG_LINES,
                 shaders::LINES_COMP_LONG_LINES_TEXEL_ADDRESSES,
