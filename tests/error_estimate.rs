@@ -367,15 +367,17 @@ fn the_estimate_sees_light_leaking_into_slots_narrower_than_a_texel() {
 /// A target that the lookups' resolution bias keeps out of reach: the loop stops once the
 /// replicates' noise meets it, and the bake then says it is not converged, naming the
 /// lookups' bias and what lowers it (not more directions). The fins of the test above
-/// (about 3.4 % of lookup bias) against a target of 1 %.
+/// (0.85 % of lookup bias estimated; 3.4 % before stale lookups were refreshed at the
+/// burn-in's end) against a target of 0.5 %.
 #[test]
 fn a_target_below_the_lookups_bias_is_not_converged_and_says_why() {
     let mut builder = library::fins(8, 0.1, 0.04, 32);
     builder.environment([1.0; 3]);
     let scene = common::scene(&builder, "estimate_fins_target");
+    let target = 0.005;
     let settings = BakeSettings {
-        target_error: Some(0.01),
-        ..common::small(1024, 128)
+        target_error: Some(target),
+        ..common::small(2048, 128)
     };
     let out = common::bake_checked(&scene, &settings);
     let st = &out.stats;
@@ -385,8 +387,8 @@ fn a_target_below_the_lookups_bias_is_not_converged_and_says_why() {
         st.stopped_by, st.directions, st.estimated_noise, st.estimated_rel_rmse
     );
     assert_eq!(st.stopped_by, StopReason::TargetError);
-    assert!(lookups > 0.02, "lookup bias {lookups}");
-    let message = st.not_converged(Some(0.01)).expect("not converged");
+    assert!(lookups > target, "lookup bias {lookups}");
+    let message = st.not_converged(Some(target)).expect("not converged");
     assert!(
         message.contains("lookups' resolution bias") && message.contains("--lookup-detail"),
         "{message}"

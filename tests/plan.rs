@@ -87,8 +87,8 @@ fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budg
     let (detail, why) = cells(&library::furnace(0.5, 1.0, 16), "cells_furnace", None);
     assert_eq!(detail, 4, "{why}");
     assert!(why.contains("on chart borders"), "{why}");
-    // At 16² bundles a texel spans 4.6 pixels: 3 × 3 cells get 1.2 fragments a direction
-    // (½ (4.6 / 3)²), 4 × 4 ones 0.67, under a fragment.
+    // At 16² bundles a texel spans 4.6 pixels: 4 × 4 cells get 0.67 fragments a direction
+    // (½ (4.6 / 4)²), over the half a fragment a default cell needs.
     let settings = BakeSettings {
         bundle_res: 16,
         ..BakeSettings::default()
@@ -96,10 +96,10 @@ fn lookup_cells_follow_the_reflections_the_chart_borders_the_option_and_the_budg
     let scene = common::scene(&library::furnace(0.5, 1.0, 16), "cells_finest");
     let plan = BakePlan::new(&scene, &settings);
     let why = &plan.entry(Pass::LookupCells).unwrap().why;
-    assert_eq!(plan.lookup_detail, 3, "{why}");
-    assert!(why.contains("still get 1.2 fragments a direction"), "{why}");
-    // At 32² texels and 16² bundles a cell would get under a fragment a direction, too few
-    // for its lookup.
+    assert_eq!(plan.lookup_detail, 4, "{why}");
+    assert!(why.contains("still get 0.7 fragments a direction"), "{why}");
+    // At 32² texels and 16² bundles a 2 × 2 cell would get 0.17 fragments a direction, too
+    // few for its lookup.
     let coarse = BakeSettings {
         bundle_res: 16,
         ..BakeSettings::default()

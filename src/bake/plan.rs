@@ -269,10 +269,11 @@ pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
 /// is noise that both replicates share. (When lookups forgot only on the directions that
 /// reached them, sparse cells also read dark: on the 2CylinderEngine sample at 128² bundles,
 /// 0.4 fragments a cell, cells raised the error from 10.8 to 13.1 %. Forgetting per
-/// direction, they lower it, 10.4 → 10.0 %, and 3 × 3 cells at 256², 0.75 fragments, lower
-/// it from 6.5 to 5.9 %; what their shared noise does to the self-estimate there is not
-/// measured yet, so the default keeps this bound.)
-pub const MIN_CELL_FRAGMENTS: f64 = 1.0;
+/// direction, they lower it, 10.4 → 10.0 %.) At 256² bundles (12-unit texels, white sky,
+/// 256 directions, against a 4,096-path CPU reference, its noise removed) 3 × 3 cells of 0.76
+/// fragments a direction, the choice since this bound fell from 1, took the error from
+/// 6.54 % (2 × 2) to 5.89 % for 6 % more time, and estimate / measured from 0.66 to 0.75.
+pub const MIN_CELL_FRAGMENTS: f64 = 0.5;
 
 /// Finest lookup cells per texel side a bake takes (`--lookup-detail` allows as many). On
 /// the 2CylinderEngine sample at 512² bundles the error fell from 5.86 % at 2 × 2 cells (6.8

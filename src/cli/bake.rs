@@ -114,7 +114,7 @@ pub struct BakeArgs {
     /// Lookups average over about this many recent directions (>= 1).
     #[arg(long, default_value_t = defaults().lookup_window)]
     lookup_window: f32,
-    /// Lookup cells per light-map texel side (1-4): the bake keeps its lookups on a grid this much finer than the light maps and adds the cells back into texels, so light leaks less into gaps and corners narrower than a texel (costs memory and resolve time, not fragments) [default: where a quarter or more of the texels lie on chart borders, the finest whose cells still get a fragment a direction, else 1; the plan says which]
+    /// Lookup cells per light-map texel side (1-4): the bake keeps its lookups on a grid this much finer than the light maps and adds the cells back into texels, so light leaks less into gaps and corners narrower than a texel (costs memory and resolve time, not fragments) [default: where a quarter or more of the texels lie on chart borders, the finest whose cells still get half a fragment a direction, else 1; the plan says which]
     #[arg(long)]
     lookup_detail: Option<u32>,
     /// Directional light maps beside the irradiance maps: sh-l1 writes <lightmap>.sh.exr, per texel the L1 spherical harmonics of incident radiance (layers L0, L1x, L1y, L1z, RGB each, world axes; README, "Directional light maps"), from the same directions and light samples
