@@ -367,8 +367,8 @@ fn the_estimate_sees_light_leaking_into_slots_narrower_than_a_texel() {
 /// A target that the lookups' resolution bias keeps out of reach: the loop stops once the
 /// replicates' noise meets it, and the bake then says it is not converged, naming the
 /// lookups' bias and what lowers it (not more directions). The fins of the test above
-/// (0.85 % of lookup bias estimated; 3.4 % before stale lookups were refreshed at the
-/// burn-in's end) against a target of 0.5 %.
+/// (0.85 % of lookup bias estimated; 3.4 % before the line pass dropped the pairs vertex
+/// snapping may have swapped, `order_unsure`) against a target of 0.5 %.
 #[test]
 fn a_target_below_the_lookups_bias_is_not_converged_and_says_why() {
     let mut builder = library::fins(8, 0.1, 0.04, 32);

@@ -145,17 +145,12 @@ pub fn run(
         }
         let room = room.min(forgetting.room(settings.lookup_window)).max(1);
         let end = batch_end(index, room, count);
-        let weight_so_far = forgetting.last_weight();
         let mut works = Vec::with_capacity((end - index) as usize);
         let mut planned = Vec::with_capacity(works.capacity());
         for i in index..end {
             let (work, one) = planner.direction(i, &mut burn_in, &mut forgetting, &trace);
             works.push(work);
             planned.push(one);
-        }
-        let burn_in_ends = index > 0 && burn_in.accumulated() == 0;
-        if burn_in_ends && planned.iter().any(|p| p.accumulate) {
-            refresh_stale_lookups(ctx, gpu, detail, weight_so_far)?;
         }
         let counts = passes.run_batch(ctx, gpu, &works)?;
         drop(works);
@@ -231,24 +226,6 @@ pub fn run(
         all: accumulated,
         odd,
     })
-}
-
-/// Gives the lookups that no fragment reached lately their chart neighbours' light
-/// ([`update::refresh_stale_lookups`]), as the burn-in ends.
-fn refresh_stale_lookups(
-    ctx: &Arc<Context>,
-    gpu: &mut GpuBake,
-    detail: &Detail,
-    weight: f32,
-) -> Result<()> {
-    let mut state = gpu.texels.lookups(ctx, &mut gpu.commands)?;
-    let f = detail.factor as usize;
-    let maps: Vec<_> = detail.maps.iter().map(|&(w, h)| (w * f, h * f)).collect();
-    let refreshed = update::refresh_stale_lookups(&mut state, &maps, &gpu.texels.covered, weight);
-    if refreshed > 0 {
-        gpu.texels.set_lookups(ctx, &mut gpu.commands, &state)?;
-    }
-    Ok(())
 }
 
 /// The cells' accumulated sums of a bake: all of them and the odd half's.

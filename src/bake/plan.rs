@@ -272,7 +272,7 @@ pub const CELLS_FROM_BORDER_SHARE: f64 = 0.25;
 /// direction, they lower it, 10.4 → 10.0 %.) At 256² bundles (12-unit texels, white sky,
 /// 256 directions, against a 4,096-path CPU reference, its noise removed) 3 × 3 cells of 0.76
 /// fragments a direction, the choice since this bound fell from 1, took the error from
-/// 6.54 % (2 × 2) to 5.89 % for 6 % more time, and estimate / measured from 0.66 to 0.75.
+/// 6.54 % (2 × 2) to 5.89 % for 6 % more time, and estimate / measured from 0.66 to 0.76.
 pub const MIN_CELL_FRAGMENTS: f64 = 0.5;
 
 /// Finest lookup cells per texel side a bake takes (`--lookup-detail` allows as many). On

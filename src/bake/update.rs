@@ -386,77 +386,12 @@ impl Forgetting {
         self.log2_weight.exp2() as f32
     }
 
-    /// The weight the last planned direction added its sums with (1 before any).
-    pub fn last_weight(&self) -> f32 {
-        self.log2_weight.exp2() as f32
-    }
-
     /// Starts a new epoch: returns the factor every estimate must be multiplied by first.
     pub fn next_epoch(&mut self) -> f32 {
         let factor = (-self.log2_weight).exp2() as f32;
         self.log2_weight = 0.0;
         factor
     }
-}
-
-/// Lookups whose cells no fragment reached within about one window of the last direction
-/// count as stale ([`refresh_stale_lookups`]): less than this many fragments' worth of weight.
-pub const STALE_LOOKUP_FRAGMENTS: f32 = 1.0;
-
-/// Before the first direction that accumulates, gives each stale lookup cell its covered
-/// neighbours' pooled light as one fragment's worth at the current weight (`weight`, what
-/// the last direction added with), leaving the others as they are; returns how many it
-/// refreshed. `state` is the lookups as [`super::texels::TexelBuffers::lookups`] reads them:
-/// per cell (Σ weight × radiance, Σ weight × count), map after map of `maps` (cells wide,
-/// high), `covered` per cell.
-///
-/// Why: a cell that a chart's edge cuts to a sliver gets a fragment only every tens of
-/// directions, and between visits its lookup keeps what it last saw. If that was early in
-/// the burn-in, when the field still lacked most of its bounces, whatever looks at it gathers
-/// that until the next visit: in a closed furnace of albedo 0.5 at 64² bundles, 715
-/// gathers after the burn-in read less than 3/4 of the furnace value (their sources' lookups
-/// below half of it), and the sliver texels beside them ran up to 6 % dark. Its neighbours on the chart saw
-/// the converged field; one fragment's worth keeps them from outweighing the cell's own
-/// next visit.
-pub fn refresh_stale_lookups(
-    state: &mut [[f32; 4]],
-    maps: &[(usize, usize)],
-    covered: &[bool],
-    weight: f32,
-) -> usize {
-    let stale_below = STALE_LOOKUP_FRAGMENTS * weight;
-    let mut refreshed = Vec::new();
-    let mut first = 0;
-    for &(width, height) in maps {
-        if first + width * height > state.len().min(covered.len()) {
-            break; // not the layout described: leave the rest alone
-        }
-        for i in 0..width * height {
-            let cell = first + i;
-            if !covered[cell] || state[cell][3] >= stale_below {
-                continue;
-            }
-            let mut pool = [0.0f64; 4];
-            for j in super::post::neighbours(width, height, i).map(|j| first + j) {
-                if covered[j] && state[j][3] >= stale_below {
-                    for k in 0..4 {
-                        pool[k] += f64::from(state[j][k]);
-                    }
-                }
-            }
-            if pool[3] > 0.0 {
-                let scale = f64::from(weight) / pool[3];
-                refreshed.push((cell, pool.map(|v| (v * scale) as f32)));
-            }
-        }
-        first += width * height;
-    }
-    for &(cell, prior) in &refreshed {
-        for k in 0..4 {
-            state[cell][k] += prior[k];
-        }
-    }
-    refreshed.len()
 }
 
 /// The estimate's decay for direction `index`: what the resolve multiplies the old estimate
@@ -515,38 +450,6 @@ pub fn fixed_point_bits_for(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A stale cell takes its fresh covered neighbours' mean as one fragment's worth; fresh
-    /// cells, uncovered ones and the cells of the next map are left alone.
-    #[test]
-    fn stale_lookups_take_their_fresh_neighbours_light() {
-        let weight = 64.0;
-        // Map 0, 3 × 2 cells: fresh cells of ratio 2 (2 fragments each at the current
-        // weight), one stale cell (0, 1) of ratio 0.5 long ago, an uncovered cell (2, 1)
-        // holding light that must not be pooled. Map 1, 1 × 1: a stale cell with no
-        // neighbour.
-        let fresh = [4.0 * weight, 4.0 * weight, 4.0 * weight, 2.0 * weight];
-        let mut state = vec![fresh, fresh, fresh, [0.05, 0.05, 0.05, 0.1], fresh];
-        state.push([1e6, 1e6, 1e6, 1e3]);
-        state.push([0.05, 0.05, 0.05, 0.1]);
-        // Cells in order: (0,0) (1,0) (2,0) (0,1) (1,1) (2,1); then map 1.
-        let covered = [true, true, true, true, true, false, true];
-        let before = state.clone();
-        let refreshed = refresh_stale_lookups(&mut state, &[(3, 2), (1, 1)], &covered, weight);
-        assert_eq!(refreshed, 1);
-        for cell in [0, 1, 2, 4, 5, 6] {
-            assert_eq!(state[cell], before[cell], "cell {cell} changed");
-        }
-        let stale = state[3];
-        // One fragment's worth of ratio 2 on top of 0.1 fragments' worth of 0.5.
-        assert!((stale[3] - (weight + 0.1)).abs() < 1e-3, "{stale:?}");
-        let ratio = stale[0] / stale[3];
-        let expected = (2.0 * weight + 0.05) / (weight + 0.1);
-        assert!(
-            (ratio - expected).abs() < 1e-5,
-            "ratio {ratio}, expected {expected}"
-        );
-    }
 
     /// The furnace recurrence the burn-in is derived from: lookups as an EMA of window W over
     /// a uniformly lit closed scene, L_n = Le + ρ·y_{n-1}, y_n = EMA(L).
